@@ -1,0 +1,35 @@
+"""tendon-gym: Gymnasium environments of an antagonistic tendon-driven one-link manipulator.
+
+Importing the package registers the environments::
+
+    import gymnasium as gym
+    import tendon_gym  # noqa: F401
+    env = gym.make("TendonArm-v0")
+"""
+
+from tendon_gym.params import (
+    EnvConfig,
+    LinkParams,
+    MotorParams,
+    RewardParams,
+    SensorParams,
+    SimParams,
+    TaskParams,
+    TendonParams,
+)
+from tendon_gym.registration import register_envs
+
+__all__ = [
+    "EnvConfig",
+    "LinkParams",
+    "MotorParams",
+    "RewardParams",
+    "SensorParams",
+    "SimParams",
+    "TaskParams",
+    "TendonParams",
+    "register_envs",
+]
+__version__ = "0.1.0"
+
+register_envs()

@@ -1,0 +1,230 @@
+"""``TendonArmEnv``: the Gymnasium API around the compiled plant kernel."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from tendon_gym.kernel import reset_rows, step_batch
+from tendon_gym.layout import (
+    A_FE,
+    A_FF,
+    A_REF,
+    A_REWARD,
+    A_THETA,
+    N_AUX,
+    N_OBS,
+    N_STATE,
+    OBS_NAMES,
+    TERMINATION_REASONS,
+    pack_params,
+)
+from tendon_gym.params import EnvConfig
+from tendon_gym.rng import seed_from
+from tendon_gym.sensors import ENCODER_SPAN
+
+#: Default episode length (control steps of 2 ms) per task, used for the registered
+#: variants' ``max_episode_steps`` and the terminal cost's horizon.
+DEFAULT_HORIZON = {"step": 500, "sine": 1000, "random_steps": 2000, "chirp": 2500}
+
+
+def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 bounds of the observation; every sensor saturates inside them."""
+    s, m, lk = cfg.sensors, cfg.motor, cfg.link
+    enc = ENCODER_SPAN * m.travel_limit
+    v = s.velocity_limit
+    high = np.array(
+        [s.pot_span / 2, v, enc, enc, v, v, s.tension_range, s.tension_range,
+         lk.joint_limit, v, 1.0, 1.0],
+        dtype=np.float32,
+    )
+    assert high.shape == (N_OBS,)
+    return -high, high
+
+
+def build_info(aux: np.ndarray) -> dict[str, Any]:
+    """The ``info`` dict of one env from its aux row."""
+    (theta, ref, ff, fe, slack, track, fluct, slack_t, effort, _reward, code, vf, ve) = (
+        aux.tolist()
+    )
+    info: dict[str, Any] = {
+        "joint_angle": theta,
+        "reference": ref,
+        "tension_flexor": ff,
+        "tension_extensor": fe,
+        "slack": slack > 0.5,
+        "voltage_flexor": vf,
+        "voltage_extensor": ve,
+        "reward_terms": {"track": track, "fluct": fluct, "slack": slack_t, "effort": effort},
+    }
+    if code:
+        info["termination_reason"] = TERMINATION_REASONS[int(code)]
+    return info
+
+
+class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Antagonistic tendon-driven one-link manipulator (the paper's test bed).
+
+    Two DC servo motors with 50:1 harmonic drives and PWM torque amplifiers pull a flexor
+    and an extensor tendon that turn one joint. The plant is the paper's model with the
+    corrections of MODEL_NOTES.md (see :mod:`tendon_gym.dynamics`), stepped at 500 Hz.
+
+    ## Action space
+    ``Box(-1, 1, (2,), float32)``: normalised amplifier command voltages
+    (flexor, extensor); ±1 = ±``motor.voltage_max`` (10 V) = ±1.25 A. Values outside
+    [-1, 1] are clipped; NaN/inf or a wrong shape raise ``ValueError``.
+
+    ## Observation space (float32), what the real sensors give
+    | idx | name | unit | bound |
+    |---|---|---|---|
+    | 0 | joint angle, potentiometer | rad | ±pot_span/2 (±170°) |
+    | 1 | its backward-difference rate | rad/s | ±velocity_limit (50) |
+    | 2, 3 | motor angles (flexor, extensor), encoders at the output | rad | ±1.25·travel_limit |
+    | 4, 5 | their backward-difference rates | rad/s | ±velocity_limit |
+    | 6, 7 | tendon tensions (flexor, extensor), 100 Hz filtered | N | ±tension_range (200) |
+    | 8 | reference θ_ref | rad | ±joint_limit |
+    | 9 | reference rate | rad/s | ±velocity_limit |
+    | 10, 11 | last applied action (clipped) | - | ±1 |
+
+    ## Reward
+    ``r = −(w_track·(θ−θ_ref)² + w_fluct·ΣΔF² + w_slack·Σ slack_k + w_effort·Σa²) ≤ 0``
+    (see :mod:`tendon_gym.reward`), minus ``terminal_step_cost`` per remaining step of the
+    ``horizon`` on termination.
+
+    ## Episode end
+    Terminated when a tension exceeds ``tendon.safe_tension``, |θ_j| > ``link.joint_limit``,
+    a motor passes ``motor.travel_limit``, or the state is non-finite
+    (``info["termination_reason"]``). Truncation through ``max_episode_steps`` (TimeLimit).
+
+    ## Arguments
+    ``task`` (name, dict of TaskParams fields, or TaskParams), ``motor``, ``tendon``,
+    ``link``, ``sensors``, ``sim``, ``reward`` (dataclass or dict of fields), or a whole
+    ``config`` (EnvConfig); ``horizon`` (steps the terminal cost assumes, default per
+    task); ``render_mode`` ("rgb_array" or "human").
+
+    ## Version history
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(
+        self,
+        task: Any = None,
+        motor: Any = None,
+        tendon: Any = None,
+        link: Any = None,
+        sensors: Any = None,
+        sim: Any = None,
+        reward: Any = None,
+        config: EnvConfig | None = None,
+        horizon: int | None = None,
+        render_mode: str | None = None,
+        **unknown: Any,
+    ) -> None:
+        if unknown:
+            raise ValueError(
+                f"TendonArmEnv got unknown argument(s) {sorted(unknown)}; known: task, motor, "
+                "tendon, link, sensors, sim, reward, config, horizon, render_mode"
+            )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        sections = dict(task=task, motor=motor, tendon=tendon, link=link, sensors=sensors,
+                        sim=sim, reward=reward)
+        if config is not None:
+            if any(v is not None for v in sections.values()):
+                raise ValueError("pass either config or per-section overrides, not both")
+            if not isinstance(config, EnvConfig):
+                raise ValueError("config must be an EnvConfig")
+            self.config = config
+        else:
+            self.config = EnvConfig.from_overrides(**sections)
+        if horizon is None:
+            horizon = DEFAULT_HORIZON[self.config.task.kind]
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
+        self.horizon = int(horizon)
+        self.render_mode = render_mode
+        self.dt = self.config.sim.dt
+
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        low, high = observation_bounds(self.config)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.observation_names = OBS_NAMES
+
+        self._params = pack_params(self.config, self.horizon)[None, :]
+        self._state = np.zeros((1, N_STATE), dtype=np.float64)
+        self._rng = np.zeros(1, dtype=np.uint64)
+        self._obs = np.zeros((1, N_OBS), dtype=np.float32)
+        self._aux = np.zeros((1, N_AUX), dtype=np.float64)
+        self._action = np.zeros((1, 2), dtype=np.float64)
+        self._rows = np.zeros(1, dtype=np.int64)
+        self._seed_buf = np.zeros(1, dtype=np.uint64)
+        self._renderer: Any = None
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self._seed_buf[0] = seed_from(self.np_random)
+        reset_rows(self._state, self._rng, self._params, self._seed_buf, self._rows,
+                   self._obs, self._aux)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs[0].copy(), build_info(self._aux[0])
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        a0, a1 = float(a[0]), float(a[1])
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        self._action[0, 0] = a0
+        self._action[0, 1] = a1
+        step_batch(self._state, self._rng, self._action, self._params, self._obs, self._aux)
+        aux = self._aux[0]
+        info = build_info(aux)
+        terminated = "termination_reason" in info
+        if self.render_mode == "human":
+            self.render()
+        return self._obs[0].copy(), float(aux[A_REWARD]), terminated, False, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from tendon_gym.render import Renderer
+
+            self._renderer = Renderer(self.config, human=self.render_mode == "human")
+        frame = self._renderer.draw(self._state[0], self._aux[0])
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the full simulator state row (see :mod:`tendon_gym.layout`)."""
+        return self._state[0].copy()
+
+    def true_values(self) -> dict[str, float]:
+        """True joint angle, reference and tensions now (for plots; agents use obs)."""
+        a = self._aux[0]
+        return {"joint_angle": a[A_THETA], "reference": a[A_REF],
+                "tension_flexor": a[A_FF], "tension_extensor": a[A_FE]}
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = self.__dict__.copy()
+        d["_renderer"] = None
+        return d
+

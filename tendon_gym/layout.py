@@ -1,0 +1,159 @@
+"""Index layout of the flat arrays the compiled kernels work on, and the packing of an
+:class:`~tendon_gym.params.EnvConfig` into a parameter row.
+
+The kernels see one float64 parameter row per environment (so every env of a batch can
+have its own plant), one float64 state row, one uint64 random-number state, and write
+one float32 observation row and one float64 ``aux`` row (true quantities for ``info``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tendon_gym.params import TASK_KINDS, EnvConfig
+
+# ---------------------------------------------------------------- parameter row
+_P_NAMES = (
+    "DT", "NSUB",
+    # motor + amplifier
+    "AT", "KAMP", "VMAX", "IMAX", "TAUA", "KE", "RW", "VBUS", "JM", "BM", "FM", "MTRAVEL",
+    # tendon
+    "KT", "BT", "KFS", "VFS", "DELTA0", "FSAFE", "RA", "RJ",
+    # link
+    "JJ", "BJ", "KJ", "LEN", "JLIM", "FEXT",
+    # sensors
+    "POT_HALF", "POT_LSB", "POT_NOISE", "ENC_RES", "TAU_F", "F_RANGE", "F_LSB", "F_NOISE", "VLIM",
+    # reward
+    "W_TRACK", "W_FLUCT", "W_SLACK", "SLACK_BAND", "W_EFFORT", "TERM_COST",
+    # task
+    "TASK", "STEP_SIZE", "STEP_TIME", "AMP", "FREQ", "CF0", "CF1", "CDUR", "TRANGE",
+    "HOLD_MIN", "HOLD_MAX",
+    # episode horizon in control steps (for the terminal cost)
+    "HORIZON",
+)
+P = {name: i for i, name in enumerate(_P_NAMES)}
+N_PARAMS = len(_P_NAMES)
+
+P_DT, P_NSUB = P["DT"], P["NSUB"]
+P_AT, P_KAMP, P_VMAX, P_IMAX, P_TAUA = P["AT"], P["KAMP"], P["VMAX"], P["IMAX"], P["TAUA"]
+P_KE, P_RW, P_VBUS, P_JM, P_BM, P_FM = P["KE"], P["RW"], P["VBUS"], P["JM"], P["BM"], P["FM"]
+P_MTRAVEL = P["MTRAVEL"]
+P_KT, P_BT, P_KFS, P_VFS, P_DELTA0 = P["KT"], P["BT"], P["KFS"], P["VFS"], P["DELTA0"]
+P_FSAFE, P_RA, P_RJ = P["FSAFE"], P["RA"], P["RJ"]
+P_JJ, P_BJ, P_KJ, P_LEN, P_JLIM, P_FEXT = (
+    P["JJ"], P["BJ"], P["KJ"], P["LEN"], P["JLIM"], P["FEXT"]
+)
+P_POT_HALF, P_POT_LSB, P_POT_NOISE = P["POT_HALF"], P["POT_LSB"], P["POT_NOISE"]
+P_ENC_RES, P_TAU_F, P_F_RANGE, P_F_LSB = P["ENC_RES"], P["TAU_F"], P["F_RANGE"], P["F_LSB"]
+P_F_NOISE, P_VLIM = P["F_NOISE"], P["VLIM"]
+P_W_TRACK, P_W_FLUCT, P_W_SLACK = P["W_TRACK"], P["W_FLUCT"], P["W_SLACK"]
+P_SLACK_BAND, P_W_EFFORT, P_TERM_COST = P["SLACK_BAND"], P["W_EFFORT"], P["TERM_COST"]
+P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIME"], P["AMP"]
+P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
+P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
+
+TASK_STEP, TASK_SINE, TASK_RANDOM_STEPS, TASK_CHIRP = 0, 1, 2, 3
+assert TASK_KINDS == ("step", "sine", "random_steps", "chirp")
+
+# ---------------------------------------------------------------- state row
+_S_NAMES = (
+    # mechanics (integrated): motor angles/speeds at the gear output, joint angle/speed
+    "TMF", "WMF", "TME", "WME", "TJ", "WJ",
+    # amplifier currents (A) and tension-filter outputs (N)
+    "IF", "IE", "SF", "SE",
+    # last sensor readings (for finite-difference rates)
+    "PREV_POT", "PREV_ENCF", "PREV_ENCE",
+    # true tensions at the end of the last step (N), last action
+    "FF", "FE", "AF", "AE",
+    # step counter, random-step reference state, current reference and its rate
+    "STEP", "REF_TARGET", "REF_NEXT", "REF", "REF_RATE",
+)
+S = {name: i for i, name in enumerate(_S_NAMES)}
+N_STATE = len(_S_NAMES)
+S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ = (S[k] for k in ("TMF", "WMF", "TME", "WME", "TJ", "WJ"))
+S_IF, S_IE, S_SF, S_SE = S["IF"], S["IE"], S["SF"], S["SE"]
+S_PREV_POT, S_PREV_ENCF, S_PREV_ENCE = S["PREV_POT"], S["PREV_ENCF"], S["PREV_ENCE"]
+S_FF, S_FE, S_AF, S_AE = S["FF"], S["FE"], S["AF"], S["AE"]
+S_STEP, S_REF_TARGET, S_REF_NEXT = S["STEP"], S["REF_TARGET"], S["REF_NEXT"]
+S_REF, S_REF_RATE = S["REF"], S["REF_RATE"]
+N_MECH = 6
+
+# ---------------------------------------------------------------- observation row
+OBS_NAMES = (
+    "joint_angle_pot", "joint_rate_pot", "motor_angle_flexor", "motor_angle_extensor",
+    "motor_rate_flexor", "motor_rate_extensor", "tension_flexor", "tension_extensor",
+    "reference", "reference_rate", "last_action_flexor", "last_action_extensor",
+)
+O = {name: i for i, name in enumerate(OBS_NAMES)}
+N_OBS = len(OBS_NAMES)
+O_POT, O_POT_RATE, O_ENCF, O_ENCE, O_ENCF_RATE, O_ENCE_RATE = range(6)
+O_FF, O_FE, O_REF, O_REF_RATE, O_AF, O_AE = range(6, 12)
+
+# ---------------------------------------------------------------- aux row (true values)
+AUX_NAMES = (
+    "joint_angle", "reference", "tension_flexor", "tension_extensor", "slack",
+    "track", "fluct", "slack_term", "effort", "reward", "termination",
+    "voltage_flexor", "voltage_extensor",
+)
+A = {name: i for i, name in enumerate(AUX_NAMES)}
+N_AUX = len(AUX_NAMES)
+(A_THETA, A_REF, A_FF, A_FE, A_SLACK, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT, A_REWARD,
+ A_TERM, A_VF, A_VE) = range(N_AUX)
+
+TERM_NONE, TERM_TENSION, TERM_JOINT, TERM_MOTOR, TERM_NONFINITE = 0, 1, 2, 3, 4
+TERMINATION_REASONS = {
+    TERM_NONE: None,
+    TERM_TENSION: "tension_limit",
+    TERM_JOINT: "joint_limit",
+    TERM_MOTOR: "motor_travel_limit",
+    TERM_NONFINITE: "non_finite_state",
+}
+
+
+def _lsb(span: float, bits: int) -> float:
+    """Quantisation step of an A/D channel over ``span``; 0 for an exact channel."""
+    return 0.0 if bits == 0 else span / (2**bits)
+
+
+def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
+    """One float64 parameter row for the kernels (see ``_P_NAMES``)."""
+    m, t, l, s, sim, r, k = cfg.motor, cfg.tendon, cfg.link, cfg.sensors, cfg.sim, cfg.reward, (
+        cfg.task
+    )
+    p = np.zeros(N_PARAMS, dtype=np.float64)
+    p[P_DT], p[P_NSUB] = sim.dt, sim.substeps
+    p[P_AT], p[P_KAMP], p[P_VMAX], p[P_IMAX] = (
+        m.torque_constant, m.amp_gain, m.voltage_max, m.current_max
+    )
+    p[P_TAUA], p[P_KE], p[P_RW], p[P_VBUS] = m.current_lag, m.back_emf, m.resistance, m.bus_voltage
+    p[P_JM], p[P_BM], p[P_FM], p[P_MTRAVEL] = m.inertia, m.damping, m.coulomb, m.travel_limit
+    p[P_KT], p[P_BT], p[P_KFS], p[P_VFS] = (
+        t.stiffness, t.damping, t.path_friction, t.friction_velocity
+    )
+    p[P_DELTA0], p[P_FSAFE] = t.pretension / t.stiffness, t.safe_tension
+    p[P_RA], p[P_RJ] = t.drive_radius, t.joint_radius
+    p[P_JJ], p[P_BJ], p[P_KJ], p[P_LEN] = l.inertia, l.damping, l.stiffness, l.length
+    p[P_JLIM], p[P_FEXT] = l.joint_limit, l.external_force
+    p[P_POT_HALF] = s.pot_span / 2
+    p[P_POT_LSB] = _lsb(s.pot_span, s.pot_bits)
+    p[P_POT_NOISE] = s.pot_noise
+    counts_per_rev = s.encoder_ppr * 4 * m.gear_ratio
+    p[P_ENC_RES] = 0.0 if s.encoder_ppr == 0 else 2 * math.pi / counts_per_rev
+    p[P_TAU_F] = 1.0 / (2 * math.pi * s.tension_cutoff)
+    p[P_F_RANGE] = s.tension_range
+    p[P_F_LSB] = _lsb(2 * s.tension_range, s.tension_bits)
+    p[P_F_NOISE], p[P_VLIM] = s.tension_noise, s.velocity_limit
+    p[P_W_TRACK], p[P_W_FLUCT], p[P_W_SLACK] = r.w_track, r.w_fluct, r.w_slack
+    p[P_SLACK_BAND], p[P_W_EFFORT], p[P_TERM_COST] = r.slack_band, r.w_effort, r.terminal_step_cost
+    p[P_TASK] = TASK_KINDS.index(k.kind)
+    p[P_STEP_SIZE], p[P_STEP_TIME], p[P_AMP], p[P_FREQ] = (
+        k.step_size, k.step_time, k.amplitude, k.frequency
+    )
+    p[P_CF0], p[P_CF1], p[P_CDUR], p[P_TRANGE] = (
+        k.chirp_f0, k.chirp_f1, k.chirp_duration, k.target_range
+    )
+    p[P_HOLD_MIN], p[P_HOLD_MAX] = k.hold_min, k.hold_max
+    p[P_HORIZON] = horizon_steps
+    return p

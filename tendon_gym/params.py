@@ -1,0 +1,315 @@
+"""Every constant of the plant, sensors, simulation, task and reward, in one place.
+
+Each field of each frozen dataclass carries its unit and the source of its default in
+the field metadata; :func:`parameter_table` renders them as the Markdown table shown in
+the README. Construction validates every field: a non-finite value, or a zero/negative
+value where the physics forbids it, raises ``ValueError`` naming the field.
+
+Sources: "paper" = ../shared/paper/tendon-one-link-manipulator.txt; "notes" =
+../shared/paper/MODEL_NOTES.md (starting estimates); "RH-8D" = the model code of the
+Harmonic Drive RH-8D-6006 servo (60 r/min rated output, 6 W, 50:1); "estimate" = a
+physical estimate explained in the source column.
+
+All motor quantities are at the harmonic-drive *output* shaft (reflected through 50:1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+# Constraint tags used by the validator.
+POS = "positive"  # finite and > 0
+NONNEG = "nonneg"  # finite and >= 0
+ANY = "finite"  # finite, any sign
+INT_NONNEG = "int_nonneg"  # integer >= 0
+INT_POS = "int_positive"  # integer >= 1
+
+
+def _f(default: Any, unit: str, source: str, check: str = POS) -> Any:
+    """A dataclass field with unit, source and validation tag in its metadata."""
+    return field(default=default, metadata={"unit": unit, "source": source, "check": check})
+
+
+class _Validated:
+    """Mixin: validate every field on construction (frozen dataclasses)."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            check = f.metadata.get("check")
+            if check is None:
+                continue
+            _check_value(f"{type(self).__name__}.{f.name}", getattr(self, f.name), check)
+
+    def replace(self, **changes: Any) -> Any:
+        """Copy with some fields changed; unknown names raise ``ValueError``."""
+        names = {f.name for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+        unknown = sorted(set(changes) - names)
+        if unknown:
+            raise ValueError(
+                f"{type(self).__name__} has no field(s) {unknown}; known: {sorted(names)}"
+            )
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
+def _check_value(name: str, value: Any, check: str) -> None:
+    if check in (INT_NONNEG, INT_POS):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        if value < (1 if check == INT_POS else 0):
+            raise ValueError(f"{name} must be >= {1 if check == INT_POS else 0}, got {value}")
+        return
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if check == POS and v <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if check == NONNEG and v < 0.0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class MotorParams(_Validated):
+    """DC servo + 50:1 harmonic drive + PWM torque amplifier (one per tendon)."""
+
+    gear_ratio: float = _f(50.0, "-", "paper (harmonic drive 50:1)")
+    torque_constant: float = _f(
+        1.6, "N·m/A", "estimate: 0.045 N·m/A motor × 50 × 0.7 drive efficiency (notes)"
+    )
+    amp_gain: float = _f(0.125, "A/V", "estimate: ±10 V command → ±1.25 A (notes)")
+    voltage_max: float = _f(10.0, "V", "estimate: ±10 V D/A command range (notes)")
+    current_max: float = _f(1.25, "A", "estimate: amplifier peak current = gain × 10 V")
+    current_lag: float = _f(
+        5e-4, "s", "estimate: PWM current loop ≈ 320 Hz bandwidth; 0 = ideal i = K V", NONNEG
+    )
+    back_emf: float = _f(
+        2.25, "V·s/rad", "estimate: 0.045 V·s/rad × 50 (notes); limits current at speed", NONNEG
+    )
+    resistance: float = _f(6.0, "Ω", "estimate: winding resistance of a 6 W, 24 V motor")
+    bus_voltage: float = _f(24.0, "V", "estimate: amplifier supply (notes)")
+    inertia: float = _f(4e-3, "kg·m²", "estimate: 50² × 1.6e-6 rotor + wave generator (notes)")
+    damping: float = _f(0.01, "N·m·s/rad", "estimate (notes): viscous loss of the drive", NONNEG)
+    coulomb: float = _f(0.1, "N·m", "estimate (notes): harmonic-drive Coulomb friction", NONNEG)
+    travel_limit: float = _f(
+        2 * math.pi, "rad", "design: one turn of cable wrap on the drive pulley"
+    )
+
+
+@dataclass(frozen=True)
+class TendonParams(_Validated):
+    """Flexor/extensor cable (SAVA 2032 SN, Ø 0.949 mm) and pulleys."""
+
+    stiffness: float = _f(3.33e4, "N/m", "paper: compliance 0.03 mm/N (Fig 12)")
+    damping: float = _f(40.0, "N·s/m", "estimate: tendon mode ζ ≈ 0.06 (notes)", NONNEG)
+    path_friction: float = _f(
+        0.0, "N", "paper eq (4) K_fs; off by default (ball-bearing relay pulleys)", NONNEG
+    )
+    friction_velocity: float = _f(
+        1e-4, "m/s", "smoothing of sgn() in the path-friction law tanh(δ̇/v)"
+    )
+    pretension: float = _f(20.0, "N", "estimate (notes): tension at θ = 0, motors holding")
+    safe_tension: float = _f(
+        100.0, "N", "estimate: ~500 N break (7x7 steel scaled by d²) / safety factor 5"
+    )
+    drive_radius: float = _f(0.015, "m", "design choice r_a (notes)")
+    joint_radius: float = _f(0.020, "m", "design choice r_j (notes); unequal to r_a on purpose")
+
+
+@dataclass(frozen=True)
+class LinkParams(_Validated):
+    """The driven link, moving in a horizontal plane (eq (10) has no gravity term)."""
+
+    inertia: float = _f(
+        3.1e-3, "kg·m²", "estimate: 0.25 m Al bar 0.135 kg (m l²/3 = 2.8e-3) + pulley"
+    )
+    damping: float = _f(1e-3, "N·m·s/rad", "estimate: ball-bearing joint (notes)", NONNEG)
+    stiffness: float = _f(0.0, "N·m/rad", "paper eq (10) K_j; no spring on the test bed", NONNEG)
+    length: float = _f(0.25, "m", "estimate ℓ (notes)")
+    joint_limit: float = _f(math.pi / 2, "rad", "design: mechanical range ±90°")
+    external_force: float = _f(0.0, "N", "paper eq (10) F_ext at the tip; 0 nominal", ANY)
+
+
+@dataclass(frozen=True)
+class SensorParams(_Validated):
+    """Joint potentiometer, motor encoders and strain-gauge tension sensors."""
+
+    pot_span: float = _f(math.radians(340.0), "rad", "estimate: single-turn pot, 340° span")
+    pot_bits: int = _f(12, "bit", "estimate: 12-bit A/D of a PC-386 board; 0 = exact", INT_NONNEG)
+    pot_noise: float = _f(7e-4, "rad", "estimate: ≈0.5 LSB rms electrical noise", NONNEG)
+    encoder_ppr: int = _f(
+        500, "pulse/rev", "paper: 500 ppr on the motor shaft, ×4 quadrature ×50 gear; 0 = exact",
+        INT_NONNEG,
+    )
+    tension_cutoff: float = _f(100.0, "Hz", "paper: 100 Hz low-pass after the bridge amp")
+    tension_range: float = _f(200.0, "N", "estimate: ±full scale of the A/D channel")
+    tension_bits: int = _f(12, "bit", "estimate: 12-bit A/D; 0 = exact", INT_NONNEG)
+    tension_noise: float = _f(0.1, "N", "estimate: residual noise after the filter", NONNEG)
+    velocity_limit: float = _f(50.0, "rad/s", "design: clip of the finite-difference rates")
+
+    @classmethod
+    def ideal(cls) -> SensorParams:
+        """Noise-free, unquantised sensors (the 100 Hz filter stays)."""
+        return cls(pot_bits=0, pot_noise=0.0, encoder_ppr=0, tension_bits=0, tension_noise=0.0)
+
+
+@dataclass(frozen=True)
+class SimParams(_Validated):
+    """Control period and integrator substeps."""
+
+    dt: float = _f(0.002, "s", "paper: control torque updated at 500 Hz")
+    substeps: int = _f(4, "-", "design: RK4 at 0.5 ms, stable and ~0.002° accurate (notes)",
+                       INT_POS)
+
+
+@dataclass(frozen=True)
+class RewardParams(_Validated):
+    """Weights of the reward r = −(w_track·e² + w_fluct·ΣΔF² + w_slack·Σs + w_effort·Σa²)."""
+
+    w_track: float = _f(10.0, "1/rad²", "design: 5.7° error costs 0.1 a step", NONNEG)
+    w_fluct: float = _f(1e-3, "1/N²", "design: a 10 N jump in one step costs 0.1", NONNEG)
+    w_slack: float = _f(1.0, "-", "design: a fully slack tendon costs 1 a step", NONNEG)
+    slack_band: float = _f(2.0, "N", "design: slack term rises as tension falls below this")
+    w_effort: float = _f(1e-3, "-", "design: full voltage on both motors costs 0.002", NONNEG)
+    terminal_step_cost: float = _f(
+        25.0, "-", "design: on termination, this cost for every remaining step "
+        "(≈ w_track × joint_limit²), so ending early never pays", NONNEG,
+    )
+
+
+TASK_KINDS = ("step", "sine", "random_steps", "chirp")
+
+
+@dataclass(frozen=True)
+class TaskParams(_Validated):
+    """The joint reference. ``kind`` is one of ``step``, ``sine``, ``random_steps``, ``chirp``."""
+
+    kind: str = field(default="random_steps", metadata={"unit": "-", "source": "issue #2"})
+    step_size: float = _f(math.radians(25.0), "rad", "paper: 25° step (Figs 7, 8)", ANY)
+    step_time: float = _f(0.1, "s", "design: time of the step", NONNEG)
+    amplitude: float = _f(math.radians(20.0), "rad", "estimate: sine/chirp amplitude (Figs 10-11)")
+    frequency: float = _f(2.0, "Hz", "paper: 2 Hz sine (Figs 10, 11)")
+    chirp_f0: float = _f(0.1, "Hz", "design: chirp start frequency")
+    chirp_f1: float = _f(4.0, "Hz", "design: chirp end frequency")
+    chirp_duration: float = _f(5.0, "s", "design: sweep time, then the end frequency holds")
+    target_range: float = _f(math.radians(60.0), "rad", "design: random targets in ±this")
+    hold_min: float = _f(0.3, "s", "design: shortest hold of a random target")
+    hold_max: float = _f(1.0, "s", "design: longest hold of a random target")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.kind not in TASK_KINDS:
+            raise ValueError(f"TaskParams.kind must be one of {TASK_KINDS}, got {self.kind!r}")
+        if self.hold_max < self.hold_min:
+            raise ValueError(
+                f"TaskParams.hold_max ({self.hold_max}) must be >= hold_min ({self.hold_min})"
+            )
+        if self.chirp_f1 < self.chirp_f0:
+            raise ValueError("TaskParams.chirp_f1 must be >= chirp_f0")
+
+
+SECTIONS: dict[str, type] = {
+    "motor": MotorParams,
+    "tendon": TendonParams,
+    "link": LinkParams,
+    "sensors": SensorParams,
+    "sim": SimParams,
+    "reward": RewardParams,
+    "task": TaskParams,
+}
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines one TendonArm environment."""
+
+    motor: MotorParams = field(default_factory=MotorParams)
+    tendon: TendonParams = field(default_factory=TendonParams)
+    link: LinkParams = field(default_factory=LinkParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    sim: SimParams = field(default_factory=SimParams)
+    reward: RewardParams = field(default_factory=RewardParams)
+    task: TaskParams = field(default_factory=TaskParams)
+
+    def __post_init__(self) -> None:
+        for name, cls in SECTIONS.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"EnvConfig.{name} must be a {cls.__name__}")
+        if self.task.amplitude > self.link.joint_limit or (
+            self.task.target_range > self.link.joint_limit
+        ) or abs(self.task.step_size) > self.link.joint_limit:
+            raise ValueError("TaskParams: references must stay inside LinkParams.joint_limit")
+        if self.sensors.pot_span / 2 < self.link.joint_limit:
+            raise ValueError("SensorParams.pot_span must cover ±LinkParams.joint_limit")
+        check_stability(self)
+
+    @classmethod
+    def from_overrides(cls, **sections: Any) -> EnvConfig:
+        """Build from per-section overrides: a dataclass instance, a dict of fields, or
+        (for ``task``) a kind name. Unknown sections or fields raise ``ValueError``."""
+        unknown = sorted(set(sections) - set(SECTIONS))
+        if unknown:
+            raise ValueError(f"unknown configuration section(s) {unknown}; known: {list(SECTIONS)}")
+        built: dict[str, Any] = {}
+        for name, value in sections.items():
+            sec_cls = SECTIONS[name]
+            if value is None:
+                continue
+            if isinstance(value, sec_cls):
+                built[name] = value
+            elif name == "task" and isinstance(value, str):
+                built[name] = TaskParams(kind=value)
+            elif isinstance(value, dict):
+                built[name] = sec_cls().replace(**value)
+            else:
+                raise ValueError(
+                    f"{name} must be a {sec_cls.__name__} or a dict of its fields, got {value!r}"
+                )
+        return cls(**built)
+
+
+def check_stability(cfg: EnvConfig) -> None:
+    """Reject parameter sets the fixed-step RK4 cannot integrate stably.
+
+    The stiffest behaviour is the linearised plant with both tendons taut, plus the
+    smoothed path-friction law (an extra damping K_fs / v on each tendon). Every
+    eigenvalue λ of that linearisation must satisfy |λ h| < 2.5 (inside RK4's stability
+    region, |λ h| ≤ 2.78 on the real axis and ≤ 2.83 on the imaginary axis).
+    """
+    from tendon_gym.dynamics import linear_matrices  # local: dynamics imports params
+
+    h = cfg.sim.dt / cfg.sim.substeps
+    a, _ = linear_matrices(cfg, include_path_friction=True)
+    lam = np.linalg.eigvals(a)
+    worst = float(np.max(np.abs(lam))) * h
+    if not worst < 2.5:
+        raise ValueError(
+            "SimParams.substeps too few for these parameters: the stiffest mode has "
+            f"|λ|·h = {worst:.2f} (RK4 needs < 2.5); raise substeps or lower stiffness/"
+            "friction_velocity ratio"
+        )
+
+
+def parameter_table() -> str:
+    """Markdown table of every default with unit and source."""
+    rows = ["| section | field | default | unit | source |", "|---|---|---|---|---|"]
+    for name, cls in SECTIONS.items():
+        inst = cls()
+        for f in dataclasses.fields(cls):
+            val = getattr(inst, f.name)
+            sval = f"{val:.4g}" if isinstance(val, float) else str(val)
+            rows.append(
+                f"| {name} | `{f.name}` | {sval} | {f.metadata.get('unit', '')} "
+                f"| {f.metadata.get('source', '')} |"
+            )
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(parameter_table())

@@ -1,0 +1,43 @@
+"""Reward terms and their weighting.
+
+Unweighted terms of one control step (true quantities, not sensor readings):
+
+    track  = (θ_j − θ_ref)²                                   rad²
+    fluct  = (F_f − F_f,prev)² + (F_e − F_e,prev)²             N² (tension change per step)
+    slack  = Σ_k clip(1 − F_k / slack_band, 0, 1)²             0..2 (1 per fully slack tendon)
+    effort = a_f² + a_e²                                      0..2 (normalised action)
+
+    r = −(w_track·track + w_fluct·fluct + w_slack·slack + w_effort·effort)   ≤ 0
+
+On a terminating step, −terminal_step_cost × (steps left in the episode) is added, so that
+ending an episode early never pays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from tendon_gym.layout import P_SLACK_BAND, P_W_EFFORT, P_W_FLUCT, P_W_SLACK, P_W_TRACK
+
+
+@njit(cache=True)
+def _slack_one(f: float, band: float) -> float:
+    s = 1.0 - f / band
+    if s <= 0.0:
+        return 0.0
+    return 1.0 if s >= 1.0 else s * s
+
+
+@njit(cache=True)
+def reward_terms(theta: float, ref: float, ff: float, fe: float, ff_prev: float,
+                 fe_prev: float, af: float, ae: float, p: np.ndarray):
+    """(track, fluct, slack, effort, reward) for one step."""
+    track = (theta - ref) ** 2
+    fluct = (ff - ff_prev) ** 2 + (fe - fe_prev) ** 2
+    band = p[P_SLACK_BAND]
+    slack = _slack_one(ff, band) + _slack_one(fe, band)
+    effort = af * af + ae * ae
+    reward = -(p[P_W_TRACK] * track + p[P_W_FLUCT] * fluct + p[P_W_SLACK] * slack
+               + p[P_W_EFFORT] * effort)
+    return track, fluct, slack, effort, reward
