@@ -1,0 +1,96 @@
+"""Drawing of the test bed: two motor pulleys, the joint pulley, the link and both
+tendons coloured by tension (blue = slack, red = at the safe limit). Matplotlib's Agg
+canvas, so no window is needed for ``rgb_array``; ``human`` opens a window if possible."""
+
+from __future__ import annotations
+
+import math
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from tendon_gym.layout import A_FE, A_FF, A_REF, S_TJ, S_TME, S_TMF  # noqa: E402
+from tendon_gym.params import EnvConfig  # noqa: E402
+
+SIZE_PX = 400
+
+
+class Renderer:
+    """Keeps one figure and redraws its artists per frame."""
+
+    def __init__(self, cfg: EnvConfig, human: bool = False) -> None:
+        self.cfg = cfg
+        self.human = human
+        self.fig = Figure(figsize=(4, 4), dpi=SIZE_PX / 4)
+        self.canvas = FigureCanvasAgg(self.fig)
+        ax = self.fig.add_axes((0, 0, 1, 1))
+        ax.set_xlim(-0.12, 0.32)
+        ax.set_ylim(-0.22, 0.22)
+        ax.set_aspect("equal")
+        ax.axis("off")
+        self.ax = ax
+        self.rj = 0.04  # drawing radii (m), larger than life for visibility
+        self.ra = 0.03
+        self.motor_x = -0.08
+        self.motor_y = (0.06, -0.06)
+        ax.add_patch(plt.Circle((0, 0), self.rj, fill=False, lw=2, color="0.3"))
+        for y in self.motor_y:
+            ax.add_patch(plt.Circle((self.motor_x, y), self.ra, fill=False, lw=2, color="0.3"))
+        (self.link,) = ax.plot([], [], lw=6, color="0.2", solid_capstyle="round")
+        (self.ref,) = ax.plot([], [], lw=1, ls="--", color="tab:green")
+        (self.flex,) = ax.plot([], [], lw=2.5)
+        (self.ext,) = ax.plot([], [], lw=2.5)
+        self.marks = [ax.plot([], [], "k-", lw=1)[0] for _ in range(2)]
+        self.text = ax.text(-0.11, -0.20, "", fontsize=8, family="monospace")
+        self._window = None
+
+    def draw(self, st: np.ndarray, aux: np.ndarray) -> np.ndarray:
+        """Return an (H, W, 3) uint8 frame of state row ``st``."""
+        th = float(st[S_TJ]) if math.isfinite(st[S_TJ]) else 0.0
+        ln = 0.25
+        self.link.set_data([0, ln * math.cos(th)], [0, ln * math.sin(th)])
+        r = float(aux[A_REF])
+        self.ref.set_data([0, ln * math.cos(r)], [0, ln * math.sin(r)])
+        fsafe = self.cfg.tendon.safe_tension
+        cmap = matplotlib.colormaps["coolwarm"]
+        for line, y, f in ((self.flex, self.rj, aux[A_FF]), (self.ext, -self.rj, aux[A_FE])):
+            ym = self.motor_y[0] if y > 0 else self.motor_y[1]
+            line.set_data([self.motor_x, 0.0], [ym + (self.ra if y > 0 else -self.ra), y])
+            line.set_color(cmap(min(max(float(f) / fsafe, 0.0), 1.0)))
+            line.set_linestyle("-" if f > 0 else ":")
+        for mark, y, ang in ((self.marks[0], self.motor_y[0], st[S_TMF]),
+                             (self.marks[1], self.motor_y[1], -st[S_TME])):
+            a = float(ang) if math.isfinite(ang) else 0.0
+            mark.set_data([self.motor_x, self.motor_x + self.ra * math.cos(a)],
+                          [y, y + self.ra * math.sin(a)])
+        self.text.set_text(
+            f"θ={math.degrees(th):6.1f}°  ref={math.degrees(r):6.1f}°\n"
+            f"F_f={aux[A_FF]:6.1f} N  F_e={aux[A_FE]:6.1f} N"
+        )
+        self.canvas.draw()
+        frame = np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+        if self.human:
+            self._show(frame)
+        return frame
+
+    def _show(self, frame: np.ndarray) -> None:
+        try:
+            if self._window is None:
+                self._window = plt.figure("TendonArm")
+                self._img = self._window.gca().imshow(frame)
+                self._window.gca().axis("off")
+            else:
+                self._img.set_data(frame)
+            plt.pause(0.001)
+        except Exception:  # pragma: no cover - no display available
+            self.human = False
+
+    def close(self) -> None:
+        if self._window is not None:
+            plt.close(self._window)
+            self._window = None

@@ -1,0 +1,202 @@
+"""``TendonArmVectorEnv``: a native batched Gymnasium ``VectorEnv`` over the same kernel.
+
+``gym.make_vec("TendonArm-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+returns one of these. Every env is a row of the same arrays the single env uses, stepped
+by the same compiled :func:`tendon_gym.kernel.step_batch`, so env ``i`` seeded with
+``seed + i`` reproduces a single ``TendonArmEnv`` reset with ``seed + i`` bit for bit.
+
+Autoreset follows Gymnasium 1.x ``AutoresetMode.NEXT_STEP`` (the default): the step after
+an env terminates or truncates resets it and returns its first observation with reward 0
+and both flags False (the action for that env is ignored). ``SAME_STEP`` is also
+supported: a done env is reset in the same call, its last observation in
+``info["final_obs"]`` / ``info["final_info"]`` (what SB3's adapter needs).
+
+Each env may have its own plant: pass ``configs=[EnvConfig, ...]`` (one per env).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
+from tendon_gym.kernel import reset_rows, step_batch
+from tendon_gym.layout import (
+    A_FE,
+    A_FF,
+    A_REF,
+    A_REWARD,
+    A_SLACK,
+    A_TERM,
+    A_THETA,
+    A_VE,
+    A_VF,
+    N_AUX,
+    N_OBS,
+    N_STATE,
+    S_STEP,
+    TERM_NONE,
+    pack_params,
+)
+from tendon_gym.params import EnvConfig
+from tendon_gym.rng import seed_from
+
+
+class TendonArmVectorEnv(VectorEnv):
+    """N TendonArm envs stepped together by one compiled kernel call.
+
+    Same observation, action, reward, termination and ``info`` meaning as
+    :class:`~tendon_gym.env.TendonArmEnv`, per env; ``info`` values are arrays of length N.
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        configs: list[EnvConfig] | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if render_mode is not None:
+            raise ValueError("TendonArmVectorEnv does not render; use the single env")
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
+        # One template env validates the kwargs exactly as gym.make would.
+        template = TendonArmEnv(**env_kwargs)
+        if configs is None:
+            configs = [template.config] * num_envs
+        if len(configs) != num_envs or not all(isinstance(c, EnvConfig) for c in configs):
+            raise ValueError("configs must be a list of num_envs EnvConfig")
+        if max_episode_steps is None:
+            max_episode_steps = env_kwargs.get("horizon") or DEFAULT_HORIZON[
+                template.config.task.kind]
+        self.max_episode_steps = int(max_episode_steps)
+        self.horizon = template.horizon
+        self.num_envs = int(num_envs)
+        self.configs = list(configs)
+        self.render_mode = None
+        self.dt = template.dt
+
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        lows, highs = zip(*(observation_bounds(c) for c in self.configs), strict=True)
+        low, high = np.min(lows, axis=0), np.max(highs, axis=0)
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+
+        n = self.num_envs
+        cache: dict[int, np.ndarray] = {}
+        rows = []
+        for c in self.configs:
+            if id(c) not in cache:
+                cache[id(c)] = pack_params(c, self.horizon)
+            rows.append(cache[id(c)])
+        self._params = np.ascontiguousarray(np.stack(rows))
+        self._state = np.zeros((n, N_STATE), dtype=np.float64)
+        self._rng = np.zeros(n, dtype=np.uint64)
+        self._obs = np.zeros((n, N_OBS), dtype=np.float32)
+        self._aux = np.zeros((n, N_AUX), dtype=np.float64)
+        self._action = np.zeros((n, 2), dtype=np.float64)
+        self._np_randoms: list[np.random.Generator] = [
+            seeding.np_random(None)[0] for _ in range(n)
+        ]
+        self._done = np.zeros(n, dtype=bool)
+        self._all = np.arange(n, dtype=np.int64)
+        self._mask = np.ones(n, dtype=bool)
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed list must have {n} entries, got {len(seeds)}")
+        if seed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self._np_randoms[i] = seeding.np_random(s)[0]
+        mask = None if options is None else options.get("reset_mask")
+        rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        self._reset_rows(rows)
+        self._done[rows] = False
+        return self._obs.copy(), self._info(terminated=np.zeros(n, dtype=bool))
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 2):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError("actions must be finite (got NaN or inf)")
+        np.copyto(self._action, a)
+        prev_done = self._done
+        step_batch(self._state, self._rng, self._action, self._params, self._obs, self._aux)
+        reward = self._aux[:, A_REWARD].copy()
+        terminated = self._aux[:, A_TERM] != TERM_NONE
+        truncated = (self._state[:, S_STEP] >= self.max_episode_steps) & ~terminated
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            if prev_done.any():
+                rows = np.flatnonzero(prev_done)
+                self._reset_rows(rows)
+                reward[rows] = 0.0
+                terminated[rows] = False
+                truncated[rows] = False
+            self._done = terminated | truncated
+            return self._obs.copy(), reward, terminated, truncated, self._info(terminated)
+        # SAME_STEP: reset done envs now, keep their final observation and info.
+        done = terminated | truncated
+        info = self._info(terminated)
+        if done.any():
+            rows = np.flatnonzero(done)
+            info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
+            info["final_info"] = {k: v.copy() for k, v in info.items() if k != "final_obs"}
+            for r in rows:
+                info["final_obs"][r] = self._obs[r].copy()
+            info["_final_obs"] = done.copy()
+            info["_final_info"] = done.copy()
+            self._reset_rows(rows)
+        return self._obs.copy(), reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ helpers
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        seeds = np.array([seed_from(self._np_randoms[r]) for r in rows], dtype=np.uint64)
+        reset_rows(self._state, self._rng, self._params, seeds, rows.astype(np.int64),
+                   self._obs, self._aux)
+
+    def _info(self, terminated: np.ndarray) -> dict[str, Any]:
+        aux = self._aux
+        m = self._mask
+        info: dict[str, Any] = {
+            "joint_angle": aux[:, A_THETA].copy(), "_joint_angle": m,
+            "reference": aux[:, A_REF].copy(), "_reference": m,
+            "tension_flexor": aux[:, A_FF].copy(), "_tension_flexor": m,
+            "tension_extensor": aux[:, A_FE].copy(), "_tension_extensor": m,
+            "slack": aux[:, A_SLACK] > 0.5, "_slack": m,
+            "voltage_flexor": aux[:, A_VF].copy(), "_voltage_flexor": m,
+            "voltage_extensor": aux[:, A_VE].copy(), "_voltage_extensor": m,
+            "termination_code": aux[:, A_TERM].astype(np.int8), "_termination_code": m,
+        }
+        return info
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the simulator state rows (num_envs, N_STATE)."""
+        return self._state.copy()
