@@ -282,3 +282,15 @@ def mechanical_energy(x: np.ndarray, cfg) -> np.ndarray:
     kin = 0.5 * m.inertia * (x[..., 1] ** 2 + x[..., 3] ** 2) + 0.5 * l.inertia * x[..., 5] ** 2
     pot = 0.5 * t.stiffness * (np.maximum(df, 0.0) ** 2 + np.maximum(de, 0.0) ** 2)
     return kin + pot + 0.5 * l.stiffness * x[..., 4] ** 2
+
+
+def colocated_joint_estimate(theta_mf, theta_me, f_f, f_e, cfg):
+    """Corrected eq (11): θ̂_j = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / (2 r_j)  (rad).
+
+    Exact for a static state with both tendons taut (solve each stretch equation for θ_j
+    and average; the pretension offsets cancel). Works on scalars or arrays.
+    """
+    t = cfg.tendon
+    return (t.drive_radius * (theta_mf - theta_me) - (f_f - f_e) / t.stiffness) / (
+        2.0 * t.joint_radius
+    )

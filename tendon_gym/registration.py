@@ -25,5 +25,5 @@ def register_envs() -> None:
             entry_point="tendon_gym.env:TendonArmEnv",
             vector_entry_point="tendon_gym.vector:TendonArmVectorEnv",
             max_episode_steps=DEFAULT_HORIZON[task],
-            kwargs={"task": task, "horizon": DEFAULT_HORIZON[task]},
+            kwargs={"task": task},
         )

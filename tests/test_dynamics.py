@@ -1,0 +1,274 @@
+"""The plant against independent references: scipy, equilibria, energy, linearisation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from tendon_gym.dynamics import (
+    advance_batch,
+    colocated_joint_estimate,
+    linear_matrices,
+    mech_derivative,
+    mechanical_energy,
+)
+from tendon_gym.layout import (
+    N_STATE,
+    S_IE,
+    S_IF,
+    S_TJ,
+    S_TME,
+    S_TMF,
+    S_WJ,
+    S_WME,
+    S_WMF,
+    pack_params,
+)
+from tendon_gym.params import EnvConfig, SensorParams
+
+from .conftest import hold, make_env
+
+MECH = [S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ]
+
+
+def _reference_rhs(cfg: EnvConfig, icf: float, ice: float):
+    """The corrected equations of MODEL_NOTES.md written out again, without friction,
+    for scipy. State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
+    m, t, lk = cfg.motor, cfg.tendon, cfg.link
+    d0 = t.pretension / t.stiffness
+
+    def tension(d, dd):
+        return max(0.0, t.stiffness * d + t.damping * dd) if d > 0 else 0.0
+
+    def current(i, w):
+        hi = (m.bus_voltage - m.back_emf * w) / m.resistance
+        lo = (-m.bus_voltage - m.back_emf * w) / m.resistance
+        return min(max(i, lo), hi)
+
+    def rhs(_t, y):
+        tmf, wmf, tme, wme, tj, wj, i_f, i_e = y
+        if m.current_lag == 0.0:
+            i_f, i_e = icf, ice
+        ff = tension(t.drive_radius * tmf - t.joint_radius * tj + d0,
+                     t.drive_radius * wmf - t.joint_radius * wj)
+        fe = tension(t.drive_radius * tme + t.joint_radius * tj + d0,
+                     t.drive_radius * wme + t.joint_radius * wj)
+        dwmf = (m.torque_constant * current(i_f, wmf) - m.damping * wmf
+                - t.drive_radius * ff) / m.inertia
+        dwme = (m.torque_constant * current(i_e, wme) - m.damping * wme
+                - t.drive_radius * fe) / m.inertia
+        dwj = (t.joint_radius * (ff - fe) - lk.damping * wj - lk.stiffness * tj
+               - lk.length * lk.external_force) / lk.inertia
+        tau = m.current_lag
+        if tau == 0.0:
+            return [wmf, dwmf, wme, dwme, wj, dwj, 0.0, 0.0]
+        return [wmf, dwmf, wme, dwme, wj, dwj, (icf - i_f) / tau, (ice - i_e) / tau]
+
+    return rhs
+
+
+# With the ideal amplifier the RK4 error is far below 1e-9; the 0.5 ms current lag is a
+# forcing as fast as the 0.5 ms substep, which RK4 resolves to ~1e-5 rad/s per period.
+@pytest.mark.parametrize(("lag", "tol"), [(0.0, 1e-9), (5e-4, 3e-5)])
+def test_matches_solve_ivp_without_friction_or_slack(lag, tol):
+    env = make_env(task="step", motor={"coulomb": 0.0, "current_lag": lag},
+                   sensors=SensorParams.ideal())
+    cfg = env.config
+    env.reset(seed=0)
+    y = np.concatenate([env.state[MECH], env.state[[S_IF, S_IE]]])
+    h = hold(env)
+    worst = 0.0
+    for k in range(300):
+        a = np.array([h + 0.1 + 0.1 * math.sin(2 * math.pi * 3 * k * env.dt),
+                      h + 0.1 - 0.1 * math.sin(2 * math.pi * 3 * k * env.dt)])
+        _, _, term, _, info = env.step(a)
+        assert not term
+        assert min(info["tension_flexor"], info["tension_extensor"]) > 1.0  # stays taut
+        i_cmd = cfg.motor.amp_gain * cfg.motor.voltage_max * a
+        sol = solve_ivp(_reference_rhs(cfg, *i_cmd), (0.0, env.dt), y, method="DOP853",
+                        rtol=1e-11, atol=1e-13)
+        y = sol.y[:, -1]
+        worst = max(worst, float(np.max(np.abs(env.state[MECH] - y[:6]))))
+        y[:6] = env.state[MECH]  # compare one period at a time, from the same state
+    assert worst < tol, worst
+
+
+def test_rest_at_zero_with_equal_tensions_under_holding_torque():
+    env = make_env(task="step", sensors=SensorParams.ideal())
+    env.reset(seed=0)
+    a = np.full(2, hold(env))
+    for _ in range(1000):
+        _, _, _, _, info = env.step(a)
+    assert abs(info["joint_angle"]) < 1e-12
+    assert info["tension_flexor"] == pytest.approx(env.config.tendon.pretension, abs=1e-9)
+    assert info["tension_flexor"] == pytest.approx(info["tension_extensor"], abs=1e-9)
+
+
+@pytest.mark.parametrize("substeps", [2, 4, 8])
+def test_motor_sticks_exactly_below_coulomb_and_slips_above(substeps):
+    env = make_env(task="step", sim={"substeps": substeps}, sensors=SensorParams.ideal())
+    m, t = env.config.motor, env.config.tendon
+    per_action = m.amp_gain * m.voltage_max * m.torque_constant  # N·m per unit action
+    hold_a = hold(env)
+    below = hold_a + 0.9 * m.coulomb / per_action  # net torque 0.9 K_fm: must stick
+    env.reset(seed=0)
+    for _ in range(200):
+        env.step(np.array([below, hold_a]))
+    s = env.state
+    assert s[S_TMF] == 0.0 and s[S_WMF] == 0.0 and s[S_TJ] == 0.0
+    above = hold_a + 1.5 * m.coulomb / per_action
+    env.reset(seed=0)
+    for _ in range(50):
+        env.step(np.array([above, hold_a]))
+    assert env.state[S_TMF] > 1e-4
+    assert t.pretension > 0
+
+
+def test_sliding_motor_comes_to_rest_without_chattering():
+    env = make_env(task="step", sensors=SensorParams.ideal())
+    env.reset(seed=0)
+    h = hold(env)
+    for _ in range(40):  # set the motors and joint moving
+        env.step(np.array([h + 0.2, h - 0.05]))
+    speeds = []
+    for _ in range(1500):  # back to holding: friction must bring everything to rest
+        env.step(np.array([h, h]))
+        speeds.append(env.state[S_WMF])
+    speeds = np.array(speeds)
+    first_zero = int(np.argmax(speeds == 0.0))
+    assert speeds[first_zero] == 0.0, "motor never stuck"
+    tail = speeds[first_zero:]
+    # once stuck, any later motion is the slow joint transient re-loading it, never a
+    # sign-flipping chatter at the substep rate
+    assert np.count_nonzero(np.diff(np.sign(tail)) != 0) <= 4
+    assert np.all(speeds[-200:] == 0.0)
+
+
+def test_slack_tendon_carries_exactly_zero_tension():
+    env = make_env(task="step", sensors=SensorParams.ideal())
+    env.reset(seed=0)
+    h = hold(env)
+    saw_slack = False
+    for _ in range(200):
+        _, _, term, _, info = env.step(np.array([h + 0.05, -0.3]))
+        if info["slack"]:
+            saw_slack = True
+            assert info["tension_extensor"] == 0.0
+            assert info["tension_flexor"] >= 0.0
+        if term:
+            break
+    assert saw_slack
+
+
+def _holding_current(cfg: EnvConfig) -> float:
+    return cfg.tendon.drive_radius * cfg.tendon.pretension / cfg.motor.torque_constant
+
+
+def _free_run(cfg: EnvConfig, x0: np.ndarray, steps: int, current: float = 0.0) -> np.ndarray:
+    """Mechanical states of ``steps`` periods from ``x0`` with constant motor currents."""
+    p = pack_params(cfg, 1000)[None, :]
+    st = np.zeros((1, N_STATE))
+    st[0, MECH] = x0
+    st[0, [S_IF, S_IE]] = current
+    icmd = np.full((1, 2), current)
+    xs = [st[0, MECH].copy()]
+    for _ in range(steps):
+        advance_batch(st, icmd, p)
+        xs.append(st[0, MECH].copy())
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("kick", [0.5, 30.0])  # small: taut; large: tendons go slack
+def test_energy_never_increases_without_input(kick):
+    cfg = EnvConfig()
+    x0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, kick])
+    xs = _free_run(cfg, x0, 1500)
+    e = mechanical_energy(xs, cfg)
+    assert np.all(np.diff(e) <= 1e-12 * e[0])
+    assert e[-1] < e[0]
+
+
+def test_energy_conserved_without_dissipation():
+    cfg = EnvConfig.from_overrides(
+        motor={"damping": 0.0, "coulomb": 0.0, "current_lag": 0.0},
+        tendon={"damping": 0.0}, link={"damping": 0.0})
+    x0 = np.array([1e-4, 0.0, -5e-5, 0.0, 0.0, 0.05])  # small enough to stay taut
+    i0 = _holding_current(cfg)
+    xs = _free_run(cfg, x0, 1000, i0)
+    # the constant holding torques act as a potential −A_t i (θ_mf + θ_me)
+    e = mechanical_energy(xs, cfg) - cfg.motor.torque_constant * i0 * (xs[:, 0] + xs[:, 2])
+    kinetic = 0.5 * cfg.link.inertia * xs[:, 5] ** 2
+    assert np.ptp(kinetic) > 0.5 * kinetic.max()  # energy really sloshes between elements
+    assert np.max(np.abs(e - e[0])) < 1e-6 * kinetic.max()
+
+
+def test_linearisation_matches_finite_differences_of_the_model():
+    cfg = EnvConfig.from_overrides(motor={"coulomb": 0.0})
+    p = pack_params(cfg, 1000)
+    a, b = linear_matrices(cfg)
+    x0 = np.zeros(6)
+    i0 = np.full(2, _holding_current(cfg))
+    f0 = mech_derivative(x0, i0, p)
+    assert np.allclose(f0, 0.0, atol=1e-12)
+    eps = 1e-7
+    for k in range(6):
+        dx = np.zeros(6)
+        dx[k] = eps
+        col = (mech_derivative(x0 + dx, i0, p) - mech_derivative(x0 - dx, i0, p)) / (2 * eps)
+        assert np.allclose(col, a[:, k], rtol=1e-6, atol=1e-6 * np.abs(a).max())
+    for k in range(2):
+        di = np.zeros(2)
+        di[k] = 1e-4
+        col = (mech_derivative(x0, i0 + di, p) - mech_derivative(x0, i0 - di, p)) / 2e-4
+        assert np.allclose(col, b[:, k], rtol=1e-6, atol=1e-9)
+
+
+def test_small_signal_resonances_match_the_linearised_model():
+    cfg = EnvConfig.from_overrides(motor={"coulomb": 0.0, "current_lag": 0.0})
+    a, _ = linear_matrices(cfg)
+    lam, vec = np.linalg.eig(a)
+    osc = [k for k in range(6) if lam[k].imag > 0]
+    assert len(osc) == 2
+    dt = cfg.sim.dt
+    for k in osc:
+        x0 = 1e-5 * np.real(vec[:, k]) / np.max(np.abs(vec[:, k]))
+        xs = _free_run(cfg, x0, 500, _holding_current(cfg))
+        # project on the mode's dominant coordinate and count zero crossings
+        j = int(np.argmax(np.abs(vec[:, k])))
+        sig = xs[:, j]
+        crossings = np.flatnonzero(np.diff(np.sign(sig)) != 0)
+        period = 2 * np.mean(np.diff(crossings)) * dt
+        f_sim = 1.0 / period
+        f_lin = lam[k].imag / (2 * math.pi)
+        assert f_sim == pytest.approx(f_lin, rel=0.01)
+
+
+def test_corrected_eq11_estimate_equals_joint_angle_at_rest():
+    # a joint spring gives a unique rest angle for unequal motor torques
+    env = make_env(task="step", link={"stiffness": 1.0}, sensors=SensorParams.ideal())
+    env.reset(seed=0)
+    h = hold(env)
+    for _ in range(2500):
+        _, _, _, _, info = env.step(np.array([h + 0.12, h - 0.03]))
+    s = env.state
+    assert abs(s[S_WJ]) < 1e-9 and abs(s[S_TJ]) > 0.01
+    est = colocated_joint_estimate(s[S_TMF], s[S_TME], info["tension_flexor"],
+                                   info["tension_extensor"], env.config)
+    assert est == pytest.approx(s[S_TJ], abs=1e-9)
+    # the paper's printed eq (11), ½ K_t (θ_f − θ_e), is off by orders of magnitude
+    printed = 0.5 * env.config.tendon.stiffness * (s[S_TMF] - s[S_TME])
+    assert abs(printed - s[S_TJ]) > 10 * abs(s[S_TJ])
+
+
+def test_current_lag_follows_its_exponential():
+    env = make_env(task="step", sensors=SensorParams.ideal())
+    env.reset(seed=0)
+    m = env.config.motor
+    i0 = env.state[S_IF]
+    env.step(np.array([0.5, hold(env)]))
+    icmd = m.amp_gain * m.voltage_max * 0.5
+    expect = icmd + (i0 - icmd) * math.exp(-env.dt / m.current_lag)
+    assert env.state[S_IF] == pytest.approx(expect, rel=1e-12)

@@ -1,0 +1,78 @@
+"""Parameter dataclasses: documentation, validation, stability guard."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from tendon_gym.params import (
+    SECTIONS,
+    EnvConfig,
+    LinkParams,
+    MotorParams,
+    SimParams,
+    TaskParams,
+    TendonParams,
+    parameter_table,
+)
+
+
+@pytest.mark.parametrize("cls", list(SECTIONS.values()))
+def test_every_default_has_a_unit_and_a_source(cls):
+    for f in dataclasses.fields(cls):
+        assert f.metadata.get("unit"), f"{cls.__name__}.{f.name} has no unit"
+        assert f.metadata.get("source"), f"{cls.__name__}.{f.name} has no source"
+        assert f"`{f.name}`" in parameter_table()
+
+
+@pytest.mark.parametrize(
+    ("cls", "field", "value"),
+    [
+        (MotorParams, "inertia", 0.0),
+        (MotorParams, "inertia", -4e-3),
+        (MotorParams, "coulomb", -0.1),
+        (MotorParams, "torque_constant", math.inf),
+        (TendonParams, "stiffness", math.nan),
+        (TendonParams, "drive_radius", 0.0),
+        (LinkParams, "inertia", -1.0),
+        (SimParams, "substeps", 0),
+        (SimParams, "substeps", 2.5),
+        (TaskParams, "frequency", -2.0),
+        (TendonParams, "pretension", "twenty"),
+    ],
+)
+def test_invalid_values_raise_naming_the_field(cls, field, value):
+    with pytest.raises(ValueError, match=rf"{cls.__name__}\.{field}"):
+        cls(**{field: value})
+
+
+def test_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        MotorParams().inertia = 1.0  # type: ignore[misc]
+
+
+def test_min_above_max_raises():
+    with pytest.raises(ValueError, match="hold_max"):
+        TaskParams(hold_min=1.0, hold_max=0.5)
+
+
+def test_reference_outside_joint_range_raises():
+    with pytest.raises(ValueError, match="joint_limit"):
+        EnvConfig(task=TaskParams(amplitude=2.0))
+
+
+def test_too_few_substeps_for_a_stiff_tendon_raises():
+    EnvConfig.from_overrides(tendon={"stiffness": 3.3e5})  # 10x stiffer: still fine at 4
+    with pytest.raises(ValueError, match="substeps"):
+        EnvConfig.from_overrides(tendon={"stiffness": 3.3e7}, sim={"substeps": 1})
+    with pytest.raises(ValueError, match="substeps"):
+        EnvConfig.from_overrides(tendon={"path_friction": 50.0, "friction_velocity": 1e-5})
+
+
+def test_unknown_section_or_field_raises():
+    with pytest.raises(ValueError, match="gearbox"):
+        EnvConfig.from_overrides(gearbox={})
+    with pytest.raises(ValueError, match="stifness"):
+        EnvConfig.from_overrides(tendon={"stifness": 1.0})

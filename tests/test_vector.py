@@ -1,0 +1,67 @@
+"""The native vector env against single envs."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from tendon_gym.vector import TendonArmVectorEnv
+
+
+def test_make_vec_returns_the_native_vector_env():
+    venv = gym.make_vec("TendonArm-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(venv, VectorEnv) and isinstance(venv.unwrapped, TendonArmVectorEnv)
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (3, 12) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs)
+    assert info["joint_angle"].shape == (3,)
+
+
+@pytest.mark.parametrize("task", ["random_steps", "chirp"])
+def test_matches_single_envs_bit_for_bit_with_next_step_autoreset(task, rng):
+    n, steps, horizon = 4, 700, 250
+    venv = TendonArmVectorEnv(num_envs=n, max_episode_steps=horizon, task=task)
+    singles = [gym.make("TendonArm-v0", task=task, max_episode_steps=horizon) for _ in range(n)]
+    vobs, _ = venv.reset(seed=11)
+    sobs = np.array([e.reset(seed=11 + i)[0] for i, e in enumerate(singles)])
+    assert np.array_equal(vobs, sobs)
+    done = np.zeros(n, dtype=bool)
+    actions = rng.uniform(-1, 1, size=(steps, n, 2))
+    actions[:, 0] = 1.0  # env 0 terminates early (tension limit)
+    n_done = 0
+    for a in actions:
+        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
+        for i, e in enumerate(singles):
+            if done[i]:
+                o, _ = e.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, _ = e.step(a[i])
+            assert np.array_equal(o, vobs[i])
+            assert r == vrew[i] and te == vterm[i] and tr == vtrunc[i]
+            done[i] = te or tr
+            n_done += done[i]
+    assert n_done > n  # autoreset was exercised
+
+
+def test_same_step_autoreset_reports_final_obs():
+    venv = TendonArmVectorEnv(num_envs=2, max_episode_steps=5,
+                              autoreset_mode=AutoresetMode.SAME_STEP, task="step")
+    venv.reset(seed=0)
+    for _ in range(4):
+        _, _, _, trunc, info = venv.step(np.zeros((2, 2)))
+        assert not trunc.any()
+    obs, _, _, trunc, info = venv.step(np.zeros((2, 2)))
+    assert trunc.all() and info["_final_obs"].all()
+    assert not np.array_equal(info["final_obs"][0], obs[0])
+
+
+def test_bad_actions_raise():
+    venv = TendonArmVectorEnv(num_envs=2)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros(2))
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
