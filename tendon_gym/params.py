@@ -112,7 +112,7 @@ class TendonParams(_Validated):
         0.0, "N", "paper eq (4) K_fs; off by default (ball-bearing relay pulleys)", NONNEG
     )
     friction_velocity: float = _f(
-        1e-4, "m/s", "smoothing of sgn() in the path-friction law tanh(δ̇/v)"
+        1e-3, "m/s", "smoothing of sgn() in the path-friction law tanh(δ̇/v); 1 mm/s"
     )
     pretension: float = _f(20.0, "N", "estimate (notes): tension at θ = 0, motors holding")
     safe_tension: float = _f(
