@@ -1,0 +1,119 @@
+"""Policies by name or path, shared by ``train.py`` and ``evaluate.py``.
+
+A policy spec is one of ``baseline-colocated``, ``baseline-noncolocated``, ``zero``,
+``random``, or a path to a trained model: its run folder (``model.zip`` there, or
+``best_model.zip`` with ``--best``) or a ``.zip`` inside one. The run folder's
+``run.json`` says the algorithm, and whether the model is a residual on the baseline;
+``vecnormalize.pkl`` next to the model supplies the observation normalisation.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.baseline import BaselineController
+from agents.rollout import ConstantPolicy, RandomPolicy
+
+NAMED = ("baseline-colocated", "baseline-noncolocated", "zero", "random")
+
+
+class SB3Policy:
+    """An SB3 model plus its frozen VecNormalize observation statistics."""
+
+    def __init__(self, model: Any, obs_norm: Any = None) -> None:
+        self.model = model
+        self.obs_norm = obs_norm
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        if self.obs_norm is None:
+            return obs
+        rms, clip, eps = self.obs_norm
+        return np.clip((obs - rms.mean) / np.sqrt(rms.var + eps), -clip, clip).astype(
+            np.float32)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        action, _ = self.model.predict(self.normalize(np.asarray(observation)),
+                                       deterministic=deterministic)
+        return action, None
+
+
+def _algo_class(name: str) -> Any:
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if name not in classes:
+        raise ValueError(f"unknown algorithm {name!r}; known: {sorted(classes)}")
+    return classes[name]
+
+
+def find_model(path: Path, best: bool = False) -> tuple[Path, Path]:
+    """(model zip, run folder) for a run folder or a zip path."""
+    path = Path(path)
+    if path.is_dir():
+        zip_path = path / ("best_model.zip" if best else "model.zip")
+        if not zip_path.exists():
+            ckpt = path / "checkpoints" / "latest.zip"
+            zip_path = ckpt if ckpt.exists() else zip_path
+        run_dir = path
+    else:
+        zip_path = path
+        run_dir = path.parent if (path.parent / "run.json").exists() else path.parent.parent
+    if not zip_path.exists():
+        raise FileNotFoundError(f"no model at {zip_path}")
+    return zip_path, run_dir
+
+
+def load_obs_norm(run_dir: Path, zip_path: Path) -> Any:
+    """(obs_rms, clip_obs, epsilon) from the VecNormalize pickle next to the model."""
+    for cand in (zip_path.with_name(zip_path.stem + "_vecnormalize.pkl"),
+                 run_dir / "vecnormalize.pkl"):
+        if cand.exists():
+            with open(cand, "rb") as fh:
+                vn = pickle.load(fh)
+            return (vn.obs_rms, vn.clip_obs, vn.epsilon) if vn.norm_obs else None
+    return None
+
+
+def load_trained(path: Path, env: Any, best: bool = False) -> Any:
+    """A trained model (residual models wrapped with their baseline) as a policy."""
+    zip_path, run_dir = find_model(path, best)
+    meta = json.loads((run_dir / "run.json").read_text()) if (run_dir / "run.json").exists() \
+        else {}
+    algo = meta.get("algo")
+    if algo is None:  # no metadata: try both
+        for name in ("ppo", "sac"):
+            try:
+                model = _algo_class(name).load(zip_path, device="cpu")
+                break
+            except Exception:  # noqa: BLE001 - a wrong class fails in many ways
+                continue
+        else:
+            raise ValueError(f"{zip_path} is neither a PPO nor a SAC model")
+    else:
+        model = _algo_class(algo).load(zip_path, device="cpu")
+    policy: Any = SB3Policy(model, load_obs_norm(run_dir, zip_path))
+    if meta.get("residual"):
+        from agents.residual import ResidualPolicy
+
+        policy = ResidualPolicy(policy, BaselineController(env, sensing=meta["sensing"]),
+                                meta["residual_scale"])
+    return policy
+
+
+def load_policy(spec: str, env: Any, seed: int = 0, best: bool = False) -> Any:
+    """A policy with ``predict`` for ``spec`` (a name in NAMED or a model path)."""
+    if spec == "baseline-colocated":
+        return BaselineController(env, sensing="colocated")
+    if spec == "baseline-noncolocated":
+        return BaselineController(env, sensing="noncolocated")
+    if spec == "zero":
+        return ConstantPolicy(np.zeros(2, dtype=np.float32))
+    if spec == "random":
+        return RandomPolicy(seed)
+    return load_trained(Path(spec), env, best=best)

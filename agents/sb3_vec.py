@@ -1,0 +1,86 @@
+"""SB3 ``VecEnv`` adapter over the native :class:`~tendon_gym.vector.TendonArmVectorEnv`.
+
+SB3 resets a finished env inside the same ``step`` and puts its last observation in
+``infos[i]["terminal_observation"]`` (with ``"TimeLimit.truncated"``); that is Gymnasium's
+``AutoresetMode.SAME_STEP``, which the native vector env implements. All envs still step
+in one compiled kernel call; only finished envs get an info entry beyond ``{}``.
+Seeding: ``venv.seed(s)`` then ``reset()`` gives env ``i`` the seed ``s + i``, the same as
+SB3's ``DummyVecEnv`` of single envs, and the same trajectories.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+
+from tendon_gym.vector import TendonArmVectorEnv
+
+
+class TendonArmSB3VecEnv(VecEnv):
+    """``num_envs`` TendonArm envs as one SB3 VecEnv. ``env_kwargs`` as for ``gym.make``."""
+
+    def __init__(self, num_envs: int, max_episode_steps: int | None = None,
+                 **env_kwargs: Any) -> None:
+        self.venv = TendonArmVectorEnv(num_envs=num_envs, max_episode_steps=max_episode_steps,
+                                       autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+        self.render_mode = None
+        super().__init__(num_envs, self.venv.single_observation_space,
+                         self.venv.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> np.ndarray:
+        seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
+        obs, _ = self.venv.reset(seed=seeds)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        assert self._actions is not None, "step_async first"
+        obs, rew, term, trunc, info = self.venv.step(self._actions)
+        dones = term | trunc
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if dones.any():
+            final_obs = info["final_obs"]
+            for i in np.flatnonzero(dones):
+                infos[i] = {"terminal_observation": final_obs[i],
+                            "TimeLimit.truncated": bool(trunc[i] and not term[i])}
+                code = int(info["final_info"]["termination_code"][i])
+                if code:
+                    infos[i]["termination_code"] = code
+        return obs, rew.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        idx = list(self._get_indices(indices))
+        if attr_name == "config":
+            return [self.venv.configs[i] for i in idx]
+        if attr_name == "render_mode":
+            return [None for _ in idx]
+        value = getattr(self.venv, attr_name)
+        return [value for _ in idx]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> list[Any]:
+        raise NotImplementedError("TendonArmSB3VecEnv has no per-env methods")
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper],
+                       indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]

@@ -1,0 +1,81 @@
+#!/usr/bin/env python
+"""Compare policies against the paper's controller, or reproduce the paper's figures.
+
+    python evaluate.py --policy runs/ppo --policy baseline-colocated --out runs/eval
+    python evaluate.py --policy baseline-colocated --policy zero --task step --episodes 3
+    python evaluate.py reproduce-paper --out runs/paper
+
+A policy is a trained run folder or model .zip, or one of baseline-colocated,
+baseline-noncolocated, zero, random. Every policy runs on the same seeds and references.
+Writes results.json, results.csv, results.md (mean ± std tables) and one PNG per task
+(joint angle vs reference, tensions, voltages). ``reproduce-paper`` writes Figs 7-12 as
+PNG plus metrics.json/.csv and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+TASKS = ("step", "sine", "random_steps", "chirp")
+
+
+def compare_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policy", action="append", required=True, metavar="P",
+                   help="a run folder / .zip, or baseline-colocated, baseline-noncolocated, "
+                        "zero, random (repeat the flag for several)")
+    p.add_argument("--task", action="append", choices=TASKS, default=None,
+                   help="task(s) to run (repeatable; default: step, sine, random_steps)")
+    p.add_argument("--episodes", type=int, default=5, help="episodes (seeds) per task")
+    p.add_argument("--seed", type=int, default=0, help="first seed; episode i uses seed+i")
+    p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
+    p.add_argument("--best", action="store_true", help="use best_model.zip of run folders")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def paper_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="evaluate.py reproduce-paper",
+                                description="Reproduce the paper's Figs 7-12 with the "
+                                            "baseline controller in both sensing modes.")
+    p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "reproduce-paper":
+        args = paper_parser().parse_args(argv[1:])
+        from agents.paper import format_table, reproduce_paper
+
+        results = reproduce_paper(args.out, seed=args.seed)
+        print(format_table(results))
+        print(f"wrote {args.out}")
+        return 0
+    parser = compare_parser()
+    args = parser.parse_args(argv)
+    if args.episodes <= 0:
+        parser.error("--episodes must be positive")
+    from agents.policies import NAMED
+
+    for spec in args.policy:
+        if spec not in NAMED and not Path(spec).exists():
+            parser.error(f"--policy {spec!r}: not a file/folder nor one of {NAMED}")
+    from agents.compare import compare
+
+    results = compare(args.policy, args.task or ["step", "sine", "random_steps"],
+                      args.episodes, args.seed, args.out, best=args.best,
+                      progress=not args.no_progress)
+    from agents.compare import markdown_table
+
+    print(markdown_table(results))
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
