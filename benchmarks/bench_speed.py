@@ -1,0 +1,176 @@
+#!/usr/bin/env python
+"""Speed of TendonArm next to Gymnasium's own envs, measured in the same run.
+
+Prints one Markdown table:
+1. single env steps/s (fixed and random actions) vs ``Pendulum-v1``;
+2. native vector env env-steps/s at 1 … 8192 envs vs ``CartPole-v1``'s native vector env;
+3. SB3 PPO timesteps/s on TendonArm-v0 vs Pendulum-v1 with the same settings;
+4. state bytes per env in the batched env and peak RSS at 8192 envs.
+
+    python benchmarks/bench_speed.py            # full run (~2 min)
+    python benchmarks/bench_speed.py --quick    # smoke run (seconds, numbers are noisy)
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import subprocess
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import tendon_gym  # noqa: F401
+
+
+def steps_per_s(env: gym.Env, actions: np.ndarray) -> float:
+    env.reset(seed=0)
+    for a in actions[:200]:  # warm-up (compile caches, branch predictors)
+        env.step(a)
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return len(actions) / (time.perf_counter() - t0)
+
+
+def single_env(n: int) -> list[tuple[str, float, float]]:
+    rng = np.random.default_rng(0)
+    rows = []
+    for label, make_actions in (
+        ("fixed action", lambda sp: np.tile(np.full(sp.shape, 0.15, np.float32), (n, 1))),
+        ("random actions", lambda sp: rng.uniform(sp.low, sp.high, (n, *sp.shape)).astype(
+            np.float32)),
+    ):
+        ours = gym.make("TendonArm-v0")
+        pend = gym.make("Pendulum-v1")
+        a_ours = make_actions(ours.action_space)
+        a_pend = make_actions(pend.action_space)
+        best_ours = max(steps_per_s(ours, a_ours) for _ in range(3))
+        best_pend = max(steps_per_s(pend, a_pend) for _ in range(3))
+        rows.append((label, best_ours, best_pend))
+    return rows
+
+
+def vector_rate(env_id: str, num_envs: int, steps: int, continuous: bool) -> float:
+    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    if continuous:
+        acts = rng.uniform(-1, 1, (8, num_envs, 2)).astype(np.float32)
+    else:
+        acts = rng.integers(0, 2, (8, num_envs))
+    for k in range(5):
+        venv.step(acts[k % 8])
+    t0 = time.perf_counter()
+    for k in range(steps):
+        venv.step(acts[k % 8])
+    dt = time.perf_counter() - t0
+    venv.close()
+    return steps * num_envs / dt
+
+
+def vector_envs(counts: list[int], budget: int) -> list[tuple[int, float, float]]:
+    rows = []
+    for n in counts:
+        steps = max(budget // n, 20)
+        ours = max(vector_rate("TendonArm-v0", n, steps, True) for _ in range(2))
+        cart = max(vector_rate("CartPole-v1", n, steps, False) for _ in range(2))
+        rows.append((n, ours, cart))
+    return rows
+
+
+def ppo_rate(env_id: str, timesteps: int) -> float:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    venv = make_vec_env(env_id, n_envs=1, seed=0)
+    model = PPO("MlpPolicy", venv, n_steps=1024, batch_size=64, seed=0, device="cpu", verbose=0)
+    model.learn(1024)  # warm-up
+    t0 = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - t0)
+
+
+def native_ppo_rate(timesteps: int, n_envs: int) -> float:
+    from stable_baselines3 import PPO
+
+    from agents.sb3_vec import TendonArmSB3VecEnv
+
+    venv = TendonArmSB3VecEnv(n_envs, max_episode_steps=2000)
+    model = PPO("MlpPolicy", venv, n_steps=1024 // n_envs * 4, batch_size=64, seed=0,
+                device="cpu", verbose=0)
+    model.learn(1024)
+    t0 = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - t0)
+
+
+def peak_rss_mb(num_envs: int) -> float:
+    """Peak RSS (MB) of a fresh process that builds and steps a ``num_envs`` vector env,
+    minus that of the same process with only the imports."""
+    code = (
+        "import resource, numpy as np, gymnasium as gym, tendon_gym\n"
+        "n = {n}\n"
+        "if n:\n"
+        "    v = gym.make_vec('TendonArm-v0', num_envs=n,\n"
+        "                     vectorization_mode='vector_entry_point')\n"
+        "    v.reset(seed=0)\n"
+        "    for _ in range(20): v.step(np.zeros((n, 2), np.float32))\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
+    vals = [int(subprocess.run([sys.executable, "-c", code.format(n=n)], capture_output=True,
+                               text=True, check=True).stdout.split()[-1]) for n in (0, num_envs)]
+    return (vals[1] - vals[0]) / 1024.0
+
+
+def state_bytes_per_env() -> int:
+    from tendon_gym.layout import N_AUX, N_OBS, N_PARAMS, N_STATE
+
+    # state + params rows (float64), obs (float32), aux (float64), rng (uint64), action
+    return 8 * N_STATE + 8 * N_PARAMS + 4 * N_OBS + 8 * N_AUX + 8 + 16
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true", help="tiny budgets (smoke test)")
+    p.add_argument("--no-ppo", action="store_true", help="skip the SB3 PPO comparison")
+    args = p.parse_args()
+    n_single = 2_000 if args.quick else 50_000
+    counts = [1, 16, 256] if args.quick else [1, 16, 256, 1024, 8192]
+    budget = 20_000 if args.quick else 2_000_000
+    ppo_steps = 2_048 if args.quick else 20_480
+
+    print(f"machine: {platform.processor() or platform.machine()}, "
+          f"{platform.python_implementation()} {platform.python_version()}, "
+          f"numpy {np.__version__}, gymnasium {gym.__version__}\n")
+    print("| benchmark | TendonArm | anchor | anchor value | ratio |")
+    print("|---|---|---|---|---|")
+    for label, ours, pend in single_env(n_single):
+        print(f"| single env, {label} (steps/s) | {ours:,.0f} | Pendulum-v1 | {pend:,.0f} "
+              f"| {ours / pend:.2f}x |")
+    for n, ours, cart in vector_envs(counts, budget):
+        print(f"| vector env, {n} envs (env-steps/s) | {ours:,.0f} | CartPoleVectorEnv "
+              f"| {cart:,.0f} | {ours / cart:.2f}x |")
+    if not args.no_ppo:
+        ours = ppo_rate("TendonArm-v0", ppo_steps)
+        pend = ppo_rate("Pendulum-v1", ppo_steps)
+        print(f"| SB3 PPO, 1 env DummyVecEnv (timesteps/s) | {ours:,.0f} | Pendulum-v1 "
+              f"| {pend:,.0f} | {ours / pend:.2f}x |")
+        nat = native_ppo_rate(ppo_steps, 16)
+        print(f"| SB3 PPO, 16 native envs (timesteps/s) | {nat:,.0f} | Pendulum-v1 1 env "
+              f"| {pend:,.0f} | {nat / pend:.2f}x |")
+    print(f"| state bytes per env (batched) | {state_bytes_per_env()} | | | |")
+    if not args.quick:
+        print(f"| peak RSS of 8192 envs above the imports (MB) | {peak_rss_mb(8192):.1f} "
+              "| | | |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
