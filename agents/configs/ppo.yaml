@@ -8,7 +8,7 @@ eval_freq: 50000         # timesteps between evaluations (best model, learning c
 eval_episodes: 2
 checkpoint_freq: 100000
 hyperparameters:
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-3   # 3e-4 learns ~2x slower on the step task
   n_steps: 512           # x 16 envs = 8192 samples per update
   batch_size: 512
   n_epochs: 10
@@ -19,4 +19,4 @@ hyperparameters:
   max_grad_norm: 0.5
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.0
+    log_std_init: -2.0    # std 0.14 of full voltage: -1 flails into the joint limit

@@ -1,0 +1,159 @@
+"""train.py / evaluate.py smoke tests with tiny budgets, and the learning check."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from agents.io import atomic_save_model
+from agents.policies import load_policy
+from agents.rollout import run_episode
+from agents.training import RunSpec, default_config, merge, train
+from tendon_gym.metrics import tracking_metrics
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY_PPO = ("eval_freq: 256\ncheckpoint_freq: 256\neval_episodes: 1\n"
+            "hyperparameters:\n  n_steps: 128\n  batch_size: 128\n  n_epochs: 2\n")
+TINY_SAC = ("eval_freq: 200\ncheckpoint_freq: 200\neval_episodes: 1\n"
+            "hyperparameters:\n  learning_starts: 100\n  buffer_size: 2000\n  batch_size: 64\n")
+
+
+def run(script: str, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / script), *args], capture_output=True,
+                          text=True, check=check, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("cfg")
+    (d / "ppo.yaml").write_text(TINY_PPO)
+    (d / "sac.yaml").write_text(TINY_SAC)
+    return {"ppo": d / "ppo.yaml", "sac": d / "sac.yaml", "dir": d}
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tiny) -> Path:
+    out = tiny["dir"] / "ppo"
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v0", "--timesteps", "512",
+        "--n-envs", "2", "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress")
+    return out
+
+
+def test_help_documents_every_flag():
+    t = run("train.py", "--help").stdout
+    for flag in ("--algo", "--env", "--env-kwargs", "--timesteps", "--n-envs", "--seed",
+                 "--out", "--config", "--resume", "--residual"):
+        assert flag in t
+    e = run("evaluate.py", "--help").stdout
+    for flag in ("--policy", "--task", "--episodes", "--seed", "--out"):
+        assert flag in e
+    assert "--out" in run("evaluate.py", "reproduce-paper", "--help").stdout
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--algo", "dqn"], "invalid choice"),
+    (["--algo", "ppo", "--timesteps", "-5"], "--timesteps must be positive"),
+    (["--algo", "ppo", "--env-kwargs", "bogus=1"], "bogus"),
+    (["--algo", "ppo", "--env-kwargs", "tendon={stiffness: -1}"], "TendonParams.stiffness"),
+    (["--resume", "/nonexistent/run"], "not found"),
+])
+def test_bad_flags_fail_before_any_work(args, message, tmp_path):
+    r = run("train.py", *args, "--out", str(tmp_path / "x"), check=False)
+    assert r.returncode == 2 and message in r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_train_writes_every_artefact(ppo_run):
+    for name in ("model.zip", "model_vecnormalize.pkl", "best_model.zip", "run.json",
+                 "learning_curve.csv", "learning_curve.png", "checkpoints/latest.zip",
+                 "checkpoints/latest_vecnormalize.pkl"):
+        assert (ppo_run / name).exists(), name
+    assert any((ppo_run / "tb").rglob("events.*"))
+    meta = json.loads((ppo_run / "run.json").read_text())
+    assert meta["algo"] == "ppo" and meta["config"]["hyperparameters"]["n_steps"] == 128
+    assert not list(ppo_run.glob(".*tmp*"))  # no temp files left behind
+
+
+def test_resume_continues_from_the_checkpoint(ppo_run, tiny):
+    before = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())["timesteps"]
+    run("train.py", "--resume", str(ppo_run), "--timesteps", "1024", "--no-progress")
+    after = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())["timesteps"]
+    assert before >= 512 and after >= 1024
+    rows = (ppo_run / "learning_curve.csv").read_text().strip().splitlines()
+    steps = [int(r.split(",")[0]) for r in rows[1:]]
+    assert steps == sorted(steps) and steps[-1] >= 1024
+
+
+def test_sac_and_residual_train(tiny):
+    sac = tiny["dir"] / "sac"
+    run("train.py", "--algo", "sac", "--env", "TendonArmStep-v0", "--timesteps", "300",
+        "--config", str(tiny["sac"]), "--out", str(sac), "--no-progress")
+    assert (sac / "model.zip").exists()
+    res = tiny["dir"] / "residual"
+    run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v0",
+        "--timesteps", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--out",
+        str(res), "--no-progress")
+    meta = json.loads((res / "run.json").read_text())
+    assert meta["residual"] is True and meta["residual_scale"] == 0.3
+
+
+def test_evaluate_writes_results_and_is_deterministic(ppo_run, tmp_path):
+    args = ["--policy", str(ppo_run), "--policy", "baseline-colocated", "--policy", "zero",
+            "--task", "step", "--episodes", "2", "--no-progress"]
+    run("evaluate.py", *args, "--out", str(tmp_path / "a"))
+    run("evaluate.py", *args, "--out", str(tmp_path / "b"))
+    ra = json.loads((tmp_path / "a" / "results.json").read_text())
+    rb = json.loads((tmp_path / "b" / "results.json").read_text())
+    assert ra == rb
+    per = ra["tasks"]["step"]
+    assert set(per) == {"ppo", "baseline-colocated", "zero"}
+    for name in per:
+        for key in ("cost", "rms_error_deg", "max_error_deg", "tension_flexor_mean_N",
+                    "tension_extensor_std_N", "tension_fluctuation_N", "slack_steps",
+                    "tension_min_N", "terminated"):
+            assert key in per[name]["mean"] and key in per[name]["std"]
+    assert per["baseline-colocated"]["mean"]["cost"] < per["zero"]["mean"]["cost"]
+    for f in ("results.csv", "results.md", "step.png"):
+        assert (tmp_path / "a" / f).exists()
+
+
+def test_evaluate_rejects_unknown_policy(tmp_path):
+    r = run("evaluate.py", "--policy", "nonsense", "--out", str(tmp_path), check=False)
+    assert r.returncode == 2 and "nonsense" in r.stderr
+
+
+def test_sb3_save_load_round_trip_gives_identical_actions(tmp_path):
+    from stable_baselines3 import PPO
+
+    env = gym.make("TendonArmStep-v0")
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0, device="cpu")
+    model.learn(64)
+    obs = np.stack([env.observation_space.sample() for _ in range(20)])
+    a1, _ = model.predict(obs, deterministic=True)
+    atomic_save_model(model, tmp_path / "m.zip")
+    a2, _ = PPO.load(tmp_path / "m.zip", device="cpu").predict(obs, deterministic=True)
+    assert np.array_equal(a1, a2)
+
+
+def test_short_ppo_run_beats_the_zero_policy(tmp_path):
+    cfg = merge(default_config("ppo"), {"eval_freq": 10**9, "checkpoint_freq": 10**9,
+                                        "hyperparameters": {"n_steps": 256,
+                                                            "batch_size": 256}})
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v0", timesteps=30_000, n_envs=8,
+                   out=tmp_path / "learn", config=cfg, progress=False)
+    train(spec)
+    env = gym.make("TendonArmStep-v0")
+    scores = {}
+    for p in (str(spec.out), "zero"):
+        eps = [run_episode(env, load_policy(p, env), seed=100 + i) for i in range(3)]
+        scores[p] = (np.mean([tracking_metrics(e.theta, e.reference)["rms_error_deg"]
+                              for e in eps]), np.mean([-e.ret for e in eps]))
+    trained, zero = scores[str(spec.out)], scores["zero"]
+    assert trained[0] < zero[0]  # tracking error
+    assert trained[1] < zero[1]  # composite cost
