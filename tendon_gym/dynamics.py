@@ -93,20 +93,11 @@ def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: floa
 
 
 @njit(cache=True)
-def amp_current(i0: float, icmd: float, t: float, p: np.ndarray) -> float:
-    """Amplifier current (A) a time ``t`` (s) after the command changed to ``icmd``."""
-    tau = p[P_TAUA]
-    if tau <= 0.0:
-        return icmd
-    return icmd + (i0 - icmd) * math.exp(-t / tau)
-
-
-@njit(cache=True)
-def headroom_clip(i: float, w: float, p: np.ndarray) -> float:
-    """Clip current so that R i + k_e ω fits inside the ±V_bus supply."""
-    rw, ke, vb = p[P_RW], p[P_KE], p[P_VBUS]
-    hi = (vb - ke * w) / rw
-    lo = (-vb - ke * w) / rw
+def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
+    """Clip current so that R i + k_e ω fits inside the ±V_bus supply
+    (``v_r`` = V_bus / R, ``ke_r`` = k_e / R)."""
+    hi = v_r - ke_r * w
+    lo = -v_r - ke_r * w
     if i > hi:
         return hi
     if i < lo:
@@ -115,71 +106,78 @@ def headroom_clip(i: float, w: float, p: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def _constants(p: np.ndarray) -> tuple[float, float, float, float]:
+    """Per-period constants: 1/J_eq, 1/J_j, V_bus/R, k_e/R."""
+    inv_r = 1.0 / p[P_RW]
+    return 1.0 / p[P_JM], 1.0 / p[P_JJ], p[P_VBUS] * inv_r, p[P_KE] * inv_r
+
+
+@njit(cache=True)
 def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-         i0f: float, i0e: float, icf: float, ice: float, t: float,
-         stuck_f: bool, stuck_e: bool, fric_f: float, fric_e: float, p: np.ndarray):
-    """Time derivative of the mechanical state at period-time ``t`` with friction modes fixed."""
+         i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float, fric_e: float,
+         p: np.ndarray, k: tuple):
+    """Time derivative of the mechanical state for amplifier currents ``i_f, i_e`` (A,
+    before the headroom clip) with the friction modes fixed."""
+    inv_jm, inv_jj, v_r, ke_r = k
     ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
-    at, bm, jm, ra = p[P_AT], p[P_BM], p[P_JM], p[P_RA]
+    at, bm, ra = p[P_AT], p[P_BM], p[P_RA]
     if stuck_f:
         d0 = 0.0
         d1 = 0.0
     else:
-        i_f = headroom_clip(amp_current(i0f, icf, t, p), x1, p)
         d0 = x1
-        d1 = (at * i_f - bm * x1 - fric_f - ra * ff) / jm
+        d1 = (at * headroom_clip(i_f, x1, v_r, ke_r) - bm * x1 - fric_f - ra * ff) * inv_jm
     if stuck_e:
         d2 = 0.0
         d3 = 0.0
     else:
-        i_e = headroom_clip(amp_current(i0e, ice, t, p), x3, p)
         d2 = x3
-        d3 = (at * i_e - bm * x3 - fric_e - ra * fe) / jm
-    d5 = (p[P_RJ] * (ff - fe) - p[P_BJ] * x5 - p[P_KJ] * x4 - p[P_LEN] * p[P_FEXT]) / p[P_JJ]
+        d3 = (at * headroom_clip(i_e, x3, v_r, ke_r) - bm * x3 - fric_e - ra * fe) * inv_jm
+    d5 = (p[P_RJ] * (ff - fe) - p[P_BJ] * x5 - p[P_KJ] * x4 - p[P_LEN] * p[P_FEXT]) * inv_jj
     return d0, d1, d2, d3, x5, d5
 
 
 @njit(cache=True)
-def _friction_mode(w: float, i: float, f: float, h: float, p: np.ndarray) -> tuple[bool, float]:
+def _friction_mode(w: float, i: float, f: float, h: float, p: np.ndarray,
+                   inv_jm: float) -> tuple[bool, float]:
     """Implicit stick/slip decision for one motor: (stuck, slip friction torque)."""
-    fm, jm = p[P_FM], p[P_JM]
+    fm = p[P_FM]
     if fm <= 0.0:
         return False, 0.0
-    z = w + h * (p[P_AT] * i - p[P_BM] * w - p[P_RA] * f) / jm
-    if abs(z) <= h * fm / jm:
+    z = w + h * (p[P_AT] * i - p[P_BM] * w - p[P_RA] * f) * inv_jm
+    if abs(z) <= h * fm * inv_jm:
         return True, 0.0
     return False, fm if z > 0.0 else -fm
 
 
 @njit(cache=True)
 def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-            ff: float, fe: float, i0f: float, i0e: float, icf: float, ice: float,
-            t: float, h: float, p: np.ndarray):
-    """One RK4 substep of length ``h`` starting at period-time ``t``.
+            ff: float, fe: float, cf0: float, cfh: float, cf1: float, ce0: float,
+            ceh: float, ce1: float, h: float, p: np.ndarray, k: tuple):
+    """One RK4 substep of length ``h``.
 
-    ``ff, fe`` are the tensions at the start state. Returns the new state and tensions.
+    ``ff, fe``: tensions at the start state; ``c?0, c?h, c?1``: amplifier currents at the
+    start, middle and end of the substep. Returns the new state and tensions.
     """
-    i_f = headroom_clip(amp_current(i0f, icf, t, p), x1, p)
-    i_e = headroom_clip(amp_current(i0e, ice, t, p), x3, p)
-    stuck_f, fric_f = _friction_mode(x1, i_f, ff, h, p)
-    stuck_e, fric_e = _friction_mode(x3, i_e, fe, h, p)
+    v_r, ke_r = k[2], k[3]
+    stuck_f, fric_f = _friction_mode(x1, headroom_clip(cf0, x1, v_r, ke_r), ff, h, p, k[0])
+    stuck_e, fric_e = _friction_mode(x3, headroom_clip(ce0, x3, v_r, ke_r), fe, h, p, k[0])
     if stuck_f:
         x1 = 0.0
     if stuck_e:
         x3 = 0.0
-    th = t + 0.5 * h
-    a0, a1, a2, a3, a4, a5 = _rhs(x0, x1, x2, x3, x4, x5, i0f, i0e, icf, ice, t,
-                                  stuck_f, stuck_e, fric_f, fric_e, p)
+    a0, a1, a2, a3, a4, a5 = _rhs(x0, x1, x2, x3, x4, x5, cf0, ce0,
+                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
     hh = 0.5 * h
     b0, b1, b2, b3, b4, b5 = _rhs(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
-                                  x4 + hh * a4, x5 + hh * a5, i0f, i0e, icf, ice, th,
-                                  stuck_f, stuck_e, fric_f, fric_e, p)
+                                  x4 + hh * a4, x5 + hh * a5, cfh, ceh,
+                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
     c0, c1, c2, c3, c4, c5 = _rhs(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
-                                  x4 + hh * b4, x5 + hh * b5, i0f, i0e, icf, ice, th,
-                                  stuck_f, stuck_e, fric_f, fric_e, p)
+                                  x4 + hh * b4, x5 + hh * b5, cfh, ceh,
+                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
     e0, e1, e2, e3, e4, e5 = _rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
-                                  x4 + h * c4, x5 + h * c5, i0f, i0e, icf, ice, t + h,
-                                  stuck_f, stuck_e, fric_f, fric_e, p)
+                                  x4 + h * c4, x5 + h * c5, cf1, ce1,
+                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
     s = h / 6.0
     x0 = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + e0)
     x1 = x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + e1)
@@ -197,23 +195,32 @@ def advance(st: np.ndarray, icf: float, ice: float, p: np.ndarray) -> tuple[floa
 
     Updates the mechanics, amplifier currents and the 100 Hz tension filters in place
     (the filter is updated exactly per substep, zero-order hold on the tension).
+    The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage; its
+    stage times are multiples of h/2, so one exp per period gives all of them.
     Returns the true tensions (N) at the end of the period.
     """
     nsub = int(p[P_NSUB])
     h = p[P_DT] / nsub
+    k = _constants(p)
     x0, x1, x2, x3, x4, x5 = st[S_TMF], st[S_WMF], st[S_TME], st[S_WME], st[S_TJ], st[S_WJ]
-    i0f, i0e = st[S_IF], st[S_IE]
+    df, de = st[S_IF] - icf, st[S_IE] - ice  # current offsets that decay with the lag
+    q = math.exp(-0.5 * h / p[P_TAUA]) if p[P_TAUA] > 0.0 else 0.0
+    pw = 1.0  # q**(2k) at the start of substep k (q**0 = 1 even for the ideal amplifier)
     ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
     decay = math.exp(-h / p[P_TAU_F])
     sf, se = st[S_SF], st[S_SE]
-    for k in range(nsub):
-        x0, x1, x2, x3, x4, x5, ff, fe = substep(x0, x1, x2, x3, x4, x5, ff, fe,
-                                                 i0f, i0e, icf, ice, k * h, h, p)
+    for _ in range(nsub):
+        ph, p1 = pw * q, pw * q * q
+        x0, x1, x2, x3, x4, x5, ff, fe = substep(
+            x0, x1, x2, x3, x4, x5, ff, fe,
+            icf + df * pw, icf + df * ph, icf + df * p1,
+            ice + de * pw, ice + de * ph, ice + de * p1, h, p, k)
+        pw = p1
         sf = ff + (sf - ff) * decay
         se = fe + (se - fe) * decay
     st[S_TMF], st[S_WMF], st[S_TME], st[S_WME], st[S_TJ], st[S_WJ] = x0, x1, x2, x3, x4, x5
-    st[S_IF] = amp_current(i0f, icf, p[P_DT], p)
-    st[S_IE] = amp_current(i0e, ice, p[P_DT], p)
+    st[S_IF] = icf + df * pw
+    st[S_IE] = ice + de * pw
     st[S_SF], st[S_SE] = sf, se
     return ff, fe
 
@@ -234,8 +241,8 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     actual motor currents ``current`` = [i_f, i_e] (A) and Coulomb friction as sgn(ω)."""
     fric_f = p[P_FM] * np.sign(x[1])
     fric_e = p[P_FM] * np.sign(x[3])
-    d = _rhs(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], current[0],
-             current[1], 0.0, False, False, fric_f, fric_e, p)
+    d = _rhs(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], False, False,
+             fric_f, fric_e, p, _constants(p))
     out = np.empty(N_MECH)
     for k in range(N_MECH):
         out[k] = d[k]

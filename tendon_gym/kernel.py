@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from tendon_gym.dynamics import advance
 from tendon_gym.layout import (
@@ -116,6 +116,42 @@ def _write_reference_obs(st: np.ndarray, p: np.ndarray, ob: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def step_one(b: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
+             params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
+    """One control period for env ``b`` of the batch (its rows updated in place)."""
+    st = state[b]
+    p = params[b]
+    af = _clip1(action[b, 0])
+    ae = _clip1(action[b, 1])
+    ff_prev, fe_prev = st[S_FF], st[S_FE]
+    ff, fe = advance(st, _current_command(af, p), _current_command(ae, p), p)
+    st[S_STEP] += 1.0
+    t = st[S_STEP] * p[P_DT]
+    ref, rate = reference(p, st, rng, b, t)
+    st[S_REF], st[S_REF_RATE] = ref, rate
+    st[S_AF], st[S_AE] = af, ae
+    st[S_FF], st[S_FE] = ff, fe
+    ob = obs[b]
+    read_sensors(st, p, rng, b, ob, False)
+    _write_reference_obs(st, p, ob)
+    track, fluct, slack, effort, reward = reward_terms(
+        st[S_TJ], ref, ff, fe, ff_prev, fe_prev, af, ae, p)
+    code = _termination(st, ff, fe, p)
+    if code != TERM_NONE:
+        left = p[P_HORIZON] - st[S_STEP]
+        if left > 0.0:
+            reward -= p[P_TERM_COST] * left
+    if not math.isfinite(reward):
+        reward = -p[P_TERM_COST] * max(p[P_HORIZON], 1.0)
+    ax = aux[b]
+    ax[A_THETA], ax[A_REF], ax[A_FF], ax[A_FE] = st[S_TJ], ref, ff, fe
+    ax[A_SLACK] = 1.0 if (ff <= 0.0 or fe <= 0.0) else 0.0
+    ax[A_TRACK], ax[A_FLUCT], ax[A_SLACKTERM], ax[A_EFFORT] = track, fluct, slack, effort
+    ax[A_REWARD], ax[A_TERM] = reward, code
+    ax[A_VF], ax[A_VE] = af * p[P_VMAX], ae * p[P_VMAX]
+
+
+@njit(cache=True)
 def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: np.ndarray,
                obs: np.ndarray, aux: np.ndarray) -> None:
     """One control period for every env of the batch (all arrays updated in place).
@@ -124,36 +160,16 @@ def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: n
     ``aux`` (n, N_AUX) float64 true quantities, reward terms, reward and termination code.
     """
     for b in range(state.shape[0]):
-        st = state[b]
-        p = params[b]
-        af = _clip1(action[b, 0])
-        ae = _clip1(action[b, 1])
-        ff_prev, fe_prev = st[S_FF], st[S_FE]
-        ff, fe = advance(st, _current_command(af, p), _current_command(ae, p), p)
-        st[S_STEP] += 1.0
-        t = st[S_STEP] * p[P_DT]
-        ref, rate = reference(p, st, rng, b, t)
-        st[S_REF], st[S_REF_RATE] = ref, rate
-        st[S_AF], st[S_AE] = af, ae
-        st[S_FF], st[S_FE] = ff, fe
-        ob = obs[b]
-        read_sensors(st, p, rng, b, ob, False)
-        _write_reference_obs(st, p, ob)
-        track, fluct, slack, effort, reward = reward_terms(
-            st[S_TJ], ref, ff, fe, ff_prev, fe_prev, af, ae, p)
-        code = _termination(st, ff, fe, p)
-        if code != TERM_NONE:
-            left = p[P_HORIZON] - st[S_STEP]
-            if left > 0.0:
-                reward -= p[P_TERM_COST] * left
-        if not math.isfinite(reward):
-            reward = -p[P_TERM_COST] * max(p[P_HORIZON], 1.0)
-        ax = aux[b]
-        ax[A_THETA], ax[A_REF], ax[A_FF], ax[A_FE] = st[S_TJ], ref, ff, fe
-        ax[A_SLACK] = 1.0 if (ff <= 0.0 or fe <= 0.0) else 0.0
-        ax[A_TRACK], ax[A_FLUCT], ax[A_SLACKTERM], ax[A_EFFORT] = track, fluct, slack, effort
-        ax[A_REWARD], ax[A_TERM] = reward, code
-        ax[A_VF], ax[A_VE] = af * p[P_VMAX], ae * p[P_VMAX]
+        step_one(b, state, rng, action, params, obs, aux)
+
+
+@njit(cache=True, parallel=True)
+def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
+                        params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
+    """:func:`step_batch` with the envs spread over the CPU cores (same results: every
+    env's arithmetic is independent and identical)."""
+    for b in prange(state.shape[0]):
+        step_one(b, state, rng, action, params, obs, aux)
 
 
 @njit(cache=True)

@@ -25,7 +25,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
-from tendon_gym.kernel import reset_rows, step_batch
+from tendon_gym.kernel import reset_rows, step_batch, step_batch_parallel
 from tendon_gym.layout import (
     A_FE,
     A_FF,
@@ -45,6 +45,10 @@ from tendon_gym.layout import (
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.rng import seed_from
+
+#: From this many envs on, the kernel runs on all cores (numba prange); below it the
+#: thread start-up costs more than it saves.
+PARALLEL_MIN_ENVS = 64
 
 
 class TendonArmVectorEnv(VectorEnv):
@@ -148,7 +152,8 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError("actions must be finite (got NaN or inf)")
         np.copyto(self._action, a)
         prev_done = self._done
-        step_batch(self._state, self._rng, self._action, self._params, self._obs, self._aux)
+        kernel = step_batch_parallel if self.num_envs >= PARALLEL_MIN_ENVS else step_batch
+        kernel(self._state, self._rng, self._action, self._params, self._obs, self._aux)
         reward = self._aux[:, A_REWARD].copy()
         terminated = self._aux[:, A_TERM] != TERM_NONE
         truncated = (self._state[:, S_STEP] >= self.max_episode_steps) & ~terminated
