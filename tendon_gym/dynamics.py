@@ -203,9 +203,12 @@ def advance(st: np.ndarray, icf: float, ice: float, p: np.ndarray) -> tuple[floa
     h = p[P_DT] / nsub
     k = _constants(p)
     x0, x1, x2, x3, x4, x5 = st[S_TMF], st[S_WMF], st[S_TME], st[S_WME], st[S_TJ], st[S_WJ]
-    df, de = st[S_IF] - icf, st[S_IE] - ice  # current offsets that decay with the lag
-    q = math.exp(-0.5 * h / p[P_TAUA]) if p[P_TAUA] > 0.0 else 0.0
-    pw = 1.0  # q**(2k) at the start of substep k (q**0 = 1 even for the ideal amplifier)
+    if p[P_TAUA] > 0.0:  # current offsets that decay with the lag, and e^{-h/(2τ)}
+        df, de = st[S_IF] - icf, st[S_IE] - ice
+        q = math.exp(-0.5 * h / p[P_TAUA])
+    else:  # ideal amplifier: the current is the command at once
+        df = de = q = 0.0
+    pw = 1.0  # q**(2k) at the start of substep k
     ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
     decay = math.exp(-h / p[P_TAU_F])
     sf, se = st[S_SF], st[S_SE]
