@@ -7,7 +7,11 @@ Importing the package registers the environments::
     env = gym.make("TendonArm-v0")
 """
 
-from tendon_gym.params import (
+from tendon_gym._jit_cache import invalidate_if_sources_changed
+
+invalidate_if_sources_changed()
+
+from tendon_gym.params import (  # noqa: E402
     EnvConfig,
     LinkParams,
     MotorParams,
@@ -17,7 +21,7 @@ from tendon_gym.params import (
     TaskParams,
     TendonParams,
 )
-from tendon_gym.registration import register_envs
+from tendon_gym.registration import register_envs  # noqa: E402
 
 __all__ = [
     "EnvConfig",

@@ -1,0 +1,38 @@
+"""Keeps numba's on-disk cache consistent across edits.
+
+numba invalidates a cached function when *its own* file changes, not when a function it
+calls from another module does, so an edit to ``dynamics.py`` could leave a stale fused
+kernel in ``kernel.py``'s cache. Before any kernel module is imported, this hashes the
+package's sources and drops the package's cache files when the hash changed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+_PKG = Path(__file__).resolve().parent
+_STAMP = _PKG / "__pycache__" / "numba_sources.sha256"
+
+
+def sources_hash() -> str:
+    h = hashlib.sha256()
+    for f in sorted(_PKG.glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def invalidate_if_sources_changed() -> None:
+    """Delete ``__pycache__/*.nbi|*.nbc`` of this package if any source file changed."""
+    try:
+        digest = sources_hash()
+        if _STAMP.exists() and _STAMP.read_text() == digest:
+            return
+        cache = _STAMP.parent
+        cache.mkdir(exist_ok=True)
+        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
+            f.unlink(missing_ok=True)
+        _STAMP.write_text(digest)
+    except OSError:  # read-only install: numba uses its own user cache, sources are fixed
+        pass
