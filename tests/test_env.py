@@ -199,3 +199,15 @@ def test_pickle_and_deepcopy_continue_identically(rng):
     ref = [env.step(a)[0] for a in actions]
     for c in clones:
         assert np.array_equal(np.array([c.step(a)[0] for a in actions]), np.array(ref))
+
+
+def test_non_finite_state_terminates_with_a_flag_and_finite_obs():
+    from tendon_gym.layout import S_WJ
+
+    env = make_env()
+    env.reset(seed=0)
+    env._state[0, S_WJ] = np.nan  # what a blown-up integration would leave
+    obs, r, term, _, info = env.step(np.zeros(2))
+    assert term and info["termination_reason"] == "non_finite_state"
+    assert np.isfinite(obs).all() and env.observation_space.contains(obs)
+    assert np.isfinite(r)
