@@ -106,10 +106,12 @@ def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
 
 
 @njit(cache=True)
-def _constants(p: np.ndarray) -> tuple[float, float, float, float]:
-    """Per-period constants: 1/J_eq, 1/J_j, V_bus/R, k_e/R."""
+def _constants(p: np.ndarray, f_dist: float) -> tuple[float, float, float, float, float]:
+    """Per-period constants: 1/J_eq, 1/J_j, V_bus/R, k_e/R, and the tip-load torque
+    ℓ (F_ext + f_dist) (N·m) with the disturbance force ``f_dist`` (N) of this period."""
     inv_r = 1.0 / p[P_RW]
-    return 1.0 / p[P_JM], 1.0 / p[P_JJ], p[P_VBUS] * inv_r, p[P_KE] * inv_r
+    return (1.0 / p[P_JM], 1.0 / p[P_JJ], p[P_VBUS] * inv_r, p[P_KE] * inv_r,
+            p[P_LEN] * (p[P_FEXT] + f_dist))
 
 
 @njit(cache=True)
@@ -118,7 +120,7 @@ def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
          p: np.ndarray, k: tuple):
     """Time derivative of the mechanical state for amplifier currents ``i_f, i_e`` (A,
     before the headroom clip) with the friction modes fixed."""
-    inv_jm, inv_jj, v_r, ke_r = k
+    inv_jm, inv_jj, v_r, ke_r, load = k
     ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
     at, bm, ra = p[P_AT], p[P_BM], p[P_RA]
     if stuck_f:
@@ -133,7 +135,7 @@ def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
     else:
         d2 = x3
         d3 = (at * headroom_clip(i_e, x3, v_r, ke_r) - bm * x3 - fric_e - ra * fe) * inv_jm
-    d5 = (p[P_RJ] * (ff - fe) - p[P_BJ] * x5 - p[P_KJ] * x4 - p[P_LEN] * p[P_FEXT]) * inv_jj
+    d5 = (p[P_RJ] * (ff - fe) - p[P_BJ] * x5 - p[P_KJ] * x4 - load) * inv_jj
     return d0, d1, d2, d3, x5, d5
 
 
@@ -190,8 +192,10 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
 
 
 @njit(cache=True)
-def advance(st: np.ndarray, icf: float, ice: float, p: np.ndarray) -> tuple[float, float]:
-    """Advance one state row by one control period with current commands ``icf, ice`` (A).
+def advance(st: np.ndarray, icf: float, ice: float, p: np.ndarray,
+            f_dist: float = 0.0) -> tuple[float, float]:
+    """Advance one state row by one control period with current commands ``icf, ice`` (A)
+    and an extra tip force ``f_dist`` (N, held over the period).
 
     Updates the mechanics, amplifier currents and the 100 Hz tension filters in place
     (the filter is updated exactly per substep, zero-order hold on the tension).
@@ -201,7 +205,7 @@ def advance(st: np.ndarray, icf: float, ice: float, p: np.ndarray) -> tuple[floa
     """
     nsub = int(p[P_NSUB])
     h = p[P_DT] / nsub
-    k = _constants(p)
+    k = _constants(p, f_dist)
     x0, x1, x2, x3, x4, x5 = st[S_TMF], st[S_WMF], st[S_TME], st[S_WME], st[S_TJ], st[S_WJ]
     if p[P_TAUA] > 0.0:  # current offsets that decay with the lag, and e^{-h/(2τ)}
         df, de = st[S_IF] - icf, st[S_IE] - ice
@@ -245,7 +249,7 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     fric_f = p[P_FM] * np.sign(x[1])
     fric_e = p[P_FM] * np.sign(x[3])
     d = _rhs(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], False, False,
-             fric_f, fric_e, p, _constants(p))
+             fric_f, fric_e, p, _constants(p, 0.0))
     out = np.empty(N_MECH)
     for k in range(N_MECH):
         out[k] = d[k]

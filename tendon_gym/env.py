@@ -24,6 +24,13 @@ from tendon_gym.layout import (
     pack_params,
 )
 from tendon_gym.params import EnvConfig
+from tendon_gym.randomization import (
+    Delays,
+    EpisodeVariation,
+    check_ranges,
+    parse_delay,
+    parse_ranges,
+)
 from tendon_gym.rng import seed_from
 from tendon_gym.sensors import ENCODER_SPAN
 
@@ -102,9 +109,11 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
     ``task`` (name, dict of TaskParams fields, or TaskParams), ``motor``, ``tendon``,
-    ``link``, ``sensors``, ``sim``, ``reward`` (dataclass or dict of fields), or a whole
-    ``config`` (EnvConfig); ``horizon`` (steps the terminal cost assumes, default per
-    task); ``render_mode`` ("rgb_array" or "human").
+    ``link``, ``sensors``, ``sim``, ``reward``, ``disturbance`` (dataclass or dict of
+    fields), or a whole ``config`` (EnvConfig); ``randomize`` (per-reset parameter
+    ranges), ``action_delay``, ``obs_delay`` (control periods, int or (low, high); see
+    :mod:`tendon_gym.randomization`); ``horizon`` (steps the terminal cost assumes,
+    default per task); ``render_mode`` ("rgb_array" or "human").
 
     ## Version history
     * v0: initial release.
@@ -121,6 +130,10 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         sensors: Any = None,
         sim: Any = None,
         reward: Any = None,
+        disturbance: Any = None,
+        randomize: dict[str, Any] | None = None,
+        action_delay: int | tuple[int, int] = 0,
+        obs_delay: int | tuple[int, int] = 0,
         config: EnvConfig | None = None,
         horizon: int | None = None,
         render_mode: str | None = None,
@@ -129,12 +142,13 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if unknown:
             raise ValueError(
                 f"TendonArmEnv got unknown argument(s) {sorted(unknown)}; known: task, motor, "
-                "tendon, link, sensors, sim, reward, config, horizon, render_mode"
+                "tendon, link, sensors, sim, reward, disturbance, randomize, action_delay, "
+                "obs_delay, config, horizon, render_mode"
             )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         sections = dict(task=task, motor=motor, tendon=tendon, link=link, sensors=sensors,
-                        sim=sim, reward=reward)
+                        sim=sim, reward=reward, disturbance=disturbance)
         if config is not None:
             if any(v is not None for v in sections.values()):
                 raise ValueError("pass either config or per-section overrides, not both")
@@ -148,6 +162,11 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"horizon must be a positive integer, got {horizon!r}")
         self.horizon = int(horizon)
+        self.variation = EpisodeVariation(parse_ranges(randomize),
+                                          parse_delay(action_delay, "action_delay"),
+                                          parse_delay(obs_delay, "obs_delay"))
+        check_ranges(self.config, self.variation.ranges)
+        self.episode_config = self.config
         self.render_mode = render_mode
         self.dt = self.config.sim.dt
 
@@ -164,6 +183,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._action = np.zeros((1, 2), dtype=np.float64)
         self._rows = np.zeros(1, dtype=np.int64)
         self._seed_buf = np.zeros(1, dtype=np.uint64)
+        self._delays = Delays(1, self.variation)
         self._renderer: Any = None
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -171,12 +191,22 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        extra: dict[str, Any] = {}
+        delays = (0, 0)
+        if self.variation.active:
+            self.episode_config, da, do, extra = self.variation.draw(self.config,
+                                                                     self.np_random)
+            self._params[0] = pack_params(self.episode_config, self.horizon)
+            delays = (da, do)
         self._seed_buf[0] = seed_from(self.np_random)
         reset_rows(self._state, self._rng, self._params, self._seed_buf, self._rows,
                    self._obs, self._aux)
+        self._delays.reset(self._rows, self._obs, self._state, [delays])
         if self.render_mode == "human":
             self.render()
-        return self._obs[0].copy(), build_info(self._aux[0])
+        info = build_info(self._aux[0])
+        info.update(extra)
+        return self._obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
@@ -187,7 +217,11 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must be finite, got {action!r}")
         self._action[0, 0] = a0
         self._action[0, 1] = a1
+        if self._delays.active:
+            self._delays.delay_actions(self._action)
         step_batch(self._state, self._rng, self._action, self._params, self._obs, self._aux)
+        if self._delays.active:
+            self._delays.delay_obs(self._obs)
         aux = self._aux[0]
         info = build_info(aux)
         terminated = "termination_reason" in info

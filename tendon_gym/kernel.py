@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from tendon_gym.disturbance import update_disturbance
 from tendon_gym.dynamics import advance
 from tendon_gym.layout import (
     A_EFFORT,
@@ -50,6 +51,8 @@ from tendon_gym.layout import (
     S_AF,
     S_FE,
     S_FF,
+    S_HOLD_FE,
+    S_HOLD_FF,
     S_IE,
     S_IF,
     S_REF,
@@ -124,7 +127,8 @@ def step_one(b: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
     af = _clip1(action[b, 0])
     ae = _clip1(action[b, 1])
     ff_prev, fe_prev = st[S_FF], st[S_FE]
-    ff, fe = advance(st, _current_command(af, p), _current_command(ae, p), p)
+    f_dist = update_disturbance(p, st, rng, b)
+    ff, fe = advance(st, _current_command(af, p), _current_command(ae, p), p, f_dist)
     st[S_STEP] += 1.0
     t = st[S_STEP] * p[P_DT]
     ref, rate = reference(p, st, rng, b, t)
@@ -192,6 +196,7 @@ def reset_rows(state: np.ndarray, rng: np.ndarray, params: np.ndarray, seeds: np
         st[S_IF], st[S_IE] = i_hold, i_hold
         st[S_SF], st[S_SE] = f0, f0
         st[S_FF], st[S_FE] = f0, f0
+        st[S_HOLD_FF], st[S_HOLD_FE] = f0, f0
         st[S_AF], st[S_AE] = _clip1(a_hold), _clip1(a_hold)
         st[S_REF_TARGET], st[S_REF_NEXT] = 0.0, 0.0
         ref, rate = reference(p, st, rng, b, 0.0)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from tendon_gym.params import TASK_KINDS, EnvConfig
+from tendon_gym.params import DISTURBANCE_KINDS, TASK_KINDS, EnvConfig
 
 # ---------------------------------------------------------------- parameter row
 _P_NAMES = (
@@ -32,6 +32,8 @@ _P_NAMES = (
     "HOLD_MIN", "HOLD_MAX",
     # episode horizon in control steps (for the terminal cost)
     "HORIZON",
+    # disturbance force and sensor faults
+    "DIST_KIND", "DIST_MAG", "DIST_RATE", "DIST_DUR", "DIST_BW", "DROP_PROB", "DROP_STEPS",
 )
 P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
@@ -53,6 +55,12 @@ P_SLACK_BAND, P_W_EFFORT, P_TERM_COST = P["SLACK_BAND"], P["W_EFFORT"], P["TERM_
 P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIME"], P["AMP"]
 P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
 P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
+P_DIST_KIND, P_DIST_MAG, P_DIST_RATE = P["DIST_KIND"], P["DIST_MAG"], P["DIST_RATE"]
+P_DIST_DUR, P_DIST_BW, P_DROP_PROB, P_DROP_STEPS = (
+    P["DIST_DUR"], P["DIST_BW"], P["DROP_PROB"], P["DROP_STEPS"]
+)
+DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
+assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
 
 TASK_STEP, TASK_SINE, TASK_RANDOM_STEPS, TASK_CHIRP = 0, 1, 2, 3
 assert TASK_KINDS == ("step", "sine", "random_steps", "chirp")
@@ -69,6 +77,10 @@ _S_NAMES = (
     "FF", "FE", "AF", "AE",
     # step counter, random-step reference state, current reference and its rate
     "STEP", "REF_TARGET", "REF_NEXT", "REF", "REF_RATE",
+    # disturbance force (N) and the time left of an impulse (s)
+    "FDIST", "DIST_LEFT",
+    # sensor faults: steps left of a dropout per channel, held tension readings
+    "DROP_POT", "DROP_ENCF", "DROP_ENCE", "DROP_FF", "DROP_FE", "HOLD_FF", "HOLD_FE",
 )
 S = {name: i for i, name in enumerate(_S_NAMES)}
 N_STATE = len(_S_NAMES)
@@ -78,6 +90,9 @@ S_PREV_POT, S_PREV_ENCF, S_PREV_ENCE = S["PREV_POT"], S["PREV_ENCF"], S["PREV_EN
 S_FF, S_FE, S_AF, S_AE = S["FF"], S["FE"], S["AF"], S["AE"]
 S_STEP, S_REF_TARGET, S_REF_NEXT = S["STEP"], S["REF_TARGET"], S["REF_NEXT"]
 S_REF, S_REF_RATE = S["REF"], S["REF_RATE"]
+S_FDIST, S_DIST_LEFT = S["FDIST"], S["DIST_LEFT"]
+S_DROP_POT = S["DROP_POT"]  # then ENCF, ENCE, FF, FE in order
+S_HOLD_FF, S_HOLD_FE = S["HOLD_FF"], S["HOLD_FE"]
 N_MECH = 6
 
 # ---------------------------------------------------------------- observation row
@@ -156,4 +171,10 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     )
     p[P_HOLD_MIN], p[P_HOLD_MAX] = k.hold_min, k.hold_max
     p[P_HORIZON] = horizon_steps
+    d = cfg.disturbance
+    p[P_DIST_KIND] = DISTURBANCE_KINDS.index(d.kind)
+    p[P_DIST_MAG], p[P_DIST_RATE], p[P_DIST_DUR], p[P_DIST_BW] = (
+        d.magnitude, d.rate, d.duration, d.bandwidth
+    )
+    p[P_DROP_PROB], p[P_DROP_STEPS] = s.dropout_prob, s.dropout_steps
     return p

@@ -152,6 +152,19 @@ class SensorParams(_Validated):
     tension_bits: int = _f(12, "bit", "estimate: 12-bit A/D; 0 = exact", INT_NONNEG)
     tension_noise: float = _f(0.1, "N", "estimate: residual noise after the filter", NONNEG)
     velocity_limit: float = _f(50.0, "rad/s", "design: clip of the finite-difference rates")
+    dropout_prob: float = _f(
+        0.0, "1/step", "fault model: chance a channel misses a sample (holds its last "
+        "reading); 0 = off", NONNEG,
+    )
+    dropout_steps: int = _f(
+        1, "step", "fault model: how long a dropout holds the reading (large = stuck sensor)",
+        INT_POS,
+    )
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.dropout_prob > 1.0:
+            raise ValueError(f"SensorParams.dropout_prob must be <= 1, got {self.dropout_prob}")
 
     @classmethod
     def ideal(cls) -> SensorParams:
@@ -181,6 +194,31 @@ class RewardParams(_Validated):
         25.0, "-", "design: on termination, this cost for every remaining step "
         "(≈ w_track × joint_limit²), so ending early never pays", NONNEG,
     )
+
+
+DISTURBANCE_KINDS = ("none", "impulses", "steps", "noise")
+
+
+@dataclass(frozen=True)
+class DisturbanceParams(_Validated):
+    """External force F_ext at the link tip on top of ``LinkParams.external_force``.
+
+    ``impulses``: ±magnitude for ``duration`` s at Poisson times (``rate`` per s);
+    ``steps``: a new level uniform in ±magnitude at Poisson times; ``noise``: first-order
+    band-limited Gaussian noise of std ``magnitude`` and bandwidth ``bandwidth``.
+    """
+
+    kind: str = field(default="none", metadata={"unit": "-", "source": "issue #6; off"})
+    magnitude: float = _f(2.0, "N", "design: 2 N at 0.25 m = 0.5 N·m, ≈ 1/4 of the peak", NONNEG)
+    rate: float = _f(1.0, "1/s", "design: mean events per second (impulses, steps)", NONNEG)
+    duration: float = _f(0.02, "s", "design: impulse length")
+    bandwidth: float = _f(5.0, "Hz", "design: noise bandwidth")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.kind not in DISTURBANCE_KINDS:
+            raise ValueError(f"DisturbanceParams.kind must be one of {DISTURBANCE_KINDS}, "
+                             f"got {self.kind!r}")
 
 
 TASK_KINDS = ("step", "sine", "random_steps", "chirp")
@@ -222,6 +260,7 @@ SECTIONS: dict[str, type] = {
     "sim": SimParams,
     "reward": RewardParams,
     "task": TaskParams,
+    "disturbance": DisturbanceParams,
 }
 
 
@@ -236,6 +275,7 @@ class EnvConfig:
     sim: SimParams = field(default_factory=SimParams)
     reward: RewardParams = field(default_factory=RewardParams)
     task: TaskParams = field(default_factory=TaskParams)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
 
     def __post_init__(self) -> None:
         for name, cls in SECTIONS.items():
@@ -263,8 +303,8 @@ class EnvConfig:
                 continue
             if isinstance(value, sec_cls):
                 built[name] = value
-            elif name == "task" and isinstance(value, str):
-                built[name] = TaskParams(kind=value)
+            elif name in ("task", "disturbance") and isinstance(value, str):
+                built[name] = sec_cls(kind=value)
             elif isinstance(value, dict):
                 built[name] = sec_cls().replace(**value)
             else:
@@ -311,5 +351,21 @@ def parameter_table() -> str:
     return "\n".join(rows)
 
 
+def update_readme(path: str) -> None:
+    """Replace the table between ``<!-- params:start -->`` and ``<!-- params:end -->``."""
+    from pathlib import Path
+
+    text = Path(path).read_text()
+    a, b = "<!-- params:start -->", "<!-- params:end -->"
+    head, rest = text.split(a, 1)
+    _, tail = rest.split(b, 1)
+    Path(path).write_text(f"{head}{a}\n{parameter_table()}\n{b}{tail}")
+
+
 if __name__ == "__main__":  # pragma: no cover
-    print(parameter_table())
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--readme":
+        update_readme(sys.argv[2])
+    else:
+        print(parameter_table())

@@ -10,6 +10,9 @@
   A/D over ±``tension_range``, saturating there.
 - Rates: backward differences of consecutive readings / dt, clipped to ±velocity_limit,
   as the controller itself would compute them.
+- Faults (off by default): each channel misses a sample with probability
+  ``dropout_prob`` per step and then repeats its last reading for ``dropout_steps``
+  samples (a large value models a stuck sensor); rates read 0 while a channel is held.
 A non-finite true value reads as 0, so an observation is always finite.
 """
 
@@ -29,6 +32,8 @@ from tendon_gym.layout import (
     O_FF,
     O_POT,
     O_POT_RATE,
+    P_DROP_PROB,
+    P_DROP_STEPS,
     P_DT,
     P_ENC_RES,
     P_F_LSB,
@@ -39,6 +44,9 @@ from tendon_gym.layout import (
     P_POT_LSB,
     P_POT_NOISE,
     P_VLIM,
+    S_DROP_POT,
+    S_HOLD_FE,
+    S_HOLD_FF,
     S_PREV_ENCE,
     S_PREV_ENCF,
     S_PREV_POT,
@@ -48,7 +56,7 @@ from tendon_gym.layout import (
     S_TME,
     S_TMF,
 )
-from tendon_gym.rng import normal
+from tendon_gym.rng import normal, uniform
 
 ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
 
@@ -71,6 +79,21 @@ def quantize(x: float, lsb: float) -> float:
     if lsb <= 0.0:
         return x
     return lsb * math.floor(x / lsb + 0.5)
+
+
+@njit(cache=True)
+def _dropout(st: np.ndarray, c: int, new: float, held: float, p: np.ndarray,
+             rng: np.ndarray, b: int) -> float:
+    """Channel ``c``'s reading: ``held`` while a dropout lasts, else ``new``; a dropout
+    starts with probability ``dropout_prob`` and holds for ``dropout_steps`` samples."""
+    k = S_DROP_POT + c
+    if st[k] > 0.0:
+        st[k] -= 1.0
+        return held
+    if uniform(rng, b) < p[P_DROP_PROB]:
+        st[k] = p[P_DROP_STEPS] - 1.0
+        return held
+    return new
 
 
 @njit(cache=True)
@@ -97,6 +120,16 @@ def read_sensors(st: np.ndarray, p: np.ndarray, rng: np.ndarray, b: int, obs: np
     fe = saturate(quantize(fe, p[P_F_LSB]), p[P_F_RANGE])
     if first:
         st[S_PREV_POT], st[S_PREV_ENCF], st[S_PREV_ENCE] = pot, encf, ence
+        st[S_HOLD_FF], st[S_HOLD_FE] = ff, fe
+        for c in range(5):
+            st[S_DROP_POT + c] = 0.0
+    elif p[P_DROP_PROB] > 0.0:
+        pot = _dropout(st, 0, pot, st[S_PREV_POT], p, rng, b)
+        encf = _dropout(st, 1, encf, st[S_PREV_ENCF], p, rng, b)
+        ence = _dropout(st, 2, ence, st[S_PREV_ENCE], p, rng, b)
+        ff = _dropout(st, 3, ff, st[S_HOLD_FF], p, rng, b)
+        fe = _dropout(st, 4, fe, st[S_HOLD_FE], p, rng, b)
+    st[S_HOLD_FF], st[S_HOLD_FE] = ff, fe
     inv_dt, vlim = 1.0 / p[P_DT], p[P_VLIM]
     obs[O_POT] = pot
     obs[O_POT_RATE] = saturate((pot - st[S_PREV_POT]) * inv_dt, vlim)

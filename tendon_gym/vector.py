@@ -11,7 +11,9 @@ and both flags False (the action for that env is ignored). ``SAME_STEP`` is also
 supported: a done env is reset in the same call, its last observation in
 ``info["final_obs"]`` / ``info["final_info"]`` (what SB3's adapter needs).
 
-Each env may have its own plant: pass ``configs=[EnvConfig, ...]`` (one per env).
+Each env may have its own plant: pass ``configs=[EnvConfig, ...]`` (one per env), and
+``randomize=`` / ``action_delay=`` / ``obs_delay=`` draw a new plant and delays per env at
+each of its resets (``info["randomized"]`` holds every env's current values).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from tendon_gym.layout import (
     pack_params,
 )
 from tendon_gym.params import EnvConfig
+from tendon_gym.randomization import Delays
 from tendon_gym.rng import seed_from
 
 #: From this many envs on, the kernel runs on all cores (numba prange); below it the
@@ -114,6 +117,10 @@ class TendonArmVectorEnv(VectorEnv):
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]
+        self.variation = template.variation
+        self._delays = Delays(n, self.variation)
+        self.episode_values: dict[str, np.ndarray] = {
+            r.key: np.full(n, np.nan) for r in self.variation.ranges}
         self._done = np.zeros(n, dtype=bool)
         self._all = np.arange(n, dtype=np.int64)
         self._mask = np.ones(n, dtype=bool)
@@ -152,8 +159,12 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError("actions must be finite (got NaN or inf)")
         np.copyto(self._action, a)
         prev_done = self._done
+        if self._delays.active:
+            self._delays.delay_actions(self._action)
         kernel = step_batch_parallel if self.num_envs >= PARALLEL_MIN_ENVS else step_batch
         kernel(self._state, self._rng, self._action, self._params, self._obs, self._aux)
+        if self._delays.active:
+            self._delays.delay_obs(self._obs)
         reward = self._aux[:, A_REWARD].copy()
         terminated = self._aux[:, A_TERM] != TERM_NONE
         truncated = (self._state[:, S_STEP] >= self.max_episode_steps) & ~terminated
@@ -182,9 +193,22 @@ class TendonArmVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
-        seeds = np.array([seed_from(self._np_randoms[r]) for r in rows], dtype=np.uint64)
-        reset_rows(self._state, self._rng, self._params, seeds, rows.astype(np.int64),
-                   self._obs, self._aux)
+        """Reset ``rows``: draw their episode variation, then re-seed and reset the kernel
+        rows (the same order of draws as the single env's ``reset``)."""
+        rows = rows.astype(np.int64)
+        delays = []
+        seeds = np.zeros(len(rows), dtype=np.uint64)
+        for j, r in enumerate(rows):
+            rng = self._np_randoms[r]
+            if self.variation.active:
+                cfg, da, do, extra = self.variation.draw(self.configs[r], rng)
+                self._params[r] = pack_params(cfg, self.horizon)
+                for k, v in extra.get("randomized", {}).items():
+                    self.episode_values[k][r] = v
+                delays.append((da, do))
+            seeds[j] = seed_from(rng)
+        reset_rows(self._state, self._rng, self._params, seeds, rows, self._obs, self._aux)
+        self._delays.reset(rows, self._obs, self._state, delays or [(0, 0)] * len(rows))
 
     def _info(self, terminated: np.ndarray) -> dict[str, Any]:
         aux = self._aux
@@ -199,6 +223,9 @@ class TendonArmVectorEnv(VectorEnv):
             "voltage_extensor": aux[:, A_VE].copy(), "_voltage_extensor": m,
             "termination_code": aux[:, A_TERM].astype(np.int8), "_termination_code": m,
         }
+        if self.episode_values:
+            info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
+            info["_randomized"] = m
         return info
 
     @property
