@@ -308,3 +308,41 @@ def colocated_joint_estimate(theta_mf, theta_me, f_f, f_e, cfg):
     return (t.drive_radius * (theta_mf - theta_me) - (f_f - f_e) / t.stiffness) / (
         2.0 * t.joint_radius
     )
+
+
+def linearize(cfg, x: np.ndarray | None = None, current: np.ndarray | None = None,
+              eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ẋ = f(x, i) about an operating point, by central differences of the
+    nonlinear model (Coulomb friction left out: it has no derivative at rest).
+
+    ``x`` (6,) defaults to rest at θ = 0, ``current`` (2,) to the holding currents. Both
+    tendons must be taut there (``ValueError`` otherwise). For model-based baselines.
+    """
+    from tendon_gym.layout import pack_params
+    from tendon_gym.params import EnvConfig
+
+    cfg0 = EnvConfig(**{**{f: getattr(cfg, f) for f in cfg.__dataclass_fields__},
+                        "motor": cfg.motor.replace(coulomb=0.0)})
+    p = pack_params(cfg0, 1)
+    t = cfg.tendon
+    x = np.zeros(N_MECH) if x is None else np.asarray(x, dtype=np.float64)
+    if current is None:
+        current = np.full(2, t.drive_radius * t.pretension / cfg.motor.torque_constant)
+    current = np.asarray(current, dtype=np.float64)
+    d0 = t.pretension / t.stiffness
+    if (t.drive_radius * x[0] - t.joint_radius * x[4] + d0 <= 0
+            or t.drive_radius * x[2] + t.joint_radius * x[4] + d0 <= 0):
+        raise ValueError("linearize: both tendons must be taut at the operating point")
+    a = np.empty((N_MECH, N_MECH))
+    b = np.empty((N_MECH, 2))
+    for k in range(N_MECH):
+        dx = np.zeros(N_MECH)
+        dx[k] = eps
+        a[:, k] = (mech_derivative(x + dx, current, p) - mech_derivative(x - dx, current, p)) / (
+            2 * eps)
+    for k in range(2):
+        di = np.zeros(2)
+        di[k] = eps
+        b[:, k] = (mech_derivative(x, current + di, p) - mech_derivative(x, current - di, p)) / (
+            2 * eps)
+    return a, b

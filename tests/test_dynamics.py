@@ -272,3 +272,16 @@ def test_current_lag_follows_its_exponential():
     icmd = m.amp_gain * m.voltage_max * 0.5
     expect = icmd + (i0 - icmd) * math.exp(-env.dt / m.current_lag)
     assert env.state[S_IF] == pytest.approx(expect, rel=1e-12)
+
+
+def test_linearize_at_an_operating_point_matches_the_analytic_jacobian():
+    from tendon_gym.dynamics import linearize
+
+    cfg = EnvConfig()
+    x = np.array([0.2, 0.1, -0.1, -0.1, 0.12, 0.1])  # moving, both tendons still taut
+    a_num, b_num = linearize(cfg, x, np.array([0.3, 0.2]))
+    a_lin, b_lin = linear_matrices(cfg)  # the tendon law is linear while taut
+    assert np.allclose(a_num, a_lin, rtol=1e-5, atol=1e-5 * np.abs(a_lin).max())
+    assert np.allclose(b_num, b_lin, rtol=1e-6)
+    with pytest.raises(ValueError, match="taut"):
+        linearize(cfg, np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]))
