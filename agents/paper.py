@@ -98,6 +98,8 @@ def reproduce_paper(out: Path, seed: int = 0) -> dict[str, Any]:
     _plot_tracking(episodes, "sine", ("colocated",), out / "fig11_sine_colocated.png",
                    "Fig 11: 2 Hz sine, colocated sensing", results)
     _plot_tendon(out / "fig12_tendon_characteristic.png")
+    results["randomized_step/colocated"] = randomized_family(
+        out / "randomized_step_family.png", seed=seed)
 
     (out / "metrics.json").write_text(json.dumps(results, indent=2))
     keys = sorted({k for r in results.values() for k in r})
@@ -107,6 +109,40 @@ def reproduce_paper(out: Path, seed: int = 0) -> dict[str, Any]:
         for name, r in results.items():
             w.writerow([name, *[r.get(k, "") for k in keys]])
     return results
+
+
+#: The ranges of the randomised family (relative factors on the nominal plant).
+FAMILY_RANGES = {"tendon.stiffness": (0.7, 1.3), "tendon.damping": (0.5, 2.0),
+                 "motor.inertia": (0.75, 1.25), "motor.coulomb": (0.5, 1.5),
+                 "link.inertia": (0.75, 1.25)}
+
+
+def randomized_family(path: Path, n: int = 20, seed: int = 0) -> dict[str, float]:
+    """The colocated baseline's 25° step on ``n`` randomised plants; plot + worst metrics."""
+    env = gym.make("TendonArmStep-v0", randomize=FAMILY_RANGES)
+    ctrl = BaselineController(env, sensing="colocated")
+    cfg = env.unwrapped.config
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    worst = {"overshoot_pct": 0.0, "settling_time_s": 0.0, "steady_state_error_deg": 0.0,
+             "tension_min_N": float("inf")}
+    for i in range(n):
+        ep = run_episode(env, ctrl, seed=seed + i)
+        m = step_metrics(ep.t, ep.theta, cfg.task.step_time, cfg.task.step_size)
+        for k in ("overshoot_pct", "settling_time_s", "steady_state_error_deg"):
+            worst[k] = max(worst[k], m[k])
+        worst["tension_min_N"] = min(worst["tension_min_N"], float(min(
+            ep.tension_flexor.min(), ep.tension_extensor.min())))
+        ax.plot(ep.t, np.degrees(ep.theta), lw=0.8, alpha=0.7)
+    ax.plot(ep.t, np.degrees(ep.reference), "k--", lw=1, label="reference")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("angle (deg)")
+    ax.set_title(f"25° step, colocated baseline, {n} randomised plants", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {f"worst_{k}": v for k, v in worst.items()}
 
 
 def _plot_tracking(episodes: dict, task: str, modes: tuple[str, ...], path: Path, title: str,
