@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,9 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
                 "episodes": rows,
             }
         results["tasks"][task] = per_task
+        groups = seed_groups(per_task)
+        if groups:
+            results.setdefault("seed_groups", {})[task] = groups
         plot_task(first, task, out / f"{task}.png")
         env.close()
     bar.close()
@@ -73,6 +77,25 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     write_csv(results, out / "results.csv")
     (out / "results.md").write_text(markdown_table(results))
     return results
+
+
+def seed_groups(per_task: dict[str, Any]) -> dict[str, Any]:
+    """Policies named ``<name>_s<k>`` (one run per training seed) pooled: mean ± std over
+    seeds of each seed's mean, for groups of two or more seeds."""
+    by: dict[str, list[str]] = {}
+    for name in per_task:
+        m = re.fullmatch(r"(.+)_s(\d+)", name)
+        if m:
+            by.setdefault(m.group(1), []).append(name)
+    out = {}
+    for group, names in by.items():
+        if len(names) < 2:
+            continue
+        means = [per_task[n]["mean"] for n in names]
+        out[group] = {"seeds": len(names), "members": names,
+                      "mean": {k: float(np.mean([m[k] for m in means])) for k in METRICS},
+                      "std": {k: float(np.std([m[k] for m in means])) for k in METRICS}}
+    return out
 
 
 def write_csv(results: dict[str, Any], path: Path) -> None:
@@ -104,6 +127,9 @@ def markdown_table(results: dict[str, Any]) -> str:
                   "|---" * (len(cols) + 1) + "|"]
         for name, r in per.items():
             lines.append(f"| {name} | " + " | ".join(
+                _fmt(r["mean"][c], r["std"][c], d) for c, d in cols) + " |")
+        for group, r in results.get("seed_groups", {}).get(task, {}).items():
+            lines.append(f"| **{group}** ({r['seeds']} seeds, ± over seeds) | " + " | ".join(
                 _fmt(r["mean"][c], r["std"][c], d) for c, d in cols) + " |")
         lines.append("")
     return "\n".join(lines)
