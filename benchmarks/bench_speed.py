@@ -110,22 +110,25 @@ def native_ppo_rate(timesteps: int, n_envs: int) -> float:
     return timesteps / (time.perf_counter() - t0)
 
 
-def peak_rss_mb(num_envs: int) -> float:
-    """Peak RSS (MB) of a fresh process that builds and steps a ``num_envs`` vector env,
-    minus that of the same process with only the imports."""
+def peak_rss_mb(num_envs: int) -> tuple[float, float]:
+    """(peak RSS of the process, RSS added by the envs) in MB, for a fresh process that
+    builds and steps a ``num_envs`` vector env (RSS read from /proc before and after)."""
     code = (
-        "import resource, numpy as np, gymnasium as gym, tendon_gym\n"
-        "n = {n}\n"
-        "if n:\n"
-        "    v = gym.make_vec('TendonArm-v0', num_envs=n,\n"
-        "                     vectorization_mode='vector_entry_point')\n"
-        "    v.reset(seed=0)\n"
-        "    for _ in range(20): v.step(np.zeros((n, 2), np.float32))\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
-    )
-    vals = [int(subprocess.run([sys.executable, "-c", code.format(n=n)], capture_output=True,
-                               text=True, check=True).stdout.split()[-1]) for n in (0, num_envs)]
-    return (vals[1] - vals[0]) / 1024.0
+        "import numpy as np, gymnasium as gym, tendon_gym\n"
+        "def rss(key):\n"
+        "    for line in open('/proc/self/status'):\n"
+        "        if line.startswith(key): return int(line.split()[1])\n"
+        "v = gym.make_vec('TendonArm-v0', num_envs=1, vectorization_mode='vector_entry_point')\n"
+        "v.reset(seed=0); v.step(np.zeros((1, 2), np.float32))\n"
+        "before = rss('VmRSS:')\n"
+        "v = gym.make_vec('TendonArm-v0', num_envs={n}, vectorization_mode='vector_entry_point')\n"
+        "v.reset(seed=0)\n"
+        "for _ in range(20): v.step(np.zeros(({n}, 2), np.float32))\n"
+        "print(rss('VmHWM:'), rss('VmRSS:') - before)\n"
+    ).replace("{n}", str(num_envs))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    return int(out[-2]) / 1024.0, int(out[-1]) / 1024.0
 
 
 def state_bytes_per_env() -> int:
@@ -167,8 +170,9 @@ def main() -> int:
               f"| {pend:,.0f} | {nat / pend:.2f}x |")
     print(f"| state bytes per env (batched) | {state_bytes_per_env()} | | | |")
     if not args.quick:
-        print(f"| peak RSS of 8192 envs above the imports (MB) | {peak_rss_mb(8192):.1f} "
-              "| | | |")
+        peak, added = peak_rss_mb(8192)
+        print(f"| 8192 envs: peak RSS of the process / RSS the envs add (MB) | {peak:.0f} / "
+              f"{added:.1f} | | | |")
     return 0
 
 
