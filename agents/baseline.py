@@ -28,7 +28,6 @@ seeds, for the fastest worst-case 2 % settling of the 25° step with < 8 % overs
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -46,14 +45,13 @@ from tendon_gym.layout import (
     O_POT_RATE,
     O_REF,
 )
-from tendon_gym.params import EnvConfig, _Validated
+from tendon_gym.params import NONNEG, EnvConfig, _f, _Validated
 
 SENSING = ("colocated", "noncolocated")
 
 
 def _g(default: float, unit: str, why: str) -> Any:
-    return dataclasses.field(default=default,
-                             metadata={"unit": unit, "source": why, "check": "nonneg"})
+    return _f(default, unit, why, NONNEG)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,27 @@ def rollout(env: gym.Env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, n
     return np.array(obs), np.array(rews)
 
 
+def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
+    """Step ``venv`` and the single envs (resetting a single env the step after it ends,
+    as NEXT_STEP autoreset does) with the same actions; assert bit-identical obs, rewards
+    and flags. Returns the number of episode ends seen."""
+    done = np.zeros(len(singles), dtype=bool)
+    n_done = 0
+    for a in actions:
+        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
+        for i, e in enumerate(singles):
+            if done[i]:
+                o, _ = e.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, _ = e.step(a[i])
+            assert np.array_equal(o, vobs[i])
+            assert r == vrew[i] and te == vterm[i] and tr == vtrunc[i]
+            done[i] = te or tr
+            n_done += int(done[i])
+    return n_done
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)

@@ -10,7 +10,7 @@ import pytest
 from tendon_gym.layout import O_FF, O_POT, S_FDIST, S_TJ
 from tendon_gym.params import SensorParams
 
-from .conftest import hold, make_env
+from .conftest import assert_vector_matches_singles, hold, make_env
 
 
 def _run(env, steps, action=None):
@@ -149,18 +149,7 @@ def test_vector_env_matches_single_envs_with_randomisation_and_delays(rng):
         assert np.array_equal(o, vobs[i])
         assert info["randomized"]["tendon.stiffness"] == vinfo["randomized"][
             "tendon.stiffness"][i]
-    done = np.zeros(n, dtype=bool)
-    for a in rng.uniform(-1, 1, size=(400, n, 2)):
-        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
-        for i, e in enumerate(singles):
-            if done[i]:
-                o, _ = e.reset()
-                r, te, tr = 0.0, False, False
-            else:
-                o, r, te, tr, _ = e.step(a[i])
-            assert np.array_equal(o, vobs[i]) and r == vrew[i]
-            assert te == vterm[i] and tr == vtrunc[i]
-            done[i] = te or tr
+    assert assert_vector_matches_singles(venv, singles, rng.uniform(-1, 1, (400, n, 2))) > 0
 
 
 def test_worst_case_corner_stays_finite_for_1e5_steps():

@@ -9,6 +9,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from tendon_gym.vector import TendonArmVectorEnv
 
+from .conftest import assert_vector_matches_singles
+
 
 def test_make_vec_returns_the_native_vector_env():
     venv = gym.make_vec("TendonArm-v0", num_envs=3, vectorization_mode="vector_entry_point")
@@ -27,22 +29,9 @@ def test_matches_single_envs_bit_for_bit_with_next_step_autoreset(task, rng):
     vobs, _ = venv.reset(seed=11)
     sobs = np.array([e.reset(seed=11 + i)[0] for i, e in enumerate(singles)])
     assert np.array_equal(vobs, sobs)
-    done = np.zeros(n, dtype=bool)
     actions = rng.uniform(-1, 1, size=(steps, n, 2))
     actions[:, 0] = 1.0  # env 0 terminates early (tension limit)
-    n_done = 0
-    for a in actions:
-        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
-        for i, e in enumerate(singles):
-            if done[i]:
-                o, _ = e.reset()
-                r, te, tr = 0.0, False, False
-            else:
-                o, r, te, tr, _ = e.step(a[i])
-            assert np.array_equal(o, vobs[i])
-            assert r == vrew[i] and te == vterm[i] and tr == vtrunc[i]
-            done[i] = te or tr
-            n_done += done[i]
+    n_done = assert_vector_matches_singles(venv, singles, actions)
     assert n_done > n  # autoreset was exercised
 
 
