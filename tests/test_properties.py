@@ -47,3 +47,29 @@ def test_randomised_plants_stay_physical(inertia, coulomb, stiffness, damping, p
             assert info["termination_reason"] != "non_finite_state"
             obs, _ = env.reset()
         assert np.isfinite(env.state[:N_MECH]).all()
+
+
+factor = st.tuples(st.floats(0.5, 1.0), st.floats(1.0, 2.0))
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(stiff=factor, damp=factor, inertia=factor, coulomb=factor, link=factor,
+       force=st.floats(0.0, 4.0), delay=st.integers(0, 3), seed=st.integers(0, 2**31 - 1))
+def test_randomisation_ranges_keep_the_env_inside_its_spaces(stiff, damp, inertia, coulomb,
+                                                             link, force, delay, seed):
+    env = make_env(
+        task="random_steps", action_delay=(0, delay), obs_delay=(0, delay),
+        randomize={"tendon.stiffness": stiff, "tendon.damping": damp,
+                   "motor.inertia": inertia, "motor.coulomb": coulomb,
+                   "link.inertia": link,
+                   "link.external_force": {"low": -force, "high": force,
+                                           "relative": False}})
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    for _ in range(200):
+        obs, r, term, _, info = env.step(rng.uniform(-1, 1, 2))
+        assert env.observation_space.contains(obs) and np.isfinite(r)
+        assert min(info["tension_flexor"], info["tension_extensor"]) >= 0.0
+        if term:
+            assert info["termination_reason"] != "non_finite_state"
+            env.reset()
