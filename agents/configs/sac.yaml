@@ -1,7 +1,8 @@
 # SAC defaults for TendonArm-v0.
-# Budget: 3e5 timesteps take ~25 min on 2 CPU cores (one gradient step per env step).
+# Budget: ~90 timesteps/s on 2 CPU cores (one gradient step per env step, 256x256
+# nets): the default 1e5 timesteps take ~20 min.
 algo: sac
-timesteps: 300000
+timesteps: 100000
 n_envs: 1
 normalize: true
 eval_freq: 25000
@@ -9,7 +10,7 @@ eval_episodes: 2
 checkpoint_freq: 50000
 hyperparameters:
   learning_rate: 3.0e-4
-  buffer_size: 300000
+  buffer_size: 100000
   learning_starts: 5000
   batch_size: 256
   tau: 0.005
