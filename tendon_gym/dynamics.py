@@ -71,7 +71,7 @@ from tendon_gym.layout import (
 )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tension(delta: float, ddelta: float, p: np.ndarray) -> float:
     """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s)."""
     if delta <= 0.0:
@@ -82,7 +82,7 @@ def tension(delta: float, ddelta: float, p: np.ndarray) -> float:
     return f if f > 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: float,
              p: np.ndarray) -> tuple[float, float]:
     """(F_f, F_e) in N for a mechanical state."""
@@ -92,7 +92,7 @@ def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: floa
     return ff, fe
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
     """Clip current so that R i + k_e ω fits inside the ±V_bus supply
     (``v_r`` = V_bus / R, ``ke_r`` = k_e / R)."""
@@ -105,7 +105,7 @@ def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
     return i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _constants(p: np.ndarray, f_dist: float) -> tuple[float, float, float, float, float]:
     """Per-period constants: 1/J_eq, 1/J_j, V_bus/R, k_e/R, and the tip-load torque
     ℓ (F_ext + f_dist) (N·m) with the disturbance force ``f_dist`` (N) of this period."""
@@ -114,7 +114,7 @@ def _constants(p: np.ndarray, f_dist: float) -> tuple[float, float, float, float
             p[P_LEN] * (p[P_FEXT] + f_dist))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
          i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float, fric_e: float,
          p: np.ndarray, k: tuple):
@@ -139,7 +139,7 @@ def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
     return d0, d1, d2, d3, x5, d5
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _friction_mode(w: float, i: float, f: float, h: float, p: np.ndarray,
                    inv_jm: float) -> tuple[bool, float]:
     """Implicit stick/slip decision for one motor: (stuck, slip friction torque)."""
@@ -152,7 +152,7 @@ def _friction_mode(w: float, i: float, f: float, h: float, p: np.ndarray,
     return False, fm if z > 0.0 else -fm
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
             ff: float, fe: float, cf0: float, cfh: float, cf1: float, ce0: float,
             ceh: float, ce1: float, h: float, p: np.ndarray, k: tuple):

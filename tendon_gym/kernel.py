@@ -76,12 +76,12 @@ from tendon_gym.sensors import read_sensors, saturate
 from tendon_gym.tasks import reference
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clip1(a: float) -> float:
     return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _current_command(a: float, p: np.ndarray) -> float:
     """Amplifier current command (A) for a normalised action in [-1, 1]."""
     i = p[P_KAMP] * p[P_VMAX] * a

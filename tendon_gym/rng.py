@@ -20,7 +20,7 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def next_u64(rng: np.ndarray, b: int) -> np.uint64:
     """Advance generator ``b`` of the array and return 64 random bits."""
     s = rng[b] + _GOLDEN
@@ -30,13 +30,13 @@ def next_u64(rng: np.ndarray, b: int) -> np.uint64:
     return z ^ (z >> _S31)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def uniform(rng: np.ndarray, b: int) -> float:
     """A float in [0, 1)."""
     return float(next_u64(rng, b) >> _S11) * _INV53
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal(rng: np.ndarray, b: int) -> float:
     """A standard normal deviate (Box-Muller)."""
     u1 = 1.0 - uniform(rng, b)  # (0, 1]

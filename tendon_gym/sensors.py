@@ -61,7 +61,7 @@ from tendon_gym.rng import normal, uniform
 ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def saturate(x: float, lim: float) -> float:
     """Clip to ±lim; NaN reads as 0."""
     if not (x == x):
@@ -73,7 +73,7 @@ def saturate(x: float, lim: float) -> float:
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def quantize(x: float, lsb: float) -> float:
     """Round to the nearest multiple of ``lsb`` (exact when lsb = 0)."""
     if lsb <= 0.0:
@@ -81,7 +81,7 @@ def quantize(x: float, lsb: float) -> float:
     return lsb * math.floor(x / lsb + 0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dropout(st: np.ndarray, c: int, new: float, held: float, p: np.ndarray,
              rng: np.ndarray, b: int) -> float:
     """Channel ``c``'s reading: ``held`` while a dropout lasts, else ``new``; a dropout
