@@ -136,21 +136,17 @@ class EvalCheckpointCallback(BaseCallback):
         self._next_eval = 0
         self._next_ckpt = 0
         self.last_eval_at = -1
+        if self.curve_path.exists():  # resuming: carry on the curve and the best score
+            with open(self.curve_path) as fh:
+                rows = list(csv.DictReader(fh))
+            if rows:
+                self.best = max(float(r["eval_return_mean"]) for r in rows)
+                self.last_eval_at = int(float(rows[-1]["timesteps"]))
 
     def _on_training_start(self) -> None:
         n = self.num_timesteps
         self._next_eval = (n // self.eval_freq + 1) * self.eval_freq
         self._next_ckpt = (n // self.checkpoint_freq + 1) * self.checkpoint_freq
-        if self.curve_path.exists():
-            with open(self.curve_path) as fh:
-                rows = list(csv.DictReader(fh))
-            if rows:
-                self.best = max(float(r["eval_return_mean"]) for r in rows)
-        else:
-            with open(self.curve_path, "w", newline="") as fh:
-                csv.writer(fh).writerow(["timesteps", "wall_s", "eval_return_mean",
-                                         "eval_return_std", "eval_rms_error_deg",
-                                         "train_return_mean"])
 
     def evaluate(self) -> dict[str, float]:
         policy = current_policy(self.model, self.training_env, self.spec, self.eval_env)
@@ -175,6 +171,11 @@ class EvalCheckpointCallback(BaseCallback):
         r = self.evaluate()
         buf = self.model.ep_info_buffer
         train = float(np.mean([e["r"] for e in buf])) if buf else float("nan")
+        if not self.curve_path.exists():
+            with open(self.curve_path, "w", newline="") as fh:
+                csv.writer(fh).writerow(["timesteps", "wall_s", "eval_return_mean",
+                                         "eval_return_std", "eval_rms_error_deg",
+                                         "train_return_mean"])
         with open(self.curve_path, "a", newline="") as fh:
             csv.writer(fh).writerow([self.num_timesteps, round(time.time() - self.t0, 2),
                                      r["mean"], r["std"], r["rms"], train])
