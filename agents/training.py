@@ -255,3 +255,41 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
+
+
+def plot_learning_curves(runs: list[Path], png_path: Path, baselines: dict[str, float]
+                         | None = None) -> None:
+    """Deterministic-evaluation return vs timesteps of several run folders on one plot,
+    with optional horizontal lines (e.g. the baselines' returns on the same seeds)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for run in runs:
+        with open(Path(run) / "learning_curve.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        ax.plot([float(r["timesteps"]) for r in rows],
+                [float(r["eval_return_mean"]) for r in rows], "-", lw=1.2, label=Path(run).name)
+    for name, value in (baselines or {}).items():
+        ax.axhline(value, ls="--", lw=1, color="k", alpha=0.6)
+        ax.text(ax.get_xlim()[0], value, f" {name}", va="bottom", fontsize=7)
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel("eval return (2 episodes, seeds 10000+)")
+    ax.set_ylim(bottom=max(ax.get_ylim()[0], -12000))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Plot the learning curves of run folders.")
+    ap.add_argument("out", type=Path, help="PNG to write")
+    ap.add_argument("runs", type=Path, nargs="+", help="run folders")
+    a = ap.parse_args()
+    plot_learning_curves(a.runs, a.out)
