@@ -118,7 +118,7 @@ def _write_reference_obs(st: np.ndarray, p: np.ndarray, ob: np.ndarray) -> None:
     ob[O_AE] = st[S_AE]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_one(b: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
              params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
     """One control period for env ``b`` of the batch (its rows updated in place)."""
