@@ -77,7 +77,7 @@ def vector_rate(env_id: str, num_envs: int, steps: int, continuous: bool) -> flo
 def vector_envs(counts: list[int], budget: int) -> list[tuple[int, float, float]]:
     rows = []
     for n in counts:
-        steps = max(budget // n, 20)
+        steps = min(max(budget // n, 20), 20_000)
         ours = max(vector_rate("TendonArm-v0", n, steps, True) for _ in range(2))
         cart = max(vector_rate("CartPole-v1", n, steps, False) for _ in range(2))
         rows.append((n, ours, cart))
