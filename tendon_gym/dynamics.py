@@ -34,7 +34,6 @@ from numba import njit
 
 from tendon_gym.layout import (
     N_MECH,
-    N_STATE,
     P_AT,
     P_BJ,
     P_BM,
@@ -254,11 +253,6 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     for k in range(N_MECH):
         out[k] = d[k]
     return out
-
-
-def new_state(n: int = 1) -> np.ndarray:
-    """A zeroed batch of state rows."""
-    return np.zeros((n, N_STATE), dtype=np.float64)
 
 
 def linear_matrices(cfg, include_path_friction: bool = False) -> tuple[np.ndarray, np.ndarray]:

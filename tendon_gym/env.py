@@ -11,11 +11,7 @@ from gymnasium import spaces
 
 from tendon_gym.kernel import reset_rows, step_batch
 from tendon_gym.layout import (
-    A_FE,
-    A_FF,
-    A_REF,
     A_REWARD,
-    A_THETA,
     N_AUX,
     N_OBS,
     N_STATE,
@@ -250,12 +246,6 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def state(self) -> np.ndarray:
         """A copy of the full simulator state row (see :mod:`tendon_gym.layout`)."""
         return self._state[0].copy()
-
-    def true_values(self) -> dict[str, float]:
-        """True joint angle, reference and tensions now (for plots; agents use obs)."""
-        a = self._aux[0]
-        return {"joint_angle": a[A_THETA], "reference": a[A_REF],
-                "tension_flexor": a[A_FF], "tension_extensor": a[A_FE]}
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
