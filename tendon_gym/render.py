@@ -7,15 +7,13 @@ from __future__ import annotations
 import math
 
 import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from tendon_gym.layout import A_FE, A_FF, A_REF, S_TJ, S_TME, S_TMF  # noqa: E402
-from tendon_gym.params import EnvConfig  # noqa: E402
+from tendon_gym.layout import A_FE, A_FF, A_REF, S_TJ, S_TME, S_TMF
+from tendon_gym.params import EnvConfig
 
 SIZE_PX = 400
 
@@ -38,9 +36,9 @@ class Renderer:
         self.ra = 0.03
         self.motor_x = -0.08
         self.motor_y = (0.06, -0.06)
-        ax.add_patch(plt.Circle((0, 0), self.rj, fill=False, lw=2, color="0.3"))
+        ax.add_patch(Circle((0, 0), self.rj, fill=False, lw=2, color="0.3"))
         for y in self.motor_y:
-            ax.add_patch(plt.Circle((self.motor_x, y), self.ra, fill=False, lw=2, color="0.3"))
+            ax.add_patch(Circle((self.motor_x, y), self.ra, fill=False, lw=2, color="0.3"))
         (self.link,) = ax.plot([], [], lw=6, color="0.2", solid_capstyle="round")
         (self.ref,) = ax.plot([], [], lw=1, ls="--", color="tab:green")
         (self.flex,) = ax.plot([], [], lw=2.5)
@@ -79,6 +77,10 @@ class Renderer:
         return frame
 
     def _show(self, frame: np.ndarray) -> None:
+        """Show the frame in a pyplot window (the default, interactive backend when a
+        display exists; without one this silently does nothing)."""
+        import matplotlib.pyplot as plt
+
         try:
             if self._window is None:
                 self._window = plt.figure("TendonArm")
@@ -92,5 +94,7 @@ class Renderer:
 
     def close(self) -> None:
         if self._window is not None:
+            import matplotlib.pyplot as plt
+
             plt.close(self._window)
             self._window = None
