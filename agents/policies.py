@@ -97,12 +97,20 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
             raise ValueError(f"{zip_path} is neither a PPO nor a SAC model")
     else:
         model = _algo_class(algo).load(zip_path, device="cpu")
-    policy: Any = SB3Policy(model, load_obs_norm(run_dir, zip_path))
-    if meta.get("residual"):
+    residual = (meta["sensing"], meta["residual_scale"]) if meta.get("residual") else None
+    return as_policy(model, load_obs_norm(run_dir, zip_path), env, residual)
+
+
+def as_policy(model: Any, obs_norm: Any, env: Any,
+              residual: tuple[str, float] | None = None) -> Any:
+    """An SB3 model with its observation normalisation as a policy; with ``residual`` =
+    (sensing, scale) it is added to the baseline controller's action."""
+    policy: Any = SB3Policy(model, obs_norm)
+    if residual is not None:
         from agents.residual import ResidualPolicy
 
-        policy = ResidualPolicy(policy, BaselineController(env, sensing=meta["sensing"]),
-                                meta["residual_scale"])
+        sensing, scale = residual
+        policy = ResidualPolicy(policy, BaselineController(env, sensing=sensing), scale)
     return policy
 
 

@@ -19,10 +19,9 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
-from agents.baseline import BaselineController
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
-from agents.policies import SB3Policy, _algo_class
-from agents.residual import ResidualPolicy, ResidualVecEnv
+from agents.policies import _algo_class, as_policy
+from agents.residual import ResidualVecEnv
 from agents.rollout import run_episode
 from tendon_gym.metrics import tracking_metrics
 
@@ -104,11 +103,8 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
     norm = None
     if isinstance(venv, VecNormalize):
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
-    policy: Any = SB3Policy(model, norm)
-    if spec.residual:
-        policy = ResidualPolicy(policy, BaselineController(env, sensing=spec.sensing),
-                                spec.residual_scale)
-    return policy
+    residual = (spec.sensing, spec.residual_scale) if spec.residual else None
+    return as_policy(model, norm, env, residual)
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:

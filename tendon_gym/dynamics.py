@@ -115,12 +115,11 @@ def _constants(p: np.ndarray, f_dist: float) -> tuple[float, float, float, float
 
 @njit(cache=True, inline="always")
 def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-         i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float, fric_e: float,
-         p: np.ndarray, k: tuple):
-    """Time derivative of the mechanical state for amplifier currents ``i_f, i_e`` (A,
-    before the headroom clip) with the friction modes fixed."""
+         ff: float, fe: float, i_f: float, i_e: float, stuck_f: bool, stuck_e: bool,
+         fric_f: float, fric_e: float, p: np.ndarray, k: tuple):
+    """Time derivative of the mechanical state with its tensions ``ff, fe`` (N), amplifier
+    currents ``i_f, i_e`` (A, before the headroom clip) and the friction modes fixed."""
     inv_jm, inv_jj, v_r, ke_r, load = k
-    ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
     at, bm, ra = p[P_AT], p[P_BM], p[P_RA]
     if stuck_f:
         d0 = 0.0
@@ -136,6 +135,16 @@ def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
         d3 = (at * headroom_clip(i_e, x3, v_r, ke_r) - bm * x3 - fric_e - ra * fe) * inv_jm
     d5 = (p[P_RJ] * (ff - fe) - p[P_BJ] * x5 - p[P_KJ] * x4 - load) * inv_jj
     return d0, d1, d2, d3, x5, d5
+
+
+@njit(cache=True, inline="always")
+def _stage(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
+           i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float,
+           fric_e: float, p: np.ndarray, k: tuple):
+    """:func:`_rhs` at a state whose tensions are not known yet."""
+    ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
+    return _rhs(x0, x1, x2, x3, x4, x5, ff, fe, i_f, i_e, stuck_f, stuck_e, fric_f, fric_e,
+                p, k)
 
 
 @njit(cache=True, inline="always")
@@ -163,20 +172,22 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
     v_r, ke_r = k[2], k[3]
     stuck_f, fric_f = _friction_mode(x1, headroom_clip(cf0, x1, v_r, ke_r), ff, h, p, k[0])
     stuck_e, fric_e = _friction_mode(x3, headroom_clip(ce0, x3, v_r, ke_r), fe, h, p, k[0])
-    if stuck_f:
-        x1 = 0.0
-    if stuck_e:
-        x3 = 0.0
-    a0, a1, a2, a3, a4, a5 = _rhs(x0, x1, x2, x3, x4, x5, cf0, ce0,
+    if stuck_f or stuck_e:  # a stuck motor's speed is zeroed: its stretch rate changes
+        if stuck_f:
+            x1 = 0.0
+        if stuck_e:
+            x3 = 0.0
+        ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
+    a0, a1, a2, a3, a4, a5 = _rhs(x0, x1, x2, x3, x4, x5, ff, fe, cf0, ce0,
                                   stuck_f, stuck_e, fric_f, fric_e, p, k)
     hh = 0.5 * h
-    b0, b1, b2, b3, b4, b5 = _rhs(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
+    b0, b1, b2, b3, b4, b5 = _stage(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
                                   x4 + hh * a4, x5 + hh * a5, cfh, ceh,
                                   stuck_f, stuck_e, fric_f, fric_e, p, k)
-    c0, c1, c2, c3, c4, c5 = _rhs(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
+    c0, c1, c2, c3, c4, c5 = _stage(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
                                   x4 + hh * b4, x5 + hh * b5, cfh, ceh,
                                   stuck_f, stuck_e, fric_f, fric_e, p, k)
-    e0, e1, e2, e3, e4, e5 = _rhs(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
+    e0, e1, e2, e3, e4, e5 = _stage(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
                                   x4 + h * c4, x5 + h * c5, cf1, ce1,
                                   stuck_f, stuck_e, fric_f, fric_e, p, k)
     s = h / 6.0
@@ -247,8 +258,8 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     actual motor currents ``current`` = [i_f, i_e] (A) and Coulomb friction as sgn(ω)."""
     fric_f = p[P_FM] * np.sign(x[1])
     fric_e = p[P_FM] * np.sign(x[3])
-    d = _rhs(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], False, False,
-             fric_f, fric_e, p, _constants(p, 0.0))
+    d = _stage(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], False, False,
+               fric_f, fric_e, p, _constants(p, 0.0))
     out = np.empty(N_MECH)
     for k in range(N_MECH):
         out[k] = d[k]

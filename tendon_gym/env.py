@@ -9,25 +9,20 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tendon_gym.kernel import reset_rows, step_batch
+from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
 from tendon_gym.layout import (
+    A_EFFORT,
+    A_FLUCT,
     A_REWARD,
-    N_AUX,
+    A_SLACKTERM,
+    A_TERM,
+    A_TRACK,
     N_OBS,
-    N_STATE,
     OBS_NAMES,
     TERMINATION_REASONS,
-    pack_params,
 )
 from tendon_gym.params import EnvConfig
-from tendon_gym.randomization import (
-    Delays,
-    EpisodeVariation,
-    check_ranges,
-    parse_delay,
-    parse_ranges,
-)
-from tendon_gym.rng import seed_from
+from tendon_gym.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
 from tendon_gym.sensors import ENCODER_SPAN
 
 #: Default episode length (control steps of 2 ms) per task, used for the registered
@@ -51,21 +46,13 @@ def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
 
 def build_info(aux: np.ndarray) -> dict[str, Any]:
     """The ``info`` dict of one env from its aux row."""
-    (theta, ref, ff, fe, slack, track, fluct, slack_t, effort, _reward, code, vf, ve) = (
-        aux.tolist()
-    )
-    info: dict[str, Any] = {
-        "joint_angle": theta,
-        "reference": ref,
-        "tension_flexor": ff,
-        "tension_extensor": fe,
-        "slack": slack > 0.5,
-        "voltage_flexor": vf,
-        "voltage_extensor": ve,
-        "reward_terms": {"track": track, "fluct": fluct, "slack": slack_t, "effort": effort},
-    }
+    info: dict[str, Any] = {k: float(aux[c]) for k, c in INFO_COLUMNS.items()}
+    info["slack"] = bool(aux[SLACK_COLUMN] > 0.5)
+    info["reward_terms"] = {"track": float(aux[A_TRACK]), "fluct": float(aux[A_FLUCT]),
+                            "slack": float(aux[A_SLACKTERM]), "effort": float(aux[A_EFFORT])}
+    code = int(aux[A_TERM])
     if code:
-        info["termination_reason"] = TERMINATION_REASONS[int(code)]
+        info["termination_reason"] = TERMINATION_REASONS[code]
     return info
 
 
@@ -162,7 +149,6 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
                                           parse_delay(action_delay, "action_delay"),
                                           parse_delay(obs_delay, "obs_delay"))
         check_ranges(self.config, self.variation.ranges)
-        self.episode_config = self.config
         self.render_mode = render_mode
         self.dt = self.config.sim.dt
 
@@ -171,15 +157,12 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_names = OBS_NAMES
 
-        self._params = pack_params(self.config, self.horizon)[None, :]
-        self._state = np.zeros((1, N_STATE), dtype=np.float64)
-        self._rng = np.zeros(1, dtype=np.uint64)
-        self._obs = np.zeros((1, N_OBS), dtype=np.float32)
-        self._aux = np.zeros((1, N_AUX), dtype=np.float64)
+        self._batch = KernelBatch([self.config], self.horizon, self.variation)
+        # views of the batch of one (the kernel's arrays themselves)
+        self._params, self._state = self._batch.params, self._batch.state
+        self._obs, self._aux = self._batch.obs, self._batch.aux
         self._action = np.zeros((1, 2), dtype=np.float64)
         self._rows = np.zeros(1, dtype=np.int64)
-        self._seed_buf = np.zeros(1, dtype=np.uint64)
-        self._delays = Delays(1, self.variation)
         self._renderer: Any = None
 
     # ------------------------------------------------------------------ Gymnasium API
@@ -187,17 +170,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        extra: dict[str, Any] = {}
-        delays = (0, 0)
-        if self.variation.active:
-            self.episode_config, da, do, extra = self.variation.draw(self.config,
-                                                                     self.np_random)
-            self._params[0] = pack_params(self.episode_config, self.horizon)
-            delays = (da, do)
-        self._seed_buf[0] = seed_from(self.np_random)
-        reset_rows(self._state, self._rng, self._params, self._seed_buf, self._rows,
-                   self._obs, self._aux)
-        self._delays.reset(self._rows, self._obs, self._state, [delays])
+        (extra,) = self._batch.reset_rows(self._rows, [self.np_random])
         if self.render_mode == "human":
             self.render()
         info = build_info(self._aux[0])
@@ -213,11 +186,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must be finite, got {action!r}")
         self._action[0, 0] = a0
         self._action[0, 1] = a1
-        if self._delays.active:
-            self._delays.delay_actions(self._action)
-        step_batch(self._state, self._rng, self._action, self._params, self._obs, self._aux)
-        if self._delays.active:
-            self._delays.delay_obs(self._obs)
+        self._batch.step(self._action)
         aux = self._aux[0]
         info = build_info(aux)
         terminated = "termination_reason" in info
@@ -242,6 +211,11 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             self._renderer = None
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def episode_config(self) -> EnvConfig:
+        """The plant of the current episode (the nominal ``config`` unless randomised)."""
+        return self._batch.episode_configs[0]
+
     @property
     def state(self) -> np.ndarray:
         """A copy of the full simulator state row (see :mod:`tendon_gym.layout`)."""

@@ -31,28 +31,30 @@ def step_metrics(t: np.ndarray, theta: np.ndarray, t_step: float, target: float,
     }
 
 
+def _fit_sinusoids(t: np.ndarray, ys: tuple[np.ndarray, ...], frequency: float,
+                   skip_periods: int) -> list[np.ndarray]:
+    """Least-squares (a, b, c) of a sin(ωt) + b cos(ωt) + c for each signal, after
+    ``skip_periods`` periods."""
+    keep = t >= skip_periods / frequency
+    w = 2 * np.pi * frequency
+    basis = np.column_stack([np.sin(w * t[keep]), np.cos(w * t[keep]), np.ones(keep.sum())])
+    return [np.linalg.lstsq(basis, y[keep], rcond=None)[0] for y in ys]
+
+
 def phase_lag_ms(t: np.ndarray, ref: np.ndarray, theta: np.ndarray, frequency: float,
                  skip_periods: int = 1) -> float:
     """Lag (ms) of ``theta`` behind a sinusoidal ``ref`` of ``frequency`` (Hz), from the
     phases of least-squares sinusoid fits after ``skip_periods`` periods."""
-    keep = t >= skip_periods / frequency
-    w = 2 * np.pi * frequency
-    basis = np.column_stack([np.sin(w * t[keep]), np.cos(w * t[keep]), np.ones(keep.sum())])
-    (a_r, b_r, _), *_ = np.linalg.lstsq(basis, ref[keep], rcond=None)
-    (a_y, b_y, _), *_ = np.linalg.lstsq(basis, theta[keep], rcond=None)
+    (a_r, b_r, _), (a_y, b_y, _) = _fit_sinusoids(t, (ref, theta), frequency, skip_periods)
     dphi = np.arctan2(b_r, a_r) - np.arctan2(b_y, a_y)
     dphi = (dphi + np.pi) % (2 * np.pi) - np.pi
-    return float(dphi / w * 1000.0)
+    return float(dphi / (2 * np.pi * frequency) * 1000.0)
 
 
 def amplitude_ratio(t: np.ndarray, ref: np.ndarray, theta: np.ndarray, frequency: float,
                     skip_periods: int = 1) -> float:
     """|θ| / |θ_ref| of the fitted sinusoids."""
-    keep = t >= skip_periods / frequency
-    w = 2 * np.pi * frequency
-    basis = np.column_stack([np.sin(w * t[keep]), np.cos(w * t[keep]), np.ones(keep.sum())])
-    cr, *_ = np.linalg.lstsq(basis, ref[keep], rcond=None)
-    cy, *_ = np.linalg.lstsq(basis, theta[keep], rcond=None)
+    cr, cy = _fit_sinusoids(t, (ref, theta), frequency, skip_periods)
     return float(np.hypot(cy[0], cy[1]) / np.hypot(cr[0], cr[1]))
 
 

@@ -26,32 +26,15 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
-from tendon_gym.kernel import reset_rows, step_batch, step_batch_parallel
 from tendon_gym.layout import (
-    A_FE,
-    A_FF,
-    A_REF,
     A_REWARD,
-    A_SLACK,
     A_TERM,
-    A_THETA,
-    A_VE,
-    A_VF,
-    N_AUX,
-    N_OBS,
-    N_STATE,
     S_STEP,
     TERM_NONE,
-    pack_params,
 )
 from tendon_gym.params import EnvConfig
-from tendon_gym.randomization import Delays
-from tendon_gym.rng import seed_from
-
-#: From this many envs on, the kernel runs on all cores (numba prange); below it the
-#: thread start-up costs more than it saves.
-PARALLEL_MIN_ENVS = 64
 
 
 class TendonArmVectorEnv(VectorEnv):
@@ -102,23 +85,12 @@ class TendonArmVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
 
         n = self.num_envs
-        cache: dict[int, np.ndarray] = {}
-        rows = []
-        for c in self.configs:
-            if id(c) not in cache:
-                cache[id(c)] = pack_params(c, self.horizon)
-            rows.append(cache[id(c)])
-        self._params = np.ascontiguousarray(np.stack(rows))
-        self._state = np.zeros((n, N_STATE), dtype=np.float64)
-        self._rng = np.zeros(n, dtype=np.uint64)
-        self._obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self._aux = np.zeros((n, N_AUX), dtype=np.float64)
-        self._action = np.zeros((n, 2), dtype=np.float64)
+        self.variation = template.variation
+        self._batch = KernelBatch(self.configs, self.horizon, self.variation)
+        self._state, self._obs, self._aux = self._batch.state, self._batch.obs, self._batch.aux
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]
-        self.variation = template.variation
-        self._delays = Delays(n, self.variation)
         self.episode_values: dict[str, np.ndarray] = {
             r.key: np.full(n, np.nan) for r in self.variation.ranges}
         self._done = np.zeros(n, dtype=bool)
@@ -157,14 +129,8 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError("actions must be finite (got NaN or inf)")
-        np.copyto(self._action, a)
         prev_done = self._done
-        if self._delays.active:
-            self._delays.delay_actions(self._action)
-        kernel = step_batch_parallel if self.num_envs >= PARALLEL_MIN_ENVS else step_batch
-        kernel(self._state, self._rng, self._action, self._params, self._obs, self._aux)
-        if self._delays.active:
-            self._delays.delay_obs(self._obs)
+        self._batch.step(a)
         reward = self._aux[:, A_REWARD].copy()
         terminated = self._aux[:, A_TERM] != TERM_NONE
         truncated = (self._state[:, S_STEP] >= self.max_episode_steps) & ~terminated
@@ -193,36 +159,21 @@ class TendonArmVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
-        """Reset ``rows``: draw their episode variation, then re-seed and reset the kernel
-        rows (the same order of draws as the single env's ``reset``)."""
-        rows = rows.astype(np.int64)
-        delays = []
-        seeds = np.zeros(len(rows), dtype=np.uint64)
-        for j, r in enumerate(rows):
-            rng = self._np_randoms[r]
-            if self.variation.active:
-                cfg, da, do, extra = self.variation.draw(self.configs[r], rng)
-                self._params[r] = pack_params(cfg, self.horizon)
-                for k, v in extra.get("randomized", {}).items():
-                    self.episode_values[k][r] = v
-                delays.append((da, do))
-            seeds[j] = seed_from(rng)
-        reset_rows(self._state, self._rng, self._params, seeds, rows, self._obs, self._aux)
-        self._delays.reset(rows, self._obs, self._state, delays or [(0, 0)] * len(rows))
+        """Reset ``rows`` with their own generators (same draws as the single env)."""
+        extras = self._batch.reset_rows(rows, [self._np_randoms[r] for r in rows])
+        for r, extra in zip(rows, extras, strict=True):
+            for k, v in extra.get("randomized", {}).items():
+                self.episode_values[k][r] = v
 
     def _info(self, terminated: np.ndarray) -> dict[str, Any]:
         aux = self._aux
         m = self._mask
-        info: dict[str, Any] = {
-            "joint_angle": aux[:, A_THETA].copy(), "_joint_angle": m,
-            "reference": aux[:, A_REF].copy(), "_reference": m,
-            "tension_flexor": aux[:, A_FF].copy(), "_tension_flexor": m,
-            "tension_extensor": aux[:, A_FE].copy(), "_tension_extensor": m,
-            "slack": aux[:, A_SLACK] > 0.5, "_slack": m,
-            "voltage_flexor": aux[:, A_VF].copy(), "_voltage_flexor": m,
-            "voltage_extensor": aux[:, A_VE].copy(), "_voltage_extensor": m,
-            "termination_code": aux[:, A_TERM].astype(np.int8), "_termination_code": m,
-        }
+        info: dict[str, Any] = {}
+        for k, c in INFO_COLUMNS.items():
+            info[k], info["_" + k] = aux[:, c].copy(), m
+        info["slack"], info["_slack"] = aux[:, SLACK_COLUMN] > 0.5, m
+        info["termination_code"] = aux[:, A_TERM].astype(np.int8)
+        info["_termination_code"] = m
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
             info["_randomized"] = m

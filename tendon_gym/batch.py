@@ -1,0 +1,98 @@
+"""``KernelBatch``: the arrays of N envs and the reset/step sequence around the kernel.
+
+The single env is a batch of one, the vector env a batch of N; both own one of these, so
+the order of random draws at a reset (episode variation, then the kernel seed) and the
+order of work in a step (action delay, kernel, observation delay) exist once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from tendon_gym.kernel import reset_rows, step_batch, step_batch_parallel
+from tendon_gym.layout import (
+    A_FE,
+    A_FF,
+    A_REF,
+    A_SLACK,
+    A_THETA,
+    A_VE,
+    A_VF,
+    N_AUX,
+    N_OBS,
+    N_STATE,
+    pack_params,
+)
+from tendon_gym.params import EnvConfig
+from tendon_gym.randomization import Delays, EpisodeVariation
+from tendon_gym.rng import seed_from
+
+#: From this many envs on, the kernel runs on all cores (numba prange); below it the
+#: thread start-up costs more than it saves.
+PARALLEL_MIN_ENVS = 64
+
+#: ``info`` key -> aux column, shared by the single env (floats) and the vector env (arrays).
+INFO_COLUMNS = {
+    "joint_angle": A_THETA, "reference": A_REF, "tension_flexor": A_FF,
+    "tension_extensor": A_FE, "voltage_flexor": A_VF, "voltage_extensor": A_VE,
+}
+SLACK_COLUMN = A_SLACK
+
+
+class KernelBatch:
+    """State, parameter, generator, observation, aux and action rows of ``len(configs)``
+    envs, each with its own nominal plant ``configs[i]``."""
+
+    def __init__(self, configs: list[EnvConfig], horizon: int,
+                 variation: EpisodeVariation) -> None:
+        n = len(configs)
+        self.configs = list(configs)
+        self.episode_configs = list(configs)
+        self.horizon = int(horizon)
+        self.variation = variation
+        packed: dict[int, np.ndarray] = {}
+        for c in self.configs:
+            if id(c) not in packed:
+                packed[id(c)] = pack_params(c, self.horizon)
+        self.params = np.ascontiguousarray(np.stack([packed[id(c)] for c in self.configs]))
+        self.state = np.zeros((n, N_STATE), dtype=np.float64)
+        self.rng = np.zeros(n, dtype=np.uint64)
+        self.obs = np.zeros((n, N_OBS), dtype=np.float32)
+        self.aux = np.zeros((n, N_AUX), dtype=np.float64)
+        self.action = np.zeros((n, 2), dtype=np.float64)
+        self.delays = Delays(n, variation)
+        self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
+
+    def reset_rows(self, rows: np.ndarray, generators: list[np.random.Generator]) -> list[
+            dict[str, Any]]:
+        """Reset ``rows``, drawing from ``generators[j]`` for row ``rows[j]``: first the
+        episode variation (plant, delays), then the kernel seed. Returns each row's extra
+        reset info (drawn values and delays)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        extras: list[dict[str, Any]] = []
+        delays: list[tuple[int, int]] = []
+        seeds = np.zeros(len(rows), dtype=np.uint64)
+        for j, (r, gen) in enumerate(zip(rows, generators, strict=True)):
+            extra: dict[str, Any] = {}
+            da = do = 0
+            if self.variation.active:
+                cfg, da, do, extra = self.variation.draw(self.configs[r], gen)
+                self.episode_configs[r] = cfg
+                self.params[r] = pack_params(cfg, self.horizon)
+            extras.append(extra)
+            delays.append((da, do))
+            seeds[j] = seed_from(gen)
+        reset_rows(self.state, self.rng, self.params, seeds, rows, self.obs, self.aux)
+        self.delays.reset(rows, self.obs, self.state, delays)
+        return extras
+
+    def step(self, actions: np.ndarray) -> None:
+        """One control period of every row for validated ``actions`` (n, 2)."""
+        np.copyto(self.action, actions)
+        if self.delays.active:
+            self.delays.delay_actions(self.action)
+        self._kernel(self.state, self.rng, self.action, self.params, self.obs, self.aux)
+        if self.delays.active:
+            self.delays.delay_obs(self.obs)
