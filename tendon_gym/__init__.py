@@ -7,8 +7,9 @@ Importing the package registers the environments::
     env = gym.make("TendonArm-v0")
 """
 
-from tendon_gym._jit_cache import invalidate_if_sources_changed
+from tendon_gym._jit_cache import configure_compiler, invalidate_if_sources_changed
 
+configure_compiler()
 invalidate_if_sources_changed()
 
 from tendon_gym.params import (  # noqa: E402

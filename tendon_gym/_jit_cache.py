@@ -1,5 +1,14 @@
-"""Keeps numba's on-disk cache consistent across edits.
+"""numba set-up: the compiler thresholds the SIMD physics needs, and an on-disk cache
+that stays consistent across edits.
 
+Compiler: :func:`tendon_gym.dynamics.advance_lanes` vectorises across envs only if LLVM
+inlines the whole RK4 substep into its loop over envs and accepts the run-time alias
+checks between its rows; LLVM's defaults (inline threshold 225, 8 run-time checks) are
+too small for that, so :func:`configure_compiler` raises them for this process. The
+options only let LLVM inline and vectorise more (they never change results) and only
+affect functions compiled afterwards, ours or the user's.
+
+Cache:
 numba invalidates a cached function when *its own* file changes, not when a function it
 calls from another module does, so an edit to ``dynamics.py`` could leave a stale fused
 kernel in ``kernel.py``'s cache. Before any kernel module is imported, this hashes the
@@ -13,6 +22,18 @@ from pathlib import Path
 
 _PKG = Path(__file__).resolve().parent
 _STAMP = _PKG / "__pycache__" / "numba_sources.sha256"
+
+
+#: LLVM command-line options set before any kernel is compiled (see the module docstring)
+LLVM_OPTIONS = ("-inline-threshold=5000", "-runtime-memory-check-threshold=256")
+
+
+def configure_compiler() -> None:
+    """Set :data:`LLVM_OPTIONS` in this process's LLVM (llvmlite)."""
+    import llvmlite.binding as llvm
+
+    for opt in LLVM_OPTIONS:
+        llvm.set_option("tendon_gym", opt)
 
 
 def sources_hash() -> str:

@@ -21,8 +21,13 @@ K_fm sgn(z), constant over the substep. At rest this reduces exactly to the stat
 condition |T| ≤ K_fm, whatever h is, and it never chatters: a slipping motor's predicted
 speed cannot change sign within a substep.
 
-All functions take a parameter row ``p`` (see :mod:`tendon_gym.layout`) so that each
-environment of a batch can have its own plant.
+Layout: the physics functions read parameters as ``w[(P_*) * L + e]``, column ``e`` of a
+parameters-by-envs array, so that :func:`advance_lanes` runs every env of a chunk through
+the same instructions (the compiler turns its loops over envs into SIMD code: branches are
+written as selects and tanh as plain arithmetic). A single parameter row ``p`` is the
+one-column case ``p.reshape(-1, 1)``, e = 0. Every function is one source for the single
+env, the vector env and the tests: each env's arithmetic is the same instructions in the
+same order whether it runs alone or in a SIMD lane, so the results are bit-identical.
 """
 
 from __future__ import annotations
@@ -34,232 +39,345 @@ from numba import njit
 
 from tendon_gym.layout import (
     N_MECH,
+    N_PARAMS,
+    N_WORK,
     P_AT,
     P_BJ,
     P_BM,
     P_BT,
+    P_DECAY,
     P_DELTA0,
-    P_DT,
     P_FEXT,
     P_FM,
-    P_JJ,
-    P_JM,
-    P_KE,
+    P_H,
+    P_H6,
+    P_INV_JJ,
+    P_INV_JM,
+    P_INV_VFS,
+    P_KER,
     P_KFS,
     P_KJ,
     P_KT,
     P_LEN,
     P_NSUB,
+    P_QLAG,
     P_RA,
     P_RJ,
-    P_RW,
-    P_TAU_F,
-    P_TAUA,
-    P_VBUS,
-    P_VFS,
+    P_VR,
+    PHYSICS_PARAMS,
     S_IE,
     S_IF,
     S_SE,
     S_SF,
-    S_TJ,
-    S_TME,
     S_TMF,
-    S_WJ,
-    S_WME,
-    S_WMF,
+    W_CE,
+    W_CF,
+    W_DE,
+    W_DF,
+    W_FE,
+    W_FF,
+    W_IE,
+    W_IF,
+    W_LANES,
+    W_LOAD,
+    W_PW,
+    W_SE,
+    W_SF,
+    W_TJ,
+    W_TME,
+    W_TMF,
+    W_WJ,
+    W_WME,
+    W_WMF,
 )
 
+L = W_LANES  # row length of the lane work array: entry [row * L + e] is lane e's value
 
-@njit(cache=True, inline="always")
-def tension(delta: float, ddelta: float, p: np.ndarray) -> float:
-    """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s)."""
-    if delta <= 0.0:
-        return 0.0
-    f = p[P_KT] * delta + p[P_BT] * ddelta
-    if p[P_KFS] > 0.0:
-        f += p[P_KFS] * math.tanh(ddelta / p[P_VFS])
-    return f if f > 0.0 else 0.0
+#: numba options of every physics function: numpy's error model (a division by zero gives
+#: inf instead of raising, so no exception branch blocks SIMD; parameters are validated).
+JIT = {"cache": True, "error_model": "numpy"}
+
+# Taylor coefficients 1/k! of e^u, k = 13 … 1, for |u| ≤ 0.3125
+_E13 = 1.0 / 6227020800.0
+_E12 = 1.0 / 479001600.0
+_E11 = 1.0 / 39916800.0
+_E10 = 1.0 / 3628800.0
+_E9 = 1.0 / 362880.0
+_E8 = 1.0 / 40320.0
+_E7 = 1.0 / 5040.0
+_E6 = 1.0 / 720.0
+_E5 = 1.0 / 120.0
+_E4 = 1.0 / 24.0
+_E3 = 1.0 / 6.0
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT)
+def smooth_tanh(x: float) -> float:
+    """tanh(x) in plain arithmetic (no libm call, so it vectorises), |error| < 1e-13.
+
+    e^{−2|x|} = (e^{u})^{128} with u = −2|x|/128 ∈ [−0.3125, 0] from a degree-13 Taylor
+    polynomial and seven squarings; tanh|x| = (1 − e)/(1 + e); |x| ≥ 20 gives ±1.
+    """
+    a = min(abs(x), 20.0)
+    u = a * -0.015625
+    e = 1.0 + u * (1.0 + u * (0.5 + u * (_E3 + u * (_E4 + u * (_E5 + u * (_E6 + u * (
+        _E7 + u * (_E8 + u * (_E9 + u * (_E10 + u * (_E11 + u * (_E12 + u * _E13))))))))))))
+    e = e * e
+    e = e * e
+    e = e * e
+    e = e * e
+    e = e * e
+    e = e * e
+    e = e * e
+    return math.copysign((1.0 - e) / (1.0 + e), x)
+
+
+@njit(**JIT)
+def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
+    """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s).
+
+    ``fs``: path friction may be on in this batch (False skips its term: a constant flag
+    lets the compiler drop that code from the loop over envs).
+    """
+    f = w[P_KT * L + e] * delta + w[P_BT * L + e] * ddelta
+    if fs:
+        f += w[P_KFS * L + e] * smooth_tanh(ddelta * w[P_INV_VFS * L + e])
+    f = max(f, 0.0)
+    return f if delta > 0.0 else 0.0
+
+
+@njit(**JIT)
 def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: float,
-             p: np.ndarray) -> tuple[float, float]:
+             w: np.ndarray, e: int, fs: bool) -> tuple[float, float]:
     """(F_f, F_e) in N for a mechanical state."""
-    ra, rj, d0 = p[P_RA], p[P_RJ], p[P_DELTA0]
-    ff = tension(ra * tmf - rj * tj + d0, ra * wmf - rj * wj, p)
-    fe = tension(ra * tme + rj * tj + d0, ra * wme + rj * wj, p)
+    ra, rj, d0 = w[P_RA * L + e], w[P_RJ * L + e], w[P_DELTA0 * L + e]
+    ff = tension(ra * tmf - rj * tj + d0, ra * wmf - rj * wj, w, e, fs)
+    fe = tension(ra * tme + rj * tj + d0, ra * wme + rj * wj, w, e, fs)
     return ff, fe
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT)
 def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
     """Clip current so that R i + k_e ω fits inside the ±V_bus supply
     (``v_r`` = V_bus / R, ``ke_r`` = k_e / R)."""
-    hi = v_r - ke_r * w
-    lo = -v_r - ke_r * w
-    if i > hi:
-        return hi
-    if i < lo:
-        return lo
-    return i
+    return max(min(i, v_r - ke_r * w), -v_r - ke_r * w)
 
 
-@njit(cache=True, inline="always")
-def _constants(p: np.ndarray, f_dist: float) -> tuple[float, float, float, float, float]:
-    """Per-period constants: 1/J_eq, 1/J_j, V_bus/R, k_e/R, and the tip-load torque
-    ℓ (F_ext + f_dist) (N·m) with the disturbance force ``f_dist`` (N) of this period."""
-    inv_r = 1.0 / p[P_RW]
-    return (1.0 / p[P_JM], 1.0 / p[P_JJ], p[P_VBUS] * inv_r, p[P_KE] * inv_r,
-            p[P_LEN] * (p[P_FEXT] + f_dist))
-
-
-@njit(cache=True, inline="always")
+@njit(**JIT)
 def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
          ff: float, fe: float, i_f: float, i_e: float, stuck_f: bool, stuck_e: bool,
-         fric_f: float, fric_e: float, p: np.ndarray, k: tuple):
+         fric_f: float, fric_e: float, load: float, w: np.ndarray, e: int):
     """Time derivative of the mechanical state with its tensions ``ff, fe`` (N), amplifier
-    currents ``i_f, i_e`` (A, before the headroom clip) and the friction modes fixed."""
-    inv_jm, inv_jj, v_r, ke_r, load = k
-    at, bm, ra = p[P_AT], p[P_BM], p[P_RA]
-    if stuck_f:
-        d0 = 0.0
-        d1 = 0.0
-    else:
-        d0 = x1
-        d1 = (at * headroom_clip(i_f, x1, v_r, ke_r) - bm * x1 - fric_f - ra * ff) * inv_jm
-    if stuck_e:
-        d2 = 0.0
-        d3 = 0.0
-    else:
-        d2 = x3
-        d3 = (at * headroom_clip(i_e, x3, v_r, ke_r) - bm * x3 - fric_e - ra * fe) * inv_jm
-    d5 = (p[P_RJ] * (ff - fe) - p[P_BJ] * x5 - p[P_KJ] * x4 - load) * inv_jj
-    return d0, d1, d2, d3, x5, d5
+    currents ``i_f, i_e`` (A, before the headroom clip), the friction modes fixed and the
+    tip-load torque ``load`` (N·m)."""
+    at, bm, ra, inv_jm = w[P_AT * L + e], w[P_BM * L + e], w[P_RA * L + e], w[P_INV_JM * L + e]
+    v_r, ke_r = w[P_VR * L + e], w[P_KER * L + e]
+    d1 = (at * headroom_clip(i_f, x1, v_r, ke_r) - bm * x1 - fric_f - ra * ff) * inv_jm
+    d3 = (at * headroom_clip(i_e, x3, v_r, ke_r) - bm * x3 - fric_e - ra * fe) * inv_jm
+    rj, bj, kj, inv_jj = w[P_RJ * L + e], w[P_BJ * L + e], w[P_KJ * L + e], w[P_INV_JJ * L + e]
+    d5 = (rj * (ff - fe) - bj * x5 - kj * x4 - load) * inv_jj
+    return (0.0 if stuck_f else x1, 0.0 if stuck_f else d1,
+            0.0 if stuck_e else x3, 0.0 if stuck_e else d3, x5, d5)
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT)
 def _stage(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
            i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float,
-           fric_e: float, p: np.ndarray, k: tuple):
+           fric_e: float, load: float, w: np.ndarray, e: int, fs: bool):
     """:func:`_rhs` at a state whose tensions are not known yet."""
-    ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
+    ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
     return _rhs(x0, x1, x2, x3, x4, x5, ff, fe, i_f, i_e, stuck_f, stuck_e, fric_f, fric_e,
-                p, k)
+                load, w, e)
 
 
-@njit(cache=True, inline="always")
-def _friction_mode(w: float, i: float, f: float, h: float, p: np.ndarray,
-                   inv_jm: float) -> tuple[bool, float]:
-    """Implicit stick/slip decision for one motor: (stuck, slip friction torque)."""
-    fm = p[P_FM]
-    if fm <= 0.0:
-        return False, 0.0
-    z = w + h * (p[P_AT] * i - p[P_BM] * w - p[P_RA] * f) * inv_jm
-    if abs(z) <= h * fm * inv_jm:
-        return True, 0.0
-    return False, fm if z > 0.0 else -fm
+@njit(**JIT)
+def _friction_mode(om: float, i: float, f: float, w: np.ndarray, e: int) -> tuple[
+        bool, float]:
+    """Implicit stick/slip decision for one motor at speed ``om`` (rad/s) with current
+    ``i`` (A) and tendon tension ``f`` (N): (stuck, slip friction torque)."""
+    fm, h, inv_jm = w[P_FM * L + e], w[P_H * L + e], w[P_INV_JM * L + e]
+    z = om + h * (w[P_AT * L + e] * i - w[P_BM * L + e] * om - w[P_RA * L + e] * f) * inv_jm
+    stuck = (fm > 0.0) & (abs(z) <= h * fm * inv_jm)
+    return stuck, 0.0 if stuck else math.copysign(fm, z)
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT)
 def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
             ff: float, fe: float, cf0: float, cfh: float, cf1: float, ce0: float,
-            ceh: float, ce1: float, h: float, p: np.ndarray, k: tuple):
-    """One RK4 substep of length ``h``.
+            ceh: float, ce1: float, load: float, w: np.ndarray, e: int, fs: bool):
+    """One RK4 substep of length h = ``w[P_H * L + e]``.
 
     ``ff, fe``: tensions at the start state; ``c?0, c?h, c?1``: amplifier currents at the
     start, middle and end of the substep. Returns the new state and tensions.
     """
-    v_r, ke_r = k[2], k[3]
-    stuck_f, fric_f = _friction_mode(x1, headroom_clip(cf0, x1, v_r, ke_r), ff, h, p, k[0])
-    stuck_e, fric_e = _friction_mode(x3, headroom_clip(ce0, x3, v_r, ke_r), fe, h, p, k[0])
-    if stuck_f or stuck_e:  # a stuck motor's speed is zeroed: its stretch rate changes
-        if stuck_f:
-            x1 = 0.0
-        if stuck_e:
-            x3 = 0.0
-        ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
+    h, v_r, ke_r = w[P_H * L + e], w[P_VR * L + e], w[P_KER * L + e]
+    stuck_f, fric_f = _friction_mode(x1, headroom_clip(cf0, x1, v_r, ke_r), ff, w, e)
+    stuck_e, fric_e = _friction_mode(x3, headroom_clip(ce0, x3, v_r, ke_r), fe, w, e)
+    # a stuck motor's speed is zeroed, so its stretch rate and tension change
+    x1 = 0.0 if stuck_f else x1
+    x3 = 0.0 if stuck_e else x3
+    ff_s, fe_s = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
+    ff = ff_s if stuck_f else ff
+    fe = fe_s if stuck_e else fe
     a0, a1, a2, a3, a4, a5 = _rhs(x0, x1, x2, x3, x4, x5, ff, fe, cf0, ce0,
-                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e)
     hh = 0.5 * h
     b0, b1, b2, b3, b4, b5 = _stage(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
                                   x4 + hh * a4, x5 + hh * a5, cfh, ceh,
-                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
     c0, c1, c2, c3, c4, c5 = _stage(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
                                   x4 + hh * b4, x5 + hh * b5, cfh, ceh,
-                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
-    e0, e1, e2, e3, e4, e5 = _stage(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
+    g0, g1, g2, g3, g4, g5 = _stage(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
                                   x4 + h * c4, x5 + h * c5, cf1, ce1,
-                                  stuck_f, stuck_e, fric_f, fric_e, p, k)
-    s = h / 6.0
-    x0 = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + e0)
-    x1 = x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + e1)
-    x2 = x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + e2)
-    x3 = x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + e3)
-    x4 = x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + e4)
-    x5 = x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + e5)
-    ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
+    s = w[P_H6 * L + e]
+    x0 = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + g0)
+    x1 = x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + g1)
+    x2 = x2 + s * (a2 + 2.0 * b2 + 2.0 * c2 + g2)
+    x3 = x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + g3)
+    x4 = x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + g4)
+    x5 = x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + g5)
+    ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
     return x0, x1, x2, x3, x4, x5, ff, fe
 
 
-@njit(cache=True)
-def advance(st: np.ndarray, icf: float, ice: float, p: np.ndarray,
-            f_dist: float = 0.0) -> tuple[float, float]:
-    """Advance one state row by one control period with current commands ``icf, ice`` (A)
-    and an extra tip force ``f_dist`` (N, held over the period).
+@njit(**JIT)
+def advance_lanes(w: np.ndarray, m: int) -> None:
+    """Advance lanes (envs) 0 … m−1 of a lane work array by one control period.
 
-    Updates the mechanics, amplifier currents and the 100 Hz tension filters in place
-    (the filter is updated exactly per substep, zero-order hold on the tension).
+    ``w`` (N_WORK · W_LANES,), see :mod:`tendon_gym.layout`: parameter rows, state rows,
+    current commands ``W_CF, W_CE`` (A) and the tip-load torque ``W_LOAD`` (N·m). Updates
+    the mechanics, amplifier currents and the 100 Hz tension filters (exact per substep,
+    zero-order hold on the tension) and leaves the true end tensions in ``W_FF, W_FE``.
     The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage; its
-    stage times are multiples of h/2, so one exp per period gives all of them.
-    Returns the true tensions (N) at the end of the period.
+    stage times are multiples of h/2, so q = e^{−h/(2τ)} (a parameter) gives all of them.
+    Envs may differ in ``substeps``: each keeps its state after its own last substep.
     """
-    nsub = int(p[P_NSUB])
-    h = p[P_DT] / nsub
-    k = _constants(p, f_dist)
-    x0, x1, x2, x3, x4, x5 = st[S_TMF], st[S_WMF], st[S_TME], st[S_WME], st[S_TJ], st[S_WJ]
-    if p[P_TAUA] > 0.0:  # current offsets that decay with the lag, and e^{-h/(2τ)}
-        df, de = st[S_IF] - icf, st[S_IE] - ice
-        q = math.exp(-0.5 * h / p[P_TAUA])
-    else:  # ideal amplifier: the current is the command at once
-        df = de = q = 0.0
-    pw = 1.0  # q**(2k) at the start of substep k
-    ff, fe = tensions(x0, x1, x2, x3, x4, x5, p)
-    decay = math.exp(-h / p[P_TAU_F])
-    sf, se = st[S_SF], st[S_SE]
-    for _ in range(nsub):
-        ph, p1 = pw * q, pw * q * q
-        x0, x1, x2, x3, x4, x5, ff, fe = substep(
-            x0, x1, x2, x3, x4, x5, ff, fe,
-            icf + df * pw, icf + df * ph, icf + df * p1,
-            ice + de * pw, ice + de * ph, ice + de * p1, h, p, k)
-        pw = p1
-        sf = ff + (sf - ff) * decay
-        se = fe + (se - fe) * decay
-    st[S_TMF], st[S_WMF], st[S_TME], st[S_WME], st[S_TJ], st[S_WJ] = x0, x1, x2, x3, x4, x5
-    st[S_IF] = icf + df * pw
-    st[S_IE] = ice + de * pw
-    st[S_SF], st[S_SE] = sf, se
-    return ff, fe
+    nsub = 0
+    fs = False
+    for e in range(m):
+        nsub = max(nsub, int(w[P_NSUB * L + e]))
+        fs = fs | (w[P_KFS * L + e] > 0.0)
+    for e in range(m):
+        lag = w[P_QLAG * L + e] > 0.0  # ideal amplifier: the current is the command at once
+        w[W_DF * L + e] = w[W_IF * L + e] - w[W_CF * L + e] if lag else 0.0
+        w[W_DE * L + e] = w[W_IE * L + e] - w[W_CE * L + e] if lag else 0.0
+        w[W_PW * L + e] = 1.0  # q**(2k) at the start of substep k
+        w[W_FF * L + e], w[W_FE * L + e] = tensions(
+            w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e],
+            w[W_TJ * L + e], w[W_WJ * L + e], w, e, fs)
+    if fs:  # two copies of the loop: the common one without the path-friction code
+        _substeps(w, m, nsub, True)
+    else:
+        _substeps(w, m, nsub, False)
+    for e in range(m):
+        w[W_IF * L + e] = w[W_CF * L + e] + w[W_DF * L + e] * w[W_PW * L + e]
+        w[W_IE * L + e] = w[W_CE * L + e] + w[W_DE * L + e] * w[W_PW * L + e]
 
 
-@njit(cache=True)
+@njit(**JIT)
+def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
+    """The ``nsub`` RK4 substeps of :func:`advance_lanes` (``fs``: path friction on)."""
+    for k in range(nsub):
+        for e in range(m):
+            q, pw, icf, ice = w[P_QLAG * L + e], w[W_PW * L + e], w[W_CF * L + e], w[W_CE * L + e]
+            df, de = w[W_DF * L + e], w[W_DE * L + e]
+            ph = pw * q
+            p1 = ph * q
+            tmf, wmf, tme, wme = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[
+                W_WME * L + e]
+            tj, wj, ff, fe = w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e]
+            sf, se = w[W_SF * L + e], w[W_SE * L + e]
+            x0, x1, x2, x3, x4, x5, gf, ge = substep(
+                tmf, wmf, tme, wme, tj, wj, ff, fe,
+                icf + df * pw, icf + df * ph, icf + df * p1,
+                ice + de * pw, ice + de * ph, ice + de * p1, w[W_LOAD * L + e], w, e, fs)
+            run = k < w[P_NSUB * L + e]  # an env with fewer substeps keeps its end state
+            decay = w[P_DECAY * L + e]
+            w[W_TMF * L + e] = x0 if run else tmf
+            w[W_WMF * L + e] = x1 if run else wmf
+            w[W_TME * L + e] = x2 if run else tme
+            w[W_WME * L + e] = x3 if run else wme
+            w[W_TJ * L + e] = x4 if run else tj
+            w[W_WJ * L + e] = x5 if run else wj
+            w[W_FF * L + e] = gf if run else ff
+            w[W_FE * L + e] = ge if run else fe
+            w[W_PW * L + e] = p1 if run else pw
+            w[W_SF * L + e] = gf + (sf - gf) * decay if run else sf
+            w[W_SE * L + e] = ge + (se - ge) * decay if run else se
+
+
+@njit(**JIT)
+def load_lanes(w: np.ndarray, state: np.ndarray, params: np.ndarray, lo: int, m: int) -> None:
+    """Copy rows lo … lo+m−1 of ``state`` / ``params`` (one row per env) into lanes
+    0 … m−1 of the work array ``w`` (physics parameters, mechanics, currents, filters)."""
+    for j in range(PHYSICS_PARAMS.shape[0]):
+        k = PHYSICS_PARAMS[j]
+        for e in range(m):
+            w[k * L + e] = params[lo + e, k]
+    for e in range(m):
+        st = state[lo + e]
+        for k in range(N_MECH):
+            w[(W_TMF + k) * L + e] = st[S_TMF + k]
+        w[W_IF * L + e], w[W_IE * L + e] = st[S_IF], st[S_IE]
+        w[W_SF * L + e], w[W_SE * L + e] = st[S_SF], st[S_SE]
+
+
+@njit(**JIT)
+def store_lanes(w: np.ndarray, state: np.ndarray, lo: int, m: int) -> None:
+    """Copy the advanced physics variables of lanes 0 … m−1 back into ``state`` rows."""
+    for e in range(m):
+        st = state[lo + e]
+        for k in range(N_MECH):
+            st[S_TMF + k] = w[(W_TMF + k) * L + e]
+        st[S_IF], st[S_IE] = w[W_IF * L + e], w[W_IE * L + e]
+        st[S_SF], st[S_SE] = w[W_SF * L + e], w[W_SE * L + e]
+
+
+@njit(**JIT)
+def lane_array() -> np.ndarray:
+    """A zeroed lane work array (N_WORK · W_LANES,)."""
+    return np.zeros(N_WORK * L)
+
+
+@njit(**JIT)
+def lane_params(p: np.ndarray) -> np.ndarray:
+    """A lane work array whose lane 0 holds the parameter row ``p`` (for scalar calls)."""
+    w = lane_array()
+    for k in range(N_PARAMS):
+        w[k * L] = p[k]
+    return w
+
+
+@njit(**JIT)
 def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> None:
     """Advance every row of ``state`` (n, N_STATE) by one control period, in place.
 
     ``i_cmd`` (n, 2) are the amplifier current commands (A); ``params`` (n, N_PARAMS).
+    The tip load is the constant external force (no disturbance).
     """
-    for b in range(state.shape[0]):
-        advance(state[b], i_cmd[b, 0], i_cmd[b, 1], params[b])
+    w = lane_array()
+    n = state.shape[0]
+    for lo in range(0, n, L):
+        m = min(L, n - lo)
+        load_lanes(w, state, params, lo, m)
+        for e in range(m):
+            p = params[lo + e]
+            w[W_CF * L + e], w[W_CE * L + e] = i_cmd[lo + e, 0], i_cmd[lo + e, 1]
+            w[W_LOAD * L + e] = p[P_LEN] * p[P_FEXT]
+        advance_lanes(w, m)
+        store_lanes(w, state, lo, m)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.ndarray:
     """ẋ of the mechanical state x = [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j] with the
     actual motor currents ``current`` = [i_f, i_e] (A) and Coulomb friction as sgn(ω)."""
     fric_f = p[P_FM] * np.sign(x[1])
     fric_e = p[P_FM] * np.sign(x[3])
     d = _stage(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], False, False,
-               fric_f, fric_e, p, _constants(p, 0.0))
+               fric_f, fric_e, p[P_LEN] * p[P_FEXT], lane_params(p), 0, p[P_KFS] > 0.0)
     out = np.empty(N_MECH)
     for k in range(N_MECH):
         out[k] = d[k]

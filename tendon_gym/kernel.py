@@ -4,6 +4,10 @@
 ``substeps`` RK4 substeps of the plant → reference → sensors → reward → termination.
 ``reset_rows`` puts chosen rows at rest. The single env calls them on a batch of one,
 the vector env on a batch of N: one source of the dynamics.
+
+The batch goes in chunks of ``W_LANES`` envs: per-env work before the physics (actions,
+disturbance), the physics of the whole chunk in SIMD lanes
+(:func:`tendon_gym.dynamics.advance_lanes`), then per-env sensors, reward and termination.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from tendon_gym.disturbance import update_disturbance
-from tendon_gym.dynamics import advance
+from tendon_gym.dynamics import JIT, advance_lanes, lane_array, load_lanes, store_lanes
 from tendon_gym.layout import (
     A_EFFORT,
     A_FE,
@@ -29,19 +33,23 @@ from tendon_gym.layout import (
     A_TRACK,
     A_VE,
     A_VF,
+    DIST_NONE,
     O_AE,
     O_AF,
     O_REF,
     O_REF_RATE,
     P_AT,
     P_DELTA0,
+    P_DIST_KIND,
     P_DT,
+    P_FEXT,
     P_FSAFE,
     P_HORIZON,
     P_IMAX,
     P_JLIM,
     P_KAMP,
     P_KT,
+    P_LEN,
     P_MTRAVEL,
     P_RA,
     P_TERM_COST,
@@ -70,6 +78,12 @@ from tendon_gym.layout import (
     TERM_NONE,
     TERM_NONFINITE,
     TERM_TENSION,
+    W_CE,
+    W_CF,
+    W_FE,
+    W_FF,
+    W_LANES,
+    W_LOAD,
 )
 from tendon_gym.reward import reward_terms
 from tendon_gym.sensors import read_sensors, saturate
@@ -97,7 +111,9 @@ def holding_action(p: np.ndarray) -> float:
 
 
 @njit(cache=True)
-def _termination(st: np.ndarray, ff: float, fe: float, p: np.ndarray) -> int:
+def _termination(state: np.ndarray, params: np.ndarray, b: int, ff: float, fe: float) -> int:
+    st = state[b]
+    p = params[b]
     for k in range(S_TJ + 2):
         if not math.isfinite(st[k]):
             return TERM_NONFINITE
@@ -111,36 +127,51 @@ def _termination(st: np.ndarray, ff: float, fe: float, p: np.ndarray) -> int:
 
 
 @njit(cache=True)
-def _write_reference_obs(st: np.ndarray, p: np.ndarray, ob: np.ndarray) -> None:
+def _write_reference_obs(state: np.ndarray, params: np.ndarray, obs: np.ndarray, b: int) -> None:
+    st = state[b]
+    p = params[b]
+    ob = obs[b]
     ob[O_REF] = saturate(st[S_REF], p[P_JLIM])
     ob[O_REF_RATE] = saturate(st[S_REF_RATE], p[P_VLIM])
     ob[O_AF] = st[S_AF]
     ob[O_AE] = st[S_AE]
 
 
-@njit(cache=True, inline="always")
-def step_one(b: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
-             params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
-    """One control period for env ``b`` of the batch (its rows updated in place)."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _before_physics(b: int, e: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
+                    params: np.ndarray, w: np.ndarray) -> None:
+    """Env ``b`` (lane ``e``): clipped action → current commands, this period's
+    disturbance → tip-load torque."""
     st = state[b]
     p = params[b]
     af = _clip1(action[b, 0])
     ae = _clip1(action[b, 1])
+    st[S_AF], st[S_AE] = af, ae
+    f_dist = update_disturbance(params, state, rng, b) if p[P_DIST_KIND] != DIST_NONE else 0.0
+    w[W_CF * W_LANES + e] = _current_command(af, p)
+    w[W_CE * W_LANES + e] = _current_command(ae, p)
+    w[W_LOAD * W_LANES + e] = p[P_LEN] * (p[P_FEXT] + f_dist)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _after_physics(b: int, ff: float, fe: float, state: np.ndarray, rng: np.ndarray,
+                   params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
+    """Env ``b`` after the physics with end tensions ``ff, fe`` (N): reference, sensors,
+    reward, termination."""
+    st = state[b]
+    p = params[b]
+    af, ae = st[S_AF], st[S_AE]
     ff_prev, fe_prev = st[S_FF], st[S_FE]
-    f_dist = update_disturbance(p, st, rng, b)
-    ff, fe = advance(st, _current_command(af, p), _current_command(ae, p), p, f_dist)
     st[S_STEP] += 1.0
     t = st[S_STEP] * p[P_DT]
-    ref, rate = reference(p, st, rng, b, t)
+    ref, rate = reference(params, state, rng, b, t)
     st[S_REF], st[S_REF_RATE] = ref, rate
-    st[S_AF], st[S_AE] = af, ae
     st[S_FF], st[S_FE] = ff, fe
-    ob = obs[b]
-    read_sensors(st, p, rng, b, ob, False)
-    _write_reference_obs(st, p, ob)
+    read_sensors(state, params, rng, b, obs, False)
+    _write_reference_obs(state, params, obs, b)
     track, fluct, slack, effort, reward = reward_terms(
         st[S_TJ], ref, ff, fe, ff_prev, fe_prev, af, ae, p)
-    code = _termination(st, ff, fe, p)
+    code = _termination(state, params, b, ff, fe)
     if code != TERM_NONE:
         left = p[P_HORIZON] - st[S_STEP]
         if left > 0.0:
@@ -155,7 +186,21 @@ def step_one(b: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
     ax[A_VF], ax[A_VE] = af * p[P_VMAX], ae * p[P_VMAX]
 
 
-@njit(cache=True)
+@njit(**JIT)
+def _step_chunk(lo: int, m: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
+                params: np.ndarray, obs: np.ndarray, aux: np.ndarray, w: np.ndarray) -> None:
+    """One control period for envs lo … lo+m−1, with ``w`` as their lane work array."""
+    for e in range(m):
+        _before_physics(lo + e, e, state, rng, action, params, w)
+    load_lanes(w, state, params, lo, m)
+    advance_lanes(w, m)
+    store_lanes(w, state, lo, m)
+    for e in range(m):
+        ff, fe = w[W_FF * W_LANES + e], w[W_FE * W_LANES + e]
+        _after_physics(lo + e, ff, fe, state, rng, params, obs, aux)
+
+
+@njit(**JIT)
 def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: np.ndarray,
                obs: np.ndarray, aux: np.ndarray) -> None:
     """One control period for every env of the batch (all arrays updated in place).
@@ -163,17 +208,22 @@ def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: n
     ``action`` (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32;
     ``aux`` (n, N_AUX) float64 true quantities, reward terms, reward and termination code.
     """
-    for b in range(state.shape[0]):
-        step_one(b, state, rng, action, params, obs, aux)
+    n = state.shape[0]
+    w = lane_array()
+    for lo in range(0, n, W_LANES):
+        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, w)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True)
 def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
                         params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
-    """:func:`step_batch` with the envs spread over the CPU cores (same results: every
+    """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
-    for b in prange(state.shape[0]):
-        step_one(b, state, rng, action, params, obs, aux)
+    n = state.shape[0]
+    for c in prange((n + W_LANES - 1) // W_LANES):
+        lo = c * W_LANES
+        w = lane_array()
+        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, w)
 
 
 @njit(cache=True)
@@ -199,11 +249,10 @@ def reset_rows(state: np.ndarray, rng: np.ndarray, params: np.ndarray, seeds: np
         st[S_HOLD_FF], st[S_HOLD_FE] = f0, f0
         st[S_AF], st[S_AE] = _clip1(a_hold), _clip1(a_hold)
         st[S_REF_TARGET], st[S_REF_NEXT] = 0.0, 0.0
-        ref, rate = reference(p, st, rng, b, 0.0)
+        ref, rate = reference(params, state, rng, b, 0.0)
         st[S_REF], st[S_REF_RATE] = ref, rate
-        ob = obs[b]
-        read_sensors(st, p, rng, b, ob, True)
-        _write_reference_obs(st, p, ob)
+        read_sensors(state, params, rng, b, obs, True)
+        _write_reference_obs(state, params, obs, b)
         ax = aux[b]
         ax[:] = 0.0
         ax[A_THETA], ax[A_REF], ax[A_FF], ax[A_FE] = 0.0, ref, f0, f0

@@ -34,6 +34,10 @@ _P_NAMES = (
     "HORIZON",
     # disturbance force and sensor faults
     "DIST_KIND", "DIST_MAG", "DIST_RATE", "DIST_DUR", "DIST_BW", "DROP_PROB", "DROP_STEPS",
+    # derived once per plant, so a step needs no division or exp for them: substep h (s),
+    # h/6, e^{-h/(2 tau_a)} (0 for an ideal amplifier), filter decay e^{-h/tau_f}, 1/J_eq,
+    # 1/J_j, V_bus/R (A), k_e/R (A s/rad), 1/v_fs (s/m)
+    "H", "H6", "QLAG", "DECAY", "INV_JM", "INV_JJ", "VR", "KER", "INV_VFS",
 )
 P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
@@ -58,6 +62,10 @@ P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
 P_DIST_KIND, P_DIST_MAG, P_DIST_RATE = P["DIST_KIND"], P["DIST_MAG"], P["DIST_RATE"]
 P_DIST_DUR, P_DIST_BW, P_DROP_PROB, P_DROP_STEPS = (
     P["DIST_DUR"], P["DIST_BW"], P["DROP_PROB"], P["DROP_STEPS"]
+)
+P_H, P_H6, P_QLAG, P_DECAY = P["H"], P["H6"], P["QLAG"], P["DECAY"]
+P_INV_JM, P_INV_JJ, P_VR, P_KER, P_INV_VFS = (
+    P["INV_JM"], P["INV_JJ"], P["VR"], P["KER"], P["INV_VFS"]
 )
 DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
@@ -116,6 +124,35 @@ A = {name: i for i, name in enumerate(AUX_NAMES)}
 N_AUX = len(AUX_NAMES)
 (A_THETA, A_REF, A_FF, A_FE, A_SLACK, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT, A_REWARD,
  A_TERM, A_VF, A_VE) = range(N_AUX)
+
+# ---------------------------------------------------------------- lane work array
+# The batched physics works on W_LANES envs at a time, in a flat float64 array of N_WORK
+# rows of W_LANES: entry [row * W_LANES + e] is env e's value of ``row``. The parameter
+# rows keep their P_ index (only the physics ones are filled), then come the per-env
+# physics variables. Rows of a compile-time length let the compiler prove the rows apart
+# and run the envs of a chunk through each arithmetic instruction together (SIMD).
+W_LANES = 64
+_W_NAMES = (
+    "TMF", "WMF", "TME", "WME", "TJ", "WJ",  # mechanics, as S_TMF..S_WJ
+    "IF", "IE", "SF", "SE",  # amplifier currents (A), tension filters (N)
+    "FF", "FE",  # true tensions (N)
+    "CF", "CE",  # current commands (A)
+    "LOAD",  # tip-load torque ℓ (F_ext + f_dist) (N·m)
+    "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
+)
+W_ROW = {name: N_PARAMS + i for i, name in enumerate(_W_NAMES)}
+N_WORK = N_PARAMS + len(_W_NAMES)
+W_TMF, W_WMF, W_TME, W_WME, W_TJ, W_WJ = (W_ROW[k] for k in ("TMF", "WMF", "TME", "WME", "TJ",
+                                                             "WJ"))
+W_IF, W_IE, W_SF, W_SE = W_ROW["IF"], W_ROW["IE"], W_ROW["SF"], W_ROW["SE"]
+W_FF, W_FE, W_CF, W_CE, W_LOAD = W_ROW["FF"], W_ROW["FE"], W_ROW["CF"], W_ROW["CE"], W_ROW[
+    "LOAD"]
+W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
+#: the parameter rows the physics reads (copied into the work array)
+PHYSICS_PARAMS = np.array([
+    P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "AT", "BM", "FM", "RA", "RJ", "DELTA0",
+                   "KT", "BT", "KFS", "INV_VFS", "INV_JM", "INV_JJ", "VR", "KER", "BJ", "KJ")
+], dtype=np.int64)
 
 TERM_NONE, TERM_TENSION, TERM_JOINT, TERM_MOTOR, TERM_NONFINITE = 0, 1, 2, 3, 4
 TERMINATION_REASONS = {
@@ -177,4 +214,12 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
         d.magnitude, d.rate, d.duration, d.bandwidth
     )
     p[P_DROP_PROB], p[P_DROP_STEPS] = s.dropout_prob, s.dropout_steps
+    h = sim.dt / sim.substeps
+    p[P_H], p[P_H6] = h, h / 6.0
+    p[P_QLAG] = math.exp(-0.5 * h / m.current_lag) if m.current_lag > 0.0 else 0.0
+    p[P_DECAY] = math.exp(-h / p[P_TAU_F])
+    p[P_INV_JM], p[P_INV_JJ] = 1.0 / m.inertia, 1.0 / l.inertia
+    inv_r = 1.0 / m.resistance
+    p[P_VR], p[P_KER] = m.bus_voltage * inv_r, m.back_emf * inv_r
+    p[P_INV_VFS] = 1.0 / t.friction_velocity
     return p

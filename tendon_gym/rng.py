@@ -3,7 +3,10 @@
 Every env owns one uint64 state, seeded from its Gymnasium ``np_random`` at reset, so all
 randomness still flows from ``reset(seed=...)`` while the batch path needs no Python-level
 generator calls. SplitMix64 passes BigCrush and is what NumPy uses to seed its own
-generators.
+generators. Normal deviates come from Marsaglia and Tsang's ziggurat in Doornik's
+formulation (ZIGNOR, 128 layers; Doornik 2005, "An Improved Ziggurat Method to Generate
+Normal Random Samples"): one 64-bit draw and a multiply 99 % of the time (its low 7 bits
+pick the layer, its top 53 bits the abscissa), exact rejection otherwise.
 """
 
 from __future__ import annotations
@@ -36,12 +39,53 @@ def uniform(rng: np.ndarray, b: int) -> float:
     return float(next_u64(rng, b) >> _S11) * _INV53
 
 
+_ZIG_R = 3.442619855899  # start of the tail
+_ZIG_V = 9.91256303526217e-3  # area of each layer
+_INV52 = 1.0 / 4503599627370496.0  # 2**-52
+_LOW7 = np.uint64(127)
+
+
+def _ziggurat_tables(c: int = 128) -> tuple[np.ndarray, np.ndarray]:
+    """Layer edges X[0..c] and accept ratios X[i+1]/X[i] of the 128-layer ziggurat."""
+    x = np.zeros(c + 1)
+    f = math.exp(-0.5 * _ZIG_R * _ZIG_R)
+    x[0] = _ZIG_V / f
+    x[1] = _ZIG_R
+    for i in range(2, c):
+        x[i] = math.sqrt(-2.0 * math.log(_ZIG_V / x[i - 1] + f))
+        f = math.exp(-0.5 * x[i] * x[i])
+    return x, x[1:] / x[:-1]
+
+
+_ZIG_X, _ZIG_RATIO = _ziggurat_tables()
+
+
+@njit(cache=True)
+def _normal_slow(rng: np.ndarray, b: int, i: int, u: float) -> float:
+    """The ziggurat's rejection step for layer ``i`` at abscissa fraction ``u``."""
+    if i == 0:  # tail beyond R, by Marsaglia's exponential rejection
+        while True:
+            x = math.log(1.0 - uniform(rng, b)) / _ZIG_R
+            y = math.log(1.0 - uniform(rng, b))
+            if -2.0 * y >= x * x:
+                return x - _ZIG_R if u < 0.0 else _ZIG_R - x
+    x = u * _ZIG_X[i]
+    f0 = math.exp(-0.5 * (_ZIG_X[i] * _ZIG_X[i] - x * x))
+    f1 = math.exp(-0.5 * (_ZIG_X[i + 1] * _ZIG_X[i + 1] - x * x))
+    if f1 + uniform(rng, b) * (f0 - f1) < 1.0:
+        return x
+    return normal(rng, b)
+
+
 @njit(cache=True, inline="always")
 def normal(rng: np.ndarray, b: int) -> float:
-    """A standard normal deviate (Box-Muller)."""
-    u1 = 1.0 - uniform(rng, b)  # (0, 1]
-    u2 = uniform(rng, b)
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    """A standard normal deviate (ziggurat)."""
+    bits = next_u64(rng, b)
+    i = int(bits & _LOW7)
+    u = float(bits >> _S11) * _INV52 - 1.0  # [-1, 1)
+    if abs(u) < _ZIG_RATIO[i]:
+        return u * _ZIG_X[i]
+    return _normal_slow(rng, b, i, u)
 
 
 def seed_from(np_random: np.random.Generator) -> np.uint64:

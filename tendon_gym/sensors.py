@@ -97,9 +97,12 @@ def _dropout(st: np.ndarray, c: int, new: float, held: float, p: np.ndarray,
 
 
 @njit(cache=True)
-def read_sensors(st: np.ndarray, p: np.ndarray, rng: np.ndarray, b: int, obs: np.ndarray,
-                 first: bool) -> None:
-    """Write the sensor part of one observation row; ``first`` zeroes the rates."""
+def read_sensors(state: np.ndarray, params: np.ndarray, rng: np.ndarray, b: int,
+                 obs: np.ndarray, first: bool) -> None:
+    """Write the sensor part of env ``b``'s observation row; ``first`` zeroes the rates."""
+    st = state[b]
+    p = params[b]
+    obs = obs[b]
     pot = st[S_TJ]
     if p[P_POT_NOISE] > 0.0:
         pot += p[P_POT_NOISE] * normal(rng, b)

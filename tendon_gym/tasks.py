@@ -41,9 +41,12 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
-def reference(p: np.ndarray, st: np.ndarray, rng: np.ndarray, b: int,
+def reference(params: np.ndarray, state: np.ndarray, rng: np.ndarray, b: int,
               t: float) -> tuple[float, float]:
-    """(θ_ref, dθ_ref/dt) at time ``t`` (s); advances the random-step schedule in ``st``."""
+    """Env ``b``'s (θ_ref, dθ_ref/dt) at time ``t`` (s); advances its random-step
+    schedule in ``state``."""
+    p = params[b]
+    st = state[b]
     kind = int(p[P_TASK])
     if kind == TASK_STEP:
         return (p[P_STEP_SIZE] if t >= p[P_STEP_TIME] else 0.0), 0.0

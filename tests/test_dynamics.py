@@ -285,3 +285,13 @@ def test_linearize_at_an_operating_point_matches_the_analytic_jacobian():
     assert np.allclose(b_num, b_lin, rtol=1e-6)
     with pytest.raises(ValueError, match="taut"):
         linearize(cfg, np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]))
+
+
+def test_smooth_tanh_matches_libm_tanh():
+    from tendon_gym.dynamics import smooth_tanh
+
+    xs = np.concatenate([np.linspace(-25, 25, 20001), np.geomspace(1e-12, 30, 2000)])
+    xs = np.concatenate([xs, -xs])
+    err = max(abs(smooth_tanh(float(x)) - math.tanh(x)) for x in xs)
+    assert err < 1e-13
+    assert smooth_tanh(0.0) == 0.0 and smooth_tanh(40.0) == 1.0 and smooth_tanh(-40.0) == -1.0

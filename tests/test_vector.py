@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
 from .conftest import assert_vector_matches_singles
@@ -54,3 +55,34 @@ def test_bad_actions_raise():
         venv.step(np.zeros(2))
     with pytest.raises(ValueError, match="finite"):
         venv.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
+
+
+def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
+    """70 envs: one full SIMD chunk of 64 plus a remainder, run by the parallel kernel,
+    with per-env substeps (2/4/8), path friction on some and a disturbance on others;
+    each env must match its own single env bit for bit."""
+    from dataclasses import replace
+
+    from tendon_gym.params import DisturbanceParams, EnvConfig, SimParams, TendonParams
+
+    n, horizon = 70, 80
+    base = EnvConfig.from_overrides(task="random_steps")
+    configs = []
+    for i in range(n):
+        cfg = base
+        if i % 3 == 1:
+            cfg = replace(cfg, sim=SimParams(substeps=8))
+        elif i % 3 == 2:
+            cfg = replace(cfg, sim=SimParams(substeps=2))
+        if i % 5 == 0:
+            cfg = replace(cfg, tendon=TendonParams(path_friction=2.0, friction_velocity=0.05))
+        if i % 7 == 0:
+            cfg = replace(cfg, disturbance=DisturbanceParams(kind="noise", magnitude=2.0))
+        configs.append(cfg)
+    venv = TendonArmVectorEnv(num_envs=n, max_episode_steps=horizon, configs=configs)
+    singles = [gym.wrappers.TimeLimit(TendonArmEnv(config=c), horizon) for c in configs]
+    vobs, _ = venv.reset(seed=5)
+    sobs = np.array([e.reset(seed=5 + i)[0] for i, e in enumerate(singles)])
+    assert np.array_equal(vobs, sobs)
+    actions = rng.uniform(-1, 1, size=(2 * horizon, n, 2))
+    assert assert_vector_matches_singles(venv, singles, actions) >= n

@@ -1,0 +1,40 @@
+"""The kernels' random numbers: SplitMix64 uniforms and ziggurat normals."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy import stats
+
+from tendon_gym.rng import normal, uniform
+
+
+@njit(cache=False)
+def _draw(n: int, seed: int, kind: int) -> np.ndarray:
+    rng = np.array([np.uint64(seed)])
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = normal(rng, 0) if kind == 0 else uniform(rng, 0)
+    return out
+
+
+def test_normals_are_standard_normal_including_the_tail():
+    x = _draw(400_000, 2024, 0)
+    assert abs(x.mean()) < 0.01 and abs(x.std() - 1.0) < 0.01
+    assert stats.kstest(x, "norm").pvalue > 1e-3
+    edges = np.linspace(-4.5, 4.5, 61)
+    counts, _ = np.histogram(x, edges)
+    expect = np.diff(stats.norm.cdf(edges)) * len(x)
+    keep = expect > 20
+    assert stats.chisquare(counts[keep], expect[keep] * counts[keep].sum() / expect[keep].sum()
+                           ).pvalue > 1e-3
+    tail = np.mean(np.abs(x) > 3.442619855899)  # the ziggurat's separate tail branch
+    assert abs(tail / (2 * stats.norm.sf(3.442619855899)) - 1.0) < 0.2
+
+
+def test_uniforms_are_uniform_and_seeded():
+    u = _draw(200_000, 7, 1)
+    assert u.min() >= 0.0 and u.max() < 1.0
+    assert stats.kstest(u, "uniform").pvalue > 1e-3
+    assert np.array_equal(u, _draw(200_000, 7, 1))
+    assert not np.array_equal(u, _draw(200_000, 8, 1))
