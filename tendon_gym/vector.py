@@ -166,13 +166,13 @@ class TendonArmVectorEnv(VectorEnv):
                 self.episode_values[k][r] = v
 
     def _info(self, terminated: np.ndarray) -> dict[str, Any]:
-        aux = self._aux
+        cols = self._aux.T.copy()  # one copy; each info array is a fresh row of it
         m = self._mask
         info: dict[str, Any] = {}
         for k, c in INFO_COLUMNS.items():
-            info[k], info["_" + k] = aux[:, c].copy(), m
-        info["slack"], info["_slack"] = aux[:, SLACK_COLUMN] > 0.5, m
-        info["termination_code"] = aux[:, A_TERM].astype(np.int8)
+            info[k], info["_" + k] = cols[c], m
+        info["slack"], info["_slack"] = cols[SLACK_COLUMN] > 0.5, m
+        info["termination_code"] = cols[A_TERM].astype(np.int8)
         info["_termination_code"] = m
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
