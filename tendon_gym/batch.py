@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.kernel import reset_rows, step_batch, step_batch_parallel
+from tendon_gym.kernel import reset_rows, step_batch, step_batch_parallel, work_arrays
 from tendon_gym.layout import (
     A_FE,
     A_FF,
@@ -63,6 +63,7 @@ class KernelBatch:
         self.aux = np.zeros((n, N_AUX), dtype=np.float64)
         self.action = np.zeros((n, 2), dtype=np.float64)
         self.delays = Delays(n, variation)
+        self.work = work_arrays(n)
         self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
 
     def reset_rows(self, rows: np.ndarray, generators: list[np.random.Generator]) -> list[
@@ -93,6 +94,7 @@ class KernelBatch:
         np.copyto(self.action, actions)
         if self.delays.active:
             self.delays.delay_actions(self.action)
-        self._kernel(self.state, self.rng, self.action, self.params, self.obs, self.aux)
+        self._kernel(self.state, self.rng, self.action, self.params, self.obs, self.aux,
+                     self.work)
         if self.delays.active:
             self.delays.delay_obs(self.obs)

@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from tendon_gym.disturbance import update_disturbance
-from tendon_gym.dynamics import JIT, advance_lanes, lane_array, load_lanes, store_lanes
+from tendon_gym.dynamics import JIT, advance_lanes, load_lanes, store_lanes
 from tendon_gym.layout import (
     A_EFFORT,
     A_FE,
@@ -34,6 +34,7 @@ from tendon_gym.layout import (
     A_VE,
     A_VF,
     DIST_NONE,
+    N_WORK,
     O_AE,
     O_AF,
     O_REF,
@@ -200,30 +201,37 @@ def _step_chunk(lo: int, m: int, state: np.ndarray, rng: np.ndarray, action: np.
         _after_physics(lo + e, ff, fe, state, rng, params, obs, aux)
 
 
+def work_arrays(n: int) -> np.ndarray:
+    """Lane work arrays for a batch of ``n`` envs: one row per chunk of W_LANES envs
+    (allocated once per batch; every value a step reads is written first)."""
+    return np.zeros(((n + W_LANES - 1) // W_LANES, N_WORK * W_LANES))
+
+
 @njit(**JIT)
 def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: np.ndarray,
-               obs: np.ndarray, aux: np.ndarray) -> None:
+               obs: np.ndarray, aux: np.ndarray, work: np.ndarray) -> None:
     """One control period for every env of the batch (all arrays updated in place).
 
     ``action`` (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32;
-    ``aux`` (n, N_AUX) float64 true quantities, reward terms, reward and termination code.
+    ``aux`` (n, N_AUX) float64 true quantities, reward terms, reward and termination code;
+    ``work`` from :func:`work_arrays`.
     """
     n = state.shape[0]
-    w = lane_array()
-    for lo in range(0, n, W_LANES):
-        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, w)
+    for c in range((n + W_LANES - 1) // W_LANES):
+        lo = c * W_LANES
+        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[c])
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                        params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
+                        params: np.ndarray, obs: np.ndarray, aux: np.ndarray,
+                        work: np.ndarray) -> None:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
     n = state.shape[0]
     for c in prange((n + W_LANES - 1) // W_LANES):
         lo = c * W_LANES
-        w = lane_array()
-        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, w)
+        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[c])
 
 
 @njit(cache=True)
