@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 from agents.baseline import SENSING, BaselineController  # noqa: E402
 from agents.rollout import Episode, run_episode  # noqa: E402
-from tendon_gym.dynamics import tension  # noqa: E402
+from tendon_gym.dynamics import lane_params, tension  # noqa: E402
 from tendon_gym.layout import pack_params  # noqa: E402
 from tendon_gym.metrics import (  # noqa: E402
     amplitude_ratio,
@@ -71,7 +71,9 @@ def static_tendon_curve(params: TendonParams, cycles: int = 1, n: int = 400,
     stretch = np.concatenate([np.concatenate([up, up[::-1]]) for _ in range(cycles)])
     rates = np.concatenate([np.concatenate([np.full(n, rate), np.full(n, -rate)])
                             for _ in range(cycles)])
-    f = np.array([tension(float(d), float(r), p) for d, r in zip(stretch, rates, strict=True)])
+    w = lane_params(p)
+    f = np.array([tension(float(d), float(r), w, 0, True)
+                  for d, r in zip(stretch, rates, strict=True)])
     return stretch, f
 
 

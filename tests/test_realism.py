@@ -167,3 +167,17 @@ def test_worst_case_corner_stays_finite_for_1e5_steps():
             assert info["termination_reason"] != "non_finite_state"
             env.reset()
     assert np.isfinite(env.state).all() and np.isfinite(obs).all()
+
+
+def test_fig12_tendon_curve_is_linear_without_and_a_loop_with_path_friction():
+    from agents.paper import static_tendon_curve
+    from tendon_gym.params import TendonParams
+
+    plain = TendonParams()
+    d, f = static_tendon_curve(plain, n=50)
+    assert np.allclose(f, np.maximum(plain.stiffness * d + plain.damping * 5e-3 * np.sign(
+        np.r_[np.ones(50), -np.ones(50)]), 0.0) * (d > 0))
+    loop = TendonParams(path_friction=2.0)
+    d, f = static_tendon_curve(loop, n=50)
+    up, down = f[1:49], f[50:100][::-1][1:49]  # same stretches, loading vs unloading
+    assert np.all((up - down)[down > 0] > 3.9)  # ≈ 2 K_fs + 2 B ẟ̇ apart where both pull
