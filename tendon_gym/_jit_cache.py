@@ -24,6 +24,11 @@ _PKG = Path(__file__).resolve().parent
 _STAMP = _PKG / "__pycache__" / "numba_sources.sha256"
 
 
+#: numba options of every compiled function of the package: cached on disk, and numpy's
+#: error model (a division by zero gives inf instead of raising: no exception branch
+#: blocks SIMD, and parameters are validated before they reach the kernels)
+JIT = {"cache": True, "error_model": "numpy"}
+
 #: LLVM command-line options set before any kernel is compiled (see the module docstring)
 LLVM_OPTIONS = ("-inline-threshold=5000", "-runtime-memory-check-threshold=256")
 

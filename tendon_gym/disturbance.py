@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
     DIST_IMPULSES,
     DIST_NOISE,
@@ -30,7 +31,7 @@ from tendon_gym.layout import (
 from tendon_gym.rng import normal, uniform
 
 
-@njit(cache=True)
+@njit(**JIT)
 def update_disturbance(params: np.ndarray, state: np.ndarray, rng: np.ndarray, b: int) -> float:
     """Advance env ``b``'s disturbance by one period; returns the force (N) for this
     period. (Whole arrays and a row index, not row views: a row view passed to a call

@@ -37,6 +37,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
     N_MECH,
     N_PARAMS,
@@ -93,9 +94,6 @@ from tendon_gym.layout import (
 
 L = W_LANES  # row length of the lane work array: entry [row * L + e] is lane e's value
 
-#: numba options of every physics function: numpy's error model (a division by zero gives
-#: inf instead of raising, so no exception branch blocks SIMD; parameters are validated).
-JIT = {"cache": True, "error_model": "numpy"}
 
 # Taylor coefficients 1/k! of e^u, k = 13 … 1, for |u| ≤ 0.3125
 _E13 = 1.0 / 6227020800.0

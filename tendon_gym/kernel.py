@@ -17,8 +17,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from tendon_gym._jit_cache import JIT
 from tendon_gym.disturbance import update_disturbance
-from tendon_gym.dynamics import JIT, advance_lanes, load_lanes, store_lanes
+from tendon_gym.dynamics import advance_lanes, load_lanes, store_lanes
 from tendon_gym.layout import (
     A_EFFORT,
     A_FE,
@@ -91,12 +92,12 @@ from tendon_gym.sensors import read_sensors, saturate
 from tendon_gym.tasks import reference
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def _clip1(a: float) -> float:
     return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def _current_command(a: float, p: np.ndarray) -> float:
     """Amplifier current command (A) for a normalised action in [-1, 1]."""
     i = p[P_KAMP] * p[P_VMAX] * a
@@ -104,14 +105,14 @@ def _current_command(a: float, p: np.ndarray) -> float:
     return -imax if i < -imax else (imax if i > imax else i)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def holding_action(p: np.ndarray) -> float:
     """Normalised action whose motor torque balances the pretension at rest."""
     f0 = p[P_KT] * p[P_DELTA0]
     return p[P_RA] * f0 / p[P_AT] / (p[P_KAMP] * p[P_VMAX])
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _termination(state: np.ndarray, params: np.ndarray, b: int, ff: float, fe: float) -> int:
     st = state[b]
     p = params[b]
@@ -127,7 +128,7 @@ def _termination(state: np.ndarray, params: np.ndarray, b: int, ff: float, fe: f
     return TERM_NONE
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _write_reference_obs(state: np.ndarray, params: np.ndarray, obs: np.ndarray, b: int) -> None:
     st = state[b]
     p = params[b]
@@ -138,7 +139,7 @@ def _write_reference_obs(state: np.ndarray, params: np.ndarray, obs: np.ndarray,
     ob[O_AE] = st[S_AE]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(**JIT, inline="always")
 def _before_physics(b: int, e: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
                     params: np.ndarray, w: np.ndarray) -> None:
     """Env ``b`` (lane ``e``): clipped action → current commands, this period's
@@ -154,7 +155,7 @@ def _before_physics(b: int, e: int, state: np.ndarray, rng: np.ndarray, action: 
     w[W_LOAD * W_LANES + e] = p[P_LEN] * (p[P_FEXT] + f_dist)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(**JIT, inline="always")
 def _after_physics(b: int, ff: float, fe: float, state: np.ndarray, rng: np.ndarray,
                    params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
     """Env ``b`` after the physics with end tensions ``ff, fe`` (N): reference, sensors,
@@ -222,7 +223,7 @@ def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: n
         _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[c])
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(**JIT, parallel=True)
 def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
                         params: np.ndarray, obs: np.ndarray, aux: np.ndarray,
                         work: np.ndarray) -> None:
@@ -234,7 +235,7 @@ def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
         _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[c])
 
 
-@njit(cache=True)
+@njit(**JIT)
 def reset_rows(state: np.ndarray, rng: np.ndarray, params: np.ndarray, seeds: np.ndarray,
                rows: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
     """Put the chosen rows at rest at θ = 0 with the pretension held, and observe them.

@@ -36,8 +36,10 @@ _P_NAMES = (
     "DIST_KIND", "DIST_MAG", "DIST_RATE", "DIST_DUR", "DIST_BW", "DROP_PROB", "DROP_STEPS",
     # derived once per plant, so a step needs no division or exp for them: substep h (s),
     # h/6, e^{-h/(2 tau_a)} (0 for an ideal amplifier), filter decay e^{-h/tau_f}, 1/J_eq,
-    # 1/J_j, V_bus/R (A), k_e/R (A s/rad), 1/v_fs (s/m)
+    # 1/J_j, V_bus/R (A), k_e/R (A s/rad), 1/v_fs (s/m); 1/dt (1/s) and the reciprocal
+    # A/D steps of the sensors (0 for an exact channel)
     "H", "H6", "QLAG", "DECAY", "INV_JM", "INV_JJ", "VR", "KER", "INV_VFS",
+    "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
 )
 P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
@@ -66,6 +68,9 @@ P_DIST_DUR, P_DIST_BW, P_DROP_PROB, P_DROP_STEPS = (
 P_H, P_H6, P_QLAG, P_DECAY = P["H"], P["H6"], P["QLAG"], P["DECAY"]
 P_INV_JM, P_INV_JJ, P_VR, P_KER, P_INV_VFS = (
     P["INV_JM"], P["INV_JJ"], P["VR"], P["KER"], P["INV_VFS"]
+)
+P_INV_DT, P_POT_INV_LSB, P_F_INV_LSB, P_INV_ENC_RES = (
+    P["INV_DT"], P["POT_INV_LSB"], P["F_INV_LSB"], P["INV_ENC_RES"]
 )
 DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
@@ -222,4 +227,7 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     inv_r = 1.0 / m.resistance
     p[P_VR], p[P_KER] = m.bus_voltage * inv_r, m.back_emf * inv_r
     p[P_INV_VFS] = 1.0 / t.friction_velocity
+    p[P_INV_DT] = 1.0 / sim.dt
+    for k, ki in ((P_POT_LSB, P_POT_INV_LSB), (P_F_LSB, P_F_INV_LSB), (P_ENC_RES, P_INV_ENC_RES)):
+        p[ki] = 1.0 / p[k] if p[k] > 0.0 else 0.0
     return p

@@ -18,10 +18,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import P_SLACK_BAND, P_W_EFFORT, P_W_FLUCT, P_W_SLACK, P_W_TRACK
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def _slack_one(f: float, band: float) -> float:
     s = 1.0 - f / band
     if s <= 0.0:
@@ -29,7 +30,7 @@ def _slack_one(f: float, band: float) -> float:
     return 1.0 if s >= 1.0 else s * s
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def reward_terms(theta: float, ref: float, ff: float, fe: float, ff_prev: float,
                  fe_prev: float, af: float, ae: float, p: np.ndarray):
     """(track, fluct, slack, effort, reward) for one step."""

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from tendon_gym._jit_cache import JIT
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -23,7 +25,7 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def next_u64(rng: np.ndarray, b: int) -> np.uint64:
     """Advance generator ``b`` of the array and return 64 random bits."""
     s = rng[b] + _GOLDEN
@@ -33,7 +35,7 @@ def next_u64(rng: np.ndarray, b: int) -> np.uint64:
     return z ^ (z >> _S31)
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def uniform(rng: np.ndarray, b: int) -> float:
     """A float in [0, 1)."""
     return float(next_u64(rng, b) >> _S11) * _INV53
@@ -60,7 +62,7 @@ def _ziggurat_tables(c: int = 128) -> tuple[np.ndarray, np.ndarray]:
 _ZIG_X, _ZIG_RATIO = _ziggurat_tables()
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _normal_slow(rng: np.ndarray, b: int, i: int, u: float) -> float:
     """The ziggurat's rejection step for layer ``i`` at abscissa fraction ``u``."""
     if i == 0:  # tail beyond R, by Marsaglia's exponential rejection
@@ -77,7 +79,7 @@ def _normal_slow(rng: np.ndarray, b: int, i: int, u: float) -> float:
     return normal(rng, b)
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def normal(rng: np.ndarray, b: int) -> float:
     """A standard normal deviate (ziggurat)."""
     bits = next_u64(rng, b)

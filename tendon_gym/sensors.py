@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
     O_ENCE,
     O_ENCE_RATE,
@@ -34,13 +35,16 @@ from tendon_gym.layout import (
     O_POT_RATE,
     P_DROP_PROB,
     P_DROP_STEPS,
-    P_DT,
     P_ENC_RES,
+    P_F_INV_LSB,
     P_F_LSB,
     P_F_NOISE,
     P_F_RANGE,
+    P_INV_DT,
+    P_INV_ENC_RES,
     P_MTRAVEL,
     P_POT_HALF,
+    P_POT_INV_LSB,
     P_POT_LSB,
     P_POT_NOISE,
     P_VLIM,
@@ -61,7 +65,7 @@ from tendon_gym.rng import normal, uniform
 ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def saturate(x: float, lim: float) -> float:
     """Clip to ±lim; NaN reads as 0."""
     if not (x == x):
@@ -73,15 +77,15 @@ def saturate(x: float, lim: float) -> float:
     return x
 
 
-@njit(cache=True, inline="always")
-def quantize(x: float, lsb: float) -> float:
-    """Round to the nearest multiple of ``lsb`` (exact when lsb = 0)."""
+@njit(**JIT, inline="always")
+def quantize(x: float, lsb: float, inv_lsb: float) -> float:
+    """Round to the nearest multiple of ``lsb`` (``inv_lsb`` = 1/lsb; exact when lsb = 0)."""
     if lsb <= 0.0:
         return x
-    return lsb * math.floor(x / lsb + 0.5)
+    return lsb * math.floor(x * inv_lsb + 0.5)
 
 
-@njit(cache=True, inline="always")
+@njit(**JIT, inline="always")
 def _dropout(st: np.ndarray, c: int, new: float, held: float, p: np.ndarray,
              rng: np.ndarray, b: int) -> float:
     """Channel ``c``'s reading: ``held`` while a dropout lasts, else ``new``; a dropout
@@ -96,7 +100,7 @@ def _dropout(st: np.ndarray, c: int, new: float, held: float, p: np.ndarray,
     return new
 
 
-@njit(cache=True)
+@njit(**JIT)
 def read_sensors(state: np.ndarray, params: np.ndarray, rng: np.ndarray, b: int,
                  obs: np.ndarray, first: bool) -> None:
     """Write the sensor part of env ``b``'s observation row; ``first`` zeroes the rates."""
@@ -106,21 +110,22 @@ def read_sensors(state: np.ndarray, params: np.ndarray, rng: np.ndarray, b: int,
     pot = st[S_TJ]
     if p[P_POT_NOISE] > 0.0:
         pot += p[P_POT_NOISE] * normal(rng, b)
-    pot = saturate(quantize(pot, p[P_POT_LSB]), p[P_POT_HALF])
+    pot = saturate(quantize(pot, p[P_POT_LSB], p[P_POT_INV_LSB]), p[P_POT_HALF])
     res = p[P_ENC_RES]
     enc_lim = ENCODER_SPAN * p[P_MTRAVEL]
     encf, ence = st[S_TMF], st[S_TME]
     if res > 0.0:
-        encf = res * math.floor(encf / res)
-        ence = res * math.floor(ence / res)
+        inv_res = p[P_INV_ENC_RES]
+        encf = res * math.floor(encf * inv_res)
+        ence = res * math.floor(ence * inv_res)
     encf = saturate(encf, enc_lim)
     ence = saturate(ence, enc_lim)
     ff, fe = st[S_SF], st[S_SE]
     if p[P_F_NOISE] > 0.0:
         ff += p[P_F_NOISE] * normal(rng, b)
         fe += p[P_F_NOISE] * normal(rng, b)
-    ff = saturate(quantize(ff, p[P_F_LSB]), p[P_F_RANGE])
-    fe = saturate(quantize(fe, p[P_F_LSB]), p[P_F_RANGE])
+    ff = saturate(quantize(ff, p[P_F_LSB], p[P_F_INV_LSB]), p[P_F_RANGE])
+    fe = saturate(quantize(fe, p[P_F_LSB], p[P_F_INV_LSB]), p[P_F_RANGE])
     if first:
         st[S_PREV_POT], st[S_PREV_ENCF], st[S_PREV_ENCE] = pot, encf, ence
         st[S_HOLD_FF], st[S_HOLD_FE] = ff, fe
@@ -133,7 +138,7 @@ def read_sensors(state: np.ndarray, params: np.ndarray, rng: np.ndarray, b: int,
         ff = _dropout(st, 3, ff, st[S_HOLD_FF], p, rng, b)
         fe = _dropout(st, 4, fe, st[S_HOLD_FE], p, rng, b)
     st[S_HOLD_FF], st[S_HOLD_FE] = ff, fe
-    inv_dt, vlim = 1.0 / p[P_DT], p[P_VLIM]
+    inv_dt, vlim = p[P_INV_DT], p[P_VLIM]
     obs[O_POT] = pot
     obs[O_POT_RATE] = saturate((pot - st[S_PREV_POT]) * inv_dt, vlim)
     obs[O_ENCF] = encf

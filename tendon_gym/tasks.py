@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
     P_AMP,
     P_CDUR,
@@ -40,7 +41,7 @@ from tendon_gym.rng import uniform
 TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(**JIT)
 def reference(params: np.ndarray, state: np.ndarray, rng: np.ndarray, b: int,
               t: float) -> tuple[float, float]:
     """Env ``b``'s (θ_ref, dθ_ref/dt) at time ``t`` (s); advances its random-step
