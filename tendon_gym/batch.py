@@ -33,7 +33,7 @@ from tendon_gym.rng import seed_from
 #: thread start-up costs more than it saves.
 PARALLEL_MIN_ENVS = 64
 
-#: ``info`` key -> aux column, shared by the single env (floats) and the vector env (arrays).
+#: ``info`` key -> aux row, shared by the single env (floats) and the vector env (arrays).
 INFO_COLUMNS = {
     "joint_angle": A_THETA, "reference": A_REF, "tension_flexor": A_FF,
     "tension_extensor": A_FE, "voltage_flexor": A_VF, "voltage_extensor": A_VE,
@@ -60,7 +60,7 @@ class KernelBatch:
         self.state = np.zeros((n, N_STATE), dtype=np.float64)
         self.rng = np.zeros(n, dtype=np.uint64)
         self.obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self.aux = np.zeros((n, N_AUX), dtype=np.float64)
+        self.aux = np.zeros((N_AUX, n), dtype=np.float64)  # a row per quantity
         self.action = np.zeros((n, 2), dtype=np.float64)
         self.delays = Delays(n, variation)
         self.work = work_arrays(n)

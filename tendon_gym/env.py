@@ -45,7 +45,7 @@ def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def build_info(aux: np.ndarray) -> dict[str, Any]:
-    """The ``info`` dict of one env from its aux row."""
+    """The ``info`` dict of one env from its aux values (column of the aux block)."""
     info: dict[str, Any] = {k: float(aux[c]) for k, c in INFO_COLUMNS.items()}
     info["slack"] = bool(aux[SLACK_COLUMN] > 0.5)
     info["reward_terms"] = {"track": float(aux[A_TRACK]), "fluct": float(aux[A_FLUCT]),
@@ -173,7 +173,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         (extra,) = self._batch.reset_rows(self._rows, [self.np_random])
         if self.render_mode == "human":
             self.render()
-        info = build_info(self._aux[0])
+        info = build_info(self._aux[:, 0])
         info.update(extra)
         return self._obs[0].copy(), info
 
@@ -187,7 +187,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._action[0, 0] = a0
         self._action[0, 1] = a1
         self._batch.step(self._action)
-        aux = self._aux[0]
+        aux = self._aux[:, 0]
         info = build_info(aux)
         terminated = "termination_reason" in info
         if self.render_mode == "human":
@@ -202,7 +202,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             from tendon_gym.render import Renderer
 
             self._renderer = Renderer(self.config, human=self.render_mode == "human")
-        frame = self._renderer.draw(self._state[0], self._aux[0])
+        frame = self._renderer.draw(self._state[0], self._aux[:, 0])
         return frame if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:

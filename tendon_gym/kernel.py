@@ -180,12 +180,11 @@ def _after_physics(b: int, ff: float, fe: float, state: np.ndarray, rng: np.ndar
             reward -= p[P_TERM_COST] * left
     if not math.isfinite(reward):
         reward = -p[P_TERM_COST] * max(p[P_HORIZON], 1.0)
-    ax = aux[b]
-    ax[A_THETA], ax[A_REF], ax[A_FF], ax[A_FE] = st[S_TJ], ref, ff, fe
-    ax[A_SLACK] = 1.0 if (ff <= 0.0 or fe <= 0.0) else 0.0
-    ax[A_TRACK], ax[A_FLUCT], ax[A_SLACKTERM], ax[A_EFFORT] = track, fluct, slack, effort
-    ax[A_REWARD], ax[A_TERM] = reward, code
-    ax[A_VF], ax[A_VE] = af * p[P_VMAX], ae * p[P_VMAX]
+    aux[A_THETA, b], aux[A_REF, b], aux[A_FF, b], aux[A_FE, b] = st[S_TJ], ref, ff, fe
+    aux[A_SLACK, b] = 1.0 if (ff <= 0.0 or fe <= 0.0) else 0.0
+    aux[A_TRACK, b], aux[A_FLUCT, b], aux[A_SLACKTERM, b] = track, fluct, slack
+    aux[A_EFFORT, b], aux[A_REWARD, b], aux[A_TERM, b] = effort, reward, code
+    aux[A_VF, b], aux[A_VE, b] = af * p[P_VMAX], ae * p[P_VMAX]
 
 
 @njit(**JIT)
@@ -214,7 +213,8 @@ def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: n
     """One control period for every env of the batch (all arrays updated in place).
 
     ``action`` (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32;
-    ``aux`` (n, N_AUX) float64 true quantities, reward terms, reward and termination code;
+    ``aux`` (N_AUX, n) float64, a row per quantity: true values, reward terms, reward and
+    termination code;
     ``work`` from :func:`work_arrays`.
     """
     n = state.shape[0]
@@ -262,7 +262,6 @@ def reset_rows(state: np.ndarray, rng: np.ndarray, params: np.ndarray, seeds: np
         st[S_REF], st[S_REF_RATE] = ref, rate
         read_sensors(state, params, rng, b, obs, True)
         _write_reference_obs(state, params, obs, b)
-        ax = aux[b]
-        ax[:] = 0.0
-        ax[A_THETA], ax[A_REF], ax[A_FF], ax[A_FE] = 0.0, ref, f0, f0
+        aux[:, b] = 0.0
+        aux[A_THETA, b], aux[A_REF, b], aux[A_FF, b], aux[A_FE, b] = 0.0, ref, f0, f0
 

@@ -3,7 +3,8 @@
 
 The kernels see one float64 parameter row per environment (so every env of a batch can
 have its own plant), one float64 state row, one uint64 random-number state, and write
-one float32 observation row and one float64 ``aux`` row (true quantities for ``info``).
+one float32 observation row and one float64 ``aux`` column (true quantities for ``info``;
+the aux block is (N_AUX, n) so that each ``info`` array is one contiguous row).
 """
 
 from __future__ import annotations

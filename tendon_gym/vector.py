@@ -131,8 +131,8 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError("actions must be finite (got NaN or inf)")
         prev_done = self._done
         self._batch.step(a)
-        reward = self._aux[:, A_REWARD].copy()
-        terminated = self._aux[:, A_TERM] != TERM_NONE
+        reward = self._aux[A_REWARD].copy()
+        terminated = self._aux[A_TERM] != TERM_NONE
         truncated = (self._state[:, S_STEP] >= self.max_episode_steps) & ~terminated
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             if prev_done.any():
@@ -166,7 +166,7 @@ class TendonArmVectorEnv(VectorEnv):
                 self.episode_values[k][r] = v
 
     def _info(self, terminated: np.ndarray) -> dict[str, Any]:
-        cols = self._aux.T.copy()  # one copy; each info array is a fresh row of it
+        cols = self._aux.copy()  # one copy; each info array is a fresh row of it
         m = self._mask
         info: dict[str, Any] = {}
         for k, c in INFO_COLUMNS.items():
