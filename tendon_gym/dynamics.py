@@ -21,13 +21,15 @@ K_fm sgn(z), constant over the substep. At rest this reduces exactly to the stat
 condition |T| ≤ K_fm, whatever h is, and it never chatters: a slipping motor's predicted
 speed cannot change sign within a substep.
 
-Layout: the physics functions read parameters as ``w[(P_*) * L + e]``, column ``e`` of a
-parameters-by-envs array, so that :func:`advance_lanes` runs every env of a chunk through
-the same instructions (the compiler turns its loops over envs into SIMD code: branches are
-written as selects and tanh as plain arithmetic). A single parameter row ``p`` is the
-one-column case ``p.reshape(-1, 1)``, e = 0. Every function is one source for the single
-env, the vector env and the tests: each env's arithmetic is the same instructions in the
-same order whether it runs alone or in a SIMD lane, so the results are bit-identical.
+Layout: the physics functions read parameters as ``w[P_* * L + e]``, lane ``e`` of a lane
+work array (:mod:`tendon_gym.layout`: rows of ``L = W_LANES`` envs), so that
+:func:`advance_lanes` runs every env of a chunk through the same instructions (the
+compiler turns its loops over envs into SIMD code: branches are written as selects, tanh
+as plain arithmetic, and per-plant constants such as h, 1/J and e^{−h/τ} are derived once
+in the parameter row). A single parameter row ``p`` is lane 0 of ``lane_params(p)``.
+Every function is one source for the single env, the vector env and the tests: each env's
+arithmetic is the same instructions in the same order whether it runs alone or in a SIMD
+lane, so the results are bit-identical.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@
   counts per output revolution (6.28e-5 rad at the output); the count is the floor of
   θ_m / resolution; the reading saturates at ±1.25 × the motor travel limit.
 - Tension: first-order 100 Hz low-pass of the true tension (updated exactly per substep
-  in :func:`tendon_gym.dynamics.advance`), + N(0, σ_F), quantised by a ``tension_bits``
+  in :func:`tendon_gym.dynamics.advance_lanes`), + N(0, σ_F), quantised by a ``tension_bits``
   A/D over ±``tension_range``, saturating there.
 - Rates: backward differences of consecutive readings / dt, clipped to ±velocity_limit,
   as the controller itself would compute them.
