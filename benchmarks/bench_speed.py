@@ -74,12 +74,16 @@ def vector_rate(env_id: str, num_envs: int, steps: int, continuous: bool) -> flo
     return steps * num_envs / dt
 
 
-def vector_envs(counts: list[int], budget: int) -> list[tuple[int, float, float]]:
+def vector_envs(counts: list[int], budget: int, rounds: int) -> list[tuple[int, float, float]]:
+    """Best env-steps/s of ours and of CartPole's vector env over ``rounds`` alternating
+    runs each (alternating, so a slow spell of a shared machine hits both)."""
     rows = []
     for n in counts:
         steps = min(max(budget // n, 20), 20_000)
-        ours = max(vector_rate("TendonArm-v0", n, steps, True) for _ in range(2))
-        cart = max(vector_rate("CartPole-v1", n, steps, False) for _ in range(2))
+        ours = cart = 0.0
+        for _ in range(rounds):
+            ours = max(ours, vector_rate("TendonArm-v0", n, steps, True))
+            cart = max(cart, vector_rate("CartPole-v1", n, steps, False))
         rows.append((n, ours, cart))
     return rows
 
@@ -132,10 +136,11 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
 
 
 def state_bytes_per_env() -> int:
-    from tendon_gym.layout import N_AUX, N_OBS, N_PARAMS, N_STATE
+    from tendon_gym.layout import N_AUX, N_OBS, N_PARAMS, N_STATE, N_WORK
 
-    # state + params rows (float64), obs (float32), aux (float64), rng (uint64), action
-    return 8 * N_STATE + 8 * N_PARAMS + 4 * N_OBS + 8 * N_AUX + 8 + 16
+    # state + params rows (float64), obs (float32), aux (float64), rng (uint64), action,
+    # and the env's column of the SIMD lane work arrays (float64)
+    return 8 * N_STATE + 8 * N_PARAMS + 4 * N_OBS + 8 * N_AUX + 8 + 16 + 8 * N_WORK
 
 
 def main() -> int:
@@ -157,7 +162,7 @@ def main() -> int:
     for label, ours, pend in single_env(n_single):
         print(f"| single env, {label} (steps/s) | {ours:,.0f} | Pendulum-v1 | {pend:,.0f} "
               f"| {ours / pend:.2f}x |")
-    for n, ours, cart in vector_envs(counts, budget):
+    for n, ours, cart in vector_envs(counts, budget, 2 if args.quick else 4):
         print(f"| vector env, {n} envs (env-steps/s) | {ours:,.0f} | CartPoleVectorEnv "
               f"| {cart:,.0f} | {ours / cart:.2f}x |")
     if not args.no_ppo:
@@ -168,7 +173,8 @@ def main() -> int:
         nat = native_ppo_rate(ppo_steps, 16)
         print(f"| SB3 PPO, 16 native envs (timesteps/s) | {nat:,.0f} | Pendulum-v1 1 env "
               f"| {pend:,.0f} | {nat / pend:.2f}x |")
-    print(f"| state bytes per env (batched) | {state_bytes_per_env()} | | | |")
+    print(f"| state bytes per env (batched, with the lane work arrays) "
+          f"| {state_bytes_per_env()} | | | |")
     if not args.quick:
         peak, added = peak_rss_mb(8192)
         print(f"| 8192 envs: peak RSS of the process / RSS the envs add (MB) | {peak:.0f} / "
