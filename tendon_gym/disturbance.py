@@ -34,8 +34,7 @@ from tendon_gym.rng import normal, uniform
 @njit(**JIT)
 def update_disturbance(params: np.ndarray, state: np.ndarray, rng: np.ndarray, b: int) -> float:
     """Advance env ``b``'s disturbance by one period; returns the force (N) for this
-    period. (Whole arrays and a row index, not row views: a row view passed to a call
-    costs two atomic reference-count updates.)"""
+    period."""
     p = params[b]
     st = state[b]
     kind = int(p[P_DIST_KIND])

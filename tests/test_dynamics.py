@@ -295,3 +295,18 @@ def test_smooth_tanh_matches_libm_tanh():
     err = max(abs(smooth_tanh(float(x)) - math.tanh(x)) for x in xs)
     assert err < 1e-13
     assert smooth_tanh(0.0) == 0.0 and smooth_tanh(40.0) == 1.0 and smooth_tanh(-40.0) == -1.0
+
+
+def test_every_parameter_the_lane_physics_reads_is_copied_into_the_lanes():
+    """advance_lanes sees only the parameter rows load_lanes copies (PHYSICS_PARAMS): a
+    parameter read in dynamics.py but missing there would silently read stale zeros."""
+    import re
+    from pathlib import Path
+
+    import tendon_gym.dynamics as dyn
+    from tendon_gym import layout
+
+    src = Path(dyn.__file__).read_text()
+    read = {layout.P[m] for m in re.findall(r"w\[P_([A-Z0-9_]+) \* L \+ e\]", src)}
+    assert read, "pattern no longer matches the lane reads"
+    assert read <= set(layout.PHYSICS_PARAMS.tolist())
