@@ -91,7 +91,8 @@ class KernelBatch:
 
     def step(self, actions: np.ndarray) -> None:
         """One control period of every row for validated ``actions`` (n, 2)."""
-        np.copyto(self.action, actions)
+        if actions is not self.action:
+            np.copyto(self.action, actions)
         if self.delays.active:
             self.delays.delay_actions(self.action)
         self._kernel(self.state, self.rng, self.action, self.params, self.obs, self.aux,

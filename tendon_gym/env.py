@@ -44,12 +44,15 @@ def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
     return -high, high
 
 
-def build_info(aux: np.ndarray) -> dict[str, Any]:
-    """The ``info`` dict of one env from its aux values (column of the aux block)."""
-    info: dict[str, Any] = {k: float(aux[c]) for k, c in INFO_COLUMNS.items()}
-    info["slack"] = bool(aux[SLACK_COLUMN] > 0.5)
-    info["reward_terms"] = {"track": float(aux[A_TRACK]), "fluct": float(aux[A_FLUCT]),
-                            "slack": float(aux[A_SLACKTERM]), "effort": float(aux[A_EFFORT])}
+def build_info(aux: np.ndarray | list[float]) -> dict[str, Any]:
+    """The ``info`` dict of one env from its aux values (column of the aux block; a list
+    of Python floats is fastest)."""
+    if isinstance(aux, np.ndarray):
+        aux = aux.tolist()
+    info: dict[str, Any] = {k: aux[c] for k, c in INFO_COLUMNS.items()}
+    info["slack"] = aux[SLACK_COLUMN] > 0.5
+    info["reward_terms"] = {"track": aux[A_TRACK], "fluct": aux[A_FLUCT],
+                            "slack": aux[A_SLACKTERM], "effort": aux[A_EFFORT]}
     code = int(aux[A_TERM])
     if code:
         info["termination_reason"] = TERMINATION_REASONS[code]
@@ -161,7 +164,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         # views of the batch of one (the kernel's arrays themselves)
         self._params, self._state = self._batch.params, self._batch.state
         self._obs, self._aux = self._batch.obs, self._batch.aux
-        self._action = np.zeros((1, 2), dtype=np.float64)
+        self._action = self._batch.action  # written in place by step()
         self._rows = np.zeros(1, dtype=np.int64)
         self._renderer: Any = None
 
@@ -187,12 +190,12 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._action[0, 0] = a0
         self._action[0, 1] = a1
         self._batch.step(self._action)
-        aux = self._aux[:, 0]
+        aux = self._aux[:, 0].tolist()
         info = build_info(aux)
         terminated = "termination_reason" in info
         if self.render_mode == "human":
             self.render()
-        return self._obs[0].copy(), float(aux[A_REWARD]), terminated, False, info
+        return self._obs[0].copy(), aux[A_REWARD], terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
