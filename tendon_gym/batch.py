@@ -72,6 +72,10 @@ class KernelBatch:
         episode variation (plant, delays), then the kernel seed. Returns each row's extra
         reset info (drawn values and delays)."""
         rows = np.asarray(rows, dtype=np.int64)
+        if not self.variation.active:  # the common case: only the kernel seeds
+            seeds = np.array([seed_from(g) for g in generators], dtype=np.uint64)
+            reset_rows(self.state, self.rng, self.params, seeds, rows, self.obs, self.aux)
+            return [{} for _ in range(len(rows))]
         extras: list[dict[str, Any]] = []
         delays: list[tuple[int, int]] = []
         seeds = np.zeros(len(rows), dtype=np.uint64)

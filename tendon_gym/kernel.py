@@ -29,6 +29,7 @@ from tendon_gym.layout import (
     A_REWARD,
     A_SLACK,
     A_SLACKTERM,
+    A_STEP,
     A_TERM,
     A_THETA,
     A_TRACK,
@@ -185,6 +186,7 @@ def _after_physics(b: int, ff: float, fe: float, state: np.ndarray, rng: np.ndar
     aux[A_TRACK, b], aux[A_FLUCT, b], aux[A_SLACKTERM, b] = track, fluct, slack
     aux[A_EFFORT, b], aux[A_REWARD, b], aux[A_TERM, b] = effort, reward, code
     aux[A_VF, b], aux[A_VE, b] = af * p[P_VMAX], ae * p[P_VMAX]
+    aux[A_STEP, b] = st[S_STEP]
 
 
 @njit(**JIT)

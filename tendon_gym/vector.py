@@ -30,8 +30,8 @@ from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
 from tendon_gym.layout import (
     A_REWARD,
+    A_STEP,
     A_TERM,
-    S_STEP,
     TERM_NONE,
 )
 from tendon_gym.params import EnvConfig
@@ -124,16 +124,18 @@ class TendonArmVectorEnv(VectorEnv):
     def step(
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        a = np.asarray(actions, dtype=np.float64)
+        a = np.asarray(actions)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        if not np.isfinite(a).all():
+        buf = self._batch.action  # the kernel's action rows, float64
+        np.copyto(buf, a)
+        if not np.isfinite(buf).all():
             raise ValueError("actions must be finite (got NaN or inf)")
         prev_done = self._done
-        self._batch.step(a)
+        self._batch.step(buf)
         reward = self._aux[A_REWARD].copy()
         terminated = self._aux[A_TERM] != TERM_NONE
-        truncated = (self._state[:, S_STEP] >= self.max_episode_steps) & ~terminated
+        truncated = (self._aux[A_STEP] >= self.max_episode_steps) & ~terminated
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             if prev_done.any():
                 rows = np.flatnonzero(prev_done)
@@ -161,6 +163,8 @@ class TendonArmVectorEnv(VectorEnv):
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Reset ``rows`` with their own generators (same draws as the single env)."""
         extras = self._batch.reset_rows(rows, [self._np_randoms[r] for r in rows])
+        if not self.episode_values:
+            return
         for r, extra in zip(rows, extras, strict=True):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v
