@@ -23,15 +23,16 @@ from tendon_gym.layout import (
     N_AUX,
     N_OBS,
     N_STATE,
+    W_LANES,
     pack_params,
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import Delays, EpisodeVariation
 from tendon_gym.rng import seed_from
 
-#: From this many envs on, the kernel runs on all cores (numba prange); below it the
-#: thread start-up costs more than it saves.
-PARALLEL_MIN_ENVS = 64
+#: From this many envs on (two chunks of W_LANES), the kernel spreads its chunks over all
+#: cores (numba prange); a single chunk cannot be split.
+PARALLEL_MIN_ENVS = W_LANES + 1
 
 #: ``info`` key -> aux row, shared by the single env (floats) and the vector env (arrays).
 INFO_COLUMNS = {
