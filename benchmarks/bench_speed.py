@@ -166,8 +166,10 @@ def main() -> int:
         print(f"| vector env, {n} envs (env-steps/s) | {ours:,.0f} | CartPoleVectorEnv "
               f"| {cart:,.0f} | {ours / cart:.2f}x |")
     if not args.no_ppo:
-        ours = ppo_rate("TendonArm-v0", ppo_steps)
-        pend = ppo_rate("Pendulum-v1", ppo_steps)
+        ours = pend = 0.0
+        for _ in range(1 if args.quick else 2):  # alternating, best of each
+            ours = max(ours, ppo_rate("TendonArm-v0", ppo_steps))
+            pend = max(pend, ppo_rate("Pendulum-v1", ppo_steps))
         print(f"| SB3 PPO, 1 env DummyVecEnv (timesteps/s) | {ours:,.0f} | Pendulum-v1 "
               f"| {pend:,.0f} | {ours / pend:.2f}x |")
         nat = native_ppo_rate(ppo_steps, 16)
