@@ -136,11 +136,11 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
 
 
 def state_bytes_per_env() -> int:
-    from tendon_gym.layout import N_AUX, N_OBS, N_PARAMS, N_STATE, N_WORK
+    from tendon_gym.layout import N_AUX, N_OBS, N_PARAMS, N_STATE
 
-    # state + params rows (float64), obs (float32), aux (float64), rng (uint64), action,
-    # and the env's column of the SIMD lane work arrays (float64)
-    return 8 * N_STATE + 8 * N_PARAMS + 4 * N_OBS + 8 * N_AUX + 8 + 16 + 8 * N_WORK
+    # state + params rows (float64), obs (float32), aux (float64), rng (uint64), action;
+    # the SIMD lane work arrays are per thread (46 KB each), not per env
+    return 8 * N_STATE + 8 * N_PARAMS + 4 * N_OBS + 8 * N_AUX + 8 + 16
 
 
 def main() -> int:
@@ -175,7 +175,7 @@ def main() -> int:
         nat = native_ppo_rate(ppo_steps, 16)
         print(f"| SB3 PPO, 16 native envs (timesteps/s) | {nat:,.0f} | Pendulum-v1 1 env "
               f"| {pend:,.0f} | {nat / pend:.2f}x |")
-    print(f"| state bytes per env (batched, with the lane work arrays) "
+    print(f"| state bytes per env (batched; + 46 KB lane scratch per thread) "
           f"| {state_bytes_per_env()} | | | |")
     if not args.quick:
         peak, added = peak_rss_mb(8192)

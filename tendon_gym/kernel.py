@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -203,10 +204,16 @@ def _step_chunk(lo: int, m: int, state: np.ndarray, rng: np.ndarray, action: np.
         _after_physics(lo + e, ff, fe, state, rng, params, obs, aux)
 
 
+#: the most threads a parallel region can have (numba.set_num_threads can only lower it)
+MAX_THREADS = numba.config.NUMBA_NUM_THREADS
+
+
 def work_arrays(n: int) -> np.ndarray:
-    """Lane work arrays for a batch of ``n`` envs: one row per chunk of W_LANES envs
-    (allocated once per batch; every value a step reads is written first)."""
-    return np.zeros(((n + W_LANES - 1) // W_LANES, N_WORK * W_LANES))
+    """Lane work arrays for a batch of ``n`` envs: one row per thread that can run a
+    chunk (reused chunk after chunk, so it stays in cache; every value a step reads is
+    written first). Allocated once per batch."""
+    rows = 1 if n <= W_LANES else MAX_THREADS
+    return np.zeros((rows, N_WORK * W_LANES))
 
 
 @njit(**JIT)
@@ -217,12 +224,12 @@ def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: n
     ``action`` (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32;
     ``aux`` (N_AUX, n) float64, a row per quantity: true values, reward terms, reward and
     termination code;
-    ``work`` from :func:`work_arrays`.
+    ``work`` from :func:`work_arrays` (row 0 is used).
     """
     n = state.shape[0]
     for c in range((n + W_LANES - 1) // W_LANES):
         lo = c * W_LANES
-        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[c])
+        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[0])
 
 
 @njit(**JIT, parallel=True)
@@ -232,9 +239,13 @@ def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
     n = state.shape[0]
+    if work.shape[0] < MAX_THREADS:  # a work row per thread, or run serially
+        step_batch(state, rng, action, params, obs, aux, work)
+        return
     for c in prange((n + W_LANES - 1) // W_LANES):
         lo = c * W_LANES
-        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[c])
+        w = work[numba.get_thread_id()]
+        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, w)
 
 
 @njit(**JIT)
