@@ -121,15 +121,15 @@ O_POT, O_POT_RATE, O_ENCF, O_ENCE, O_ENCF_RATE, O_ENCE_RATE = range(6)
 O_FF, O_FE, O_REF, O_REF_RATE, O_AF, O_AE = range(6, 12)
 
 # ---------------------------------------------------------------- aux row (true values)
-AUX_NAMES = (
-    "joint_angle", "reference", "tension_flexor", "tension_extensor", "slack",
-    "track", "fluct", "slack_term", "effort", "reward", "termination",
-    "voltage_flexor", "voltage_extensor", "step",
+AUX_NAMES = (  # the rows the vector env's ``info`` copies come first
+    "joint_angle", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
+    "voltage_extensor", "slack",
+    "track", "fluct", "slack_term", "effort", "reward", "termination", "step",
 )
 A = {name: i for i, name in enumerate(AUX_NAMES)}
 N_AUX = len(AUX_NAMES)
-(A_THETA, A_REF, A_FF, A_FE, A_SLACK, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT, A_REWARD,
- A_TERM, A_VF, A_VE, A_STEP) = range(N_AUX)
+(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_SLACK, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT,
+ A_REWARD, A_TERM, A_STEP) = range(N_AUX)
 
 # ---------------------------------------------------------------- lane work array
 # The batched physics works on W_LANES envs at a time, in a flat float64 array of N_WORK

@@ -36,6 +36,9 @@ from tendon_gym.layout import (
 )
 from tendon_gym.params import EnvConfig
 
+#: the aux rows that hold the ``info`` arrays come first (see ``layout.AUX_NAMES``)
+INFO_ROWS = max(*INFO_COLUMNS.values(), SLACK_COLUMN) + 1
+
 
 class TendonArmVectorEnv(VectorEnv):
     """N TendonArm envs stepped together by one compiled kernel call.
@@ -170,13 +173,13 @@ class TendonArmVectorEnv(VectorEnv):
                 self.episode_values[k][r] = v
 
     def _info(self, terminated: np.ndarray) -> dict[str, Any]:
-        cols = self._aux.copy()  # one copy; each info array is a fresh row of it
+        cols = self._aux[:INFO_ROWS].copy()  # one copy; each info array is a fresh row of it
         m = self._mask
         info: dict[str, Any] = {}
         for k, c in INFO_COLUMNS.items():
             info[k], info["_" + k] = cols[c], m
         info["slack"], info["_slack"] = cols[SLACK_COLUMN] > 0.5, m
-        info["termination_code"] = cols[A_TERM].astype(np.int8)
+        info["termination_code"] = self._aux[A_TERM].astype(np.int8)
         info["_termination_code"] = m
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
