@@ -94,10 +94,9 @@ class KernelBatch:
         self.delays.reset(rows, self.obs, self.state, delays)
         return extras
 
-    def step(self, actions: np.ndarray) -> None:
-        """One control period of every row for validated ``actions`` (n, 2)."""
-        if actions is not self.action:
-            np.copyto(self.action, actions)
+    def step(self) -> None:
+        """One control period of every row for the validated actions the caller wrote
+        into ``self.action`` (n, 2)."""
         if self.delays.active:
             self.delays.delay_actions(self.action)
         self._kernel(self.state, self.rng, self.action, self.params, self.obs, self.aux,

@@ -336,6 +336,16 @@ def store_lanes(w: np.ndarray, state: np.ndarray, lo: int, m: int) -> None:
 
 
 @njit(**JIT)
+def advance_chunk(w: np.ndarray, state: np.ndarray, params: np.ndarray, lo: int,
+                  m: int) -> None:
+    """Advance state rows lo … lo+m−1 by one control period through the lanes of ``w``,
+    whose command and tip-load rows (``W_CF, W_CE, W_LOAD``) the caller has filled."""
+    load_lanes(w, state, params, lo, m)
+    advance_lanes(w, m)
+    store_lanes(w, state, lo, m)
+
+
+@njit(**JIT)
 def lane_array() -> np.ndarray:
     """A zeroed lane work array (N_WORK · W_LANES,)."""
     return np.zeros(N_WORK * L)
@@ -361,13 +371,11 @@ def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> N
     n = state.shape[0]
     for lo in range(0, n, L):
         m = min(L, n - lo)
-        load_lanes(w, state, params, lo, m)
         for e in range(m):
             p = params[lo + e]
             w[W_CF * L + e], w[W_CE * L + e] = i_cmd[lo + e, 0], i_cmd[lo + e, 1]
             w[W_LOAD * L + e] = p[P_LEN] * p[P_FEXT]
-        advance_lanes(w, m)
-        store_lanes(w, state, lo, m)
+        advance_chunk(w, state, params, lo, m)
 
 
 @njit(**JIT)

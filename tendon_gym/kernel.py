@@ -20,7 +20,7 @@ from numba import njit, prange
 
 from tendon_gym._jit_cache import JIT
 from tendon_gym.disturbance import update_disturbance
-from tendon_gym.dynamics import advance_lanes, load_lanes, store_lanes
+from tendon_gym.dynamics import advance_chunk
 from tendon_gym.layout import (
     A_EFFORT,
     A_FE,
@@ -196,9 +196,7 @@ def _step_chunk(lo: int, m: int, state: np.ndarray, rng: np.ndarray, action: np.
     """One control period for envs lo … lo+m−1, with ``w`` as their lane work array."""
     for e in range(m):
         _before_physics(lo + e, e, state, rng, action, params, w)
-    load_lanes(w, state, params, lo, m)
-    advance_lanes(w, m)
-    store_lanes(w, state, lo, m)
+    advance_chunk(w, state, params, lo, m)
     for e in range(m):
         ff, fe = w[W_FF * W_LANES + e], w[W_FE * W_LANES + e]
         _after_physics(lo + e, ff, fe, state, rng, params, obs, aux)

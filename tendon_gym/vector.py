@@ -135,7 +135,7 @@ class TendonArmVectorEnv(VectorEnv):
         if not np.isfinite(buf).all():
             raise ValueError("actions must be finite (got NaN or inf)")
         prev_done = self._done
-        self._batch.step(buf)
+        self._batch.step()
         reward = self._aux[A_REWARD].copy()
         terminated = self._aux[A_TERM] != TERM_NONE
         truncated = (self._aux[A_STEP] >= self.max_episode_steps) & ~terminated
