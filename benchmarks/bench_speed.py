@@ -135,18 +135,12 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
     return int(out[-2]) / 1024.0, int(out[-1]) / 1024.0
 
 
-def lane_scratch_kb() -> float:
-    from tendon_gym.layout import N_WORK, W_LANES
-
-    return 8 * N_WORK * W_LANES / 1024
-
-
 def state_bytes_per_env() -> int:
-    from tendon_gym.layout import N_AUX, N_OBS, N_PARAMS, N_STATE
+    from tendon_gym.layout import N_AUX, N_OBS, N_WORK
 
-    # state + params rows (float64), obs (float32), aux (float64), rng (uint64), action;
-    # the SIMD lane work arrays are per thread (lane_scratch_kb), not per env
-    return 8 * N_STATE + 8 * N_PARAMS + 4 * N_OBS + 8 * N_AUX + 8 + 16
+    # the lane block rows (parameters, state, per-step scratch; float64), obs (float32),
+    # aux (float64), rng (uint64), action (2 float64)
+    return 8 * N_WORK + 4 * N_OBS + 8 * N_AUX + 8 + 16
 
 
 def main() -> int:
@@ -181,8 +175,8 @@ def main() -> int:
         nat = native_ppo_rate(ppo_steps, 16)
         print(f"| SB3 PPO, 16 native envs (timesteps/s) | {nat:,.0f} | Pendulum-v1 1 env "
               f"| {pend:,.0f} | {nat / pend:.2f}x |")
-    print(f"| state bytes per env (batched; + {lane_scratch_kb():.0f} KB lane scratch per "
-          f"thread) | {state_bytes_per_env()} | | | |")
+    print(f"| state bytes per env (batched: parameters, state, scratch) | "
+          f"{state_bytes_per_env()} | | | |")
     if not args.quick:
         peak, added = peak_rss_mb(8192)
         print(f"| 8192 envs: peak RSS of the process / RSS the envs add (MB) | {peak:.0f} / "

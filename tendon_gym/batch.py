@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.kernel import reset_rows, step_batch, step_batch_parallel, work_arrays
+from tendon_gym.kernel import lane_blocks, reset_rows, step_batch, step_batch_parallel
 from tendon_gym.layout import (
     A_FE,
     A_FF,
@@ -22,8 +22,11 @@ from tendon_gym.layout import (
     A_VF,
     N_AUX,
     N_OBS,
+    N_PARAMS,
     N_STATE,
+    N_WORK,
     W_LANES,
+    W_STATE,
     pack_params,
 )
 from tendon_gym.params import EnvConfig
@@ -43,29 +46,66 @@ SLACK_COLUMN = A_SLACK
 
 
 class KernelBatch:
-    """State, parameter, generator, observation, aux and action rows of ``len(configs)``
-    envs, each with its own nominal plant ``configs[i]``."""
+    """Parameter, state, generator, observation, aux and action arrays of
+    ``len(configs)`` envs, each with its own nominal plant ``configs[i]``.
+
+    Parameters and state live in the kernel's lane blocks (``lanes``, see
+    :mod:`tendon_gym.layout`); :attr:`state` and :attr:`params` give row-per-env copies,
+    :meth:`set_state` and :meth:`set_params` write single envs.
+    """
 
     def __init__(self, configs: list[EnvConfig], horizon: int,
                  variation: EpisodeVariation) -> None:
         n = len(configs)
+        self.n = n
         self.configs = list(configs)
         self.episode_configs = list(configs)
         self.horizon = int(horizon)
         self.variation = variation
+        self.lanes = lane_blocks(n)
         packed: dict[int, np.ndarray] = {}
-        for c in self.configs:
+        rows = np.zeros((self.lanes.shape[0] * W_LANES, N_PARAMS))
+        for i, c in enumerate(self.configs):
             if id(c) not in packed:
                 packed[id(c)] = pack_params(c, self.horizon)
-        self.params = np.ascontiguousarray(np.stack([packed[id(c)] for c in self.configs]))
-        self.state = np.zeros((n, N_STATE), dtype=np.float64)
+            rows[i] = packed[id(c)]
+        self._blocks[:, :N_PARAMS, :] = rows.reshape(-1, W_LANES, N_PARAMS).transpose(0, 2, 1)
         self.rng = np.zeros(n, dtype=np.uint64)
         self.obs = np.zeros((n, N_OBS), dtype=np.float32)
         self.aux = np.zeros((N_AUX, n), dtype=np.float64)  # a row per quantity
         self.action = np.zeros((n, 2), dtype=np.float64)
         self.delays = Delays(n, variation)
-        self.work = work_arrays(n)
         self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
+
+    @property
+    def _blocks(self) -> np.ndarray:
+        """``lanes`` viewed as (chunks, N_WORK, W_LANES)."""
+        return self.lanes.reshape(self.lanes.shape[0], N_WORK, W_LANES)
+
+    def _rows(self, lo: int, count: int) -> np.ndarray:
+        """A copy of lane-block rows lo … lo+count−1 as (n, count), a row per env."""
+        out = self._blocks[:, lo:lo + count, :].transpose(0, 2, 1).reshape(-1, count)
+        return out[:self.n].copy()
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the state, (n, N_STATE) (``layout.S_*`` columns)."""
+        return self._rows(W_STATE, N_STATE)
+
+    @property
+    def params(self) -> np.ndarray:
+        """A copy of the parameter rows, (n, N_PARAMS) (``layout.P_*`` columns)."""
+        return self._rows(0, N_PARAMS)
+
+    def set_state(self, env: int, index: int | list[int], value: Any) -> None:
+        """Write state entries ``index`` (``layout.S_*``) of env ``env``."""
+        c, e = divmod(int(env), W_LANES)
+        self._blocks[c, W_STATE + np.asarray(index), e] = value
+
+    def set_params(self, env: int, row: np.ndarray) -> None:
+        """Replace env ``env``'s parameter row (from ``layout.pack_params``)."""
+        c, e = divmod(int(env), W_LANES)
+        self._blocks[c, :N_PARAMS, e] = row
 
     def reset_rows(self, rows: np.ndarray, generators: list[np.random.Generator]) -> list[
             dict[str, Any]]:
@@ -75,22 +115,19 @@ class KernelBatch:
         rows = np.asarray(rows, dtype=np.int64)
         if not self.variation.active:  # the common case: only the kernel seeds
             seeds = np.array([seed_from(g) for g in generators], dtype=np.uint64)
-            reset_rows(self.state, self.rng, self.params, seeds, rows, self.obs, self.aux)
+            reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux)
             return [{} for _ in range(len(rows))]
         extras: list[dict[str, Any]] = []
         delays: list[tuple[int, int]] = []
         seeds = np.zeros(len(rows), dtype=np.uint64)
         for j, (r, gen) in enumerate(zip(rows, generators, strict=True)):
-            extra: dict[str, Any] = {}
-            da = do = 0
-            if self.variation.active:
-                cfg, da, do, extra = self.variation.draw(self.configs[r], gen)
-                self.episode_configs[r] = cfg
-                self.params[r] = pack_params(cfg, self.horizon)
+            cfg, da, do, extra = self.variation.draw(self.configs[r], gen)
+            self.episode_configs[r] = cfg
+            self.set_params(r, pack_params(cfg, self.horizon))
             extras.append(extra)
             delays.append((da, do))
             seeds[j] = seed_from(gen)
-        reset_rows(self.state, self.rng, self.params, seeds, rows, self.obs, self.aux)
+        reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux)
         self.delays.reset(rows, self.obs, self.state, delays)
         return extras
 
@@ -99,7 +136,6 @@ class KernelBatch:
         into ``self.action`` (n, 2)."""
         if self.delays.active:
             self.delays.delay_actions(self.action)
-        self._kernel(self.state, self.rng, self.action, self.params, self.obs, self.aux,
-                     self.work)
+        self._kernel(self.lanes, self.rng, self.action, self.obs, self.aux)
         if self.delays.active:
             self.delays.delay_obs(self.obs)

@@ -27,32 +27,36 @@ from tendon_gym.layout import (
     P_DT,
     S_DIST_LEFT,
     S_FDIST,
+    W_LANES,
+    W_STATE,
 )
 from tendon_gym.rng import normal, uniform
 
+L = W_LANES
+S0 = W_STATE
+
 
 @njit(**JIT)
-def update_disturbance(params: np.ndarray, state: np.ndarray, rng: np.ndarray, b: int) -> float:
-    """Advance env ``b``'s disturbance by one period; returns the force (N) for this
-    period."""
-    p = params[b]
-    st = state[b]
-    kind = int(p[P_DIST_KIND])
+def update_disturbance(w: np.ndarray, e: int, rng: np.ndarray, b: int) -> float:
+    """Advance lane ``e``'s disturbance by one period (draws from generator ``b``);
+    returns the force (N) for this period."""
+    kind = int(w[P_DIST_KIND * L + e])
+    fd, left = (S0 + S_FDIST) * L + e, (S0 + S_DIST_LEFT) * L + e
     if kind == 0:
         return 0.0
-    dt, mag = p[P_DT], p[P_DIST_MAG]
+    dt, mag = w[P_DT * L + e], w[P_DIST_MAG * L + e]
     if kind == DIST_IMPULSES:
-        if st[S_DIST_LEFT] > 0.0:
-            st[S_DIST_LEFT] -= dt
-            if st[S_DIST_LEFT] <= 0.0:
-                st[S_FDIST] = 0.0
-        elif uniform(rng, b) < p[P_DIST_RATE] * dt:
-            st[S_FDIST] = mag if uniform(rng, b) < 0.5 else -mag
-            st[S_DIST_LEFT] = p[P_DIST_DUR]
+        if w[left] > 0.0:
+            w[left] -= dt
+            if w[left] <= 0.0:
+                w[fd] = 0.0
+        elif uniform(rng, b) < w[P_DIST_RATE * L + e] * dt:
+            w[fd] = mag if uniform(rng, b) < 0.5 else -mag
+            w[left] = w[P_DIST_DUR * L + e]
     elif kind == DIST_STEPS:
-        if uniform(rng, b) < p[P_DIST_RATE] * dt:
-            st[S_FDIST] = mag * (2.0 * uniform(rng, b) - 1.0)
+        if uniform(rng, b) < w[P_DIST_RATE * L + e] * dt:
+            w[fd] = mag * (2.0 * uniform(rng, b) - 1.0)
     elif kind == DIST_NOISE:
-        a = math.exp(-2.0 * math.pi * p[P_DIST_BW] * dt)
-        st[S_FDIST] = a * st[S_FDIST] + math.sqrt(1.0 - a * a) * mag * normal(rng, b)
-    return st[S_FDIST]
+        a = math.exp(-2.0 * math.pi * w[P_DIST_BW * L + e] * dt)
+        w[fd] = a * w[fd] + math.sqrt(1.0 - a * a) * mag * normal(rng, b)
+    return w[fd]

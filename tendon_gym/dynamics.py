@@ -311,7 +311,9 @@ def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
 @njit(**JIT)
 def load_lanes(w: np.ndarray, state: np.ndarray, params: np.ndarray, lo: int, m: int) -> None:
     """Copy rows lo … lo+m−1 of ``state`` / ``params`` (one row per env) into lanes
-    0 … m−1 of the work array ``w`` (physics parameters, mechanics, currents, filters)."""
+    0 … m−1 of the lane array ``w`` (physics parameters, mechanics, currents, filters);
+    for :func:`advance_batch`, whose callers keep a row per env (the kernels keep the
+    state in lanes throughout)."""
     for j in range(PHYSICS_PARAMS.shape[0]):
         k = PHYSICS_PARAMS[j]
         for e in range(m):
@@ -333,16 +335,6 @@ def store_lanes(w: np.ndarray, state: np.ndarray, lo: int, m: int) -> None:
             st[S_TMF + k] = w[(W_TMF + k) * L + e]
         st[S_IF], st[S_IE] = w[W_IF * L + e], w[W_IE * L + e]
         st[S_SF], st[S_SE] = w[W_SF * L + e], w[W_SE * L + e]
-
-
-@njit(**JIT)
-def advance_chunk(w: np.ndarray, state: np.ndarray, params: np.ndarray, lo: int,
-                  m: int) -> None:
-    """Advance state rows lo … lo+m−1 by one control period through the lanes of ``w``,
-    whose command and tip-load rows (``W_CF, W_CE, W_LOAD``) the caller has filled."""
-    load_lanes(w, state, params, lo, m)
-    advance_lanes(w, m)
-    store_lanes(w, state, lo, m)
 
 
 @njit(**JIT)
@@ -375,7 +367,9 @@ def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> N
             p = params[lo + e]
             w[W_CF * L + e], w[W_CE * L + e] = i_cmd[lo + e, 0], i_cmd[lo + e, 1]
             w[W_LOAD * L + e] = p[P_LEN] * p[P_FEXT]
-        advance_chunk(w, state, params, lo, m)
+        load_lanes(w, state, params, lo, m)
+        advance_lanes(w, m)
+        store_lanes(w, state, lo, m)
 
 
 @njit(**JIT)

@@ -162,7 +162,6 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
         self._batch = KernelBatch([self.config], self.horizon, self.variation)
         # views of the batch of one (the kernel's arrays themselves)
-        self._params, self._state = self._batch.params, self._batch.state
         self._obs, self._aux = self._batch.obs, self._batch.aux
         self._action = self._batch.action  # written in place by step()
         self._rows = np.zeros(1, dtype=np.int64)
@@ -205,7 +204,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             from tendon_gym.render import Renderer
 
             self._renderer = Renderer(self.config, human=self.render_mode == "human")
-        frame = self._renderer.draw(self._state[0], self._aux[:, 0])
+        frame = self._renderer.draw(self._batch.state[0], self._aux[:, 0])
         return frame if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
@@ -222,7 +221,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def state(self) -> np.ndarray:
         """A copy of the full simulator state row (see :mod:`tendon_gym.layout`)."""
-        return self._state[0].copy()
+        return self._batch.state[0]
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()

@@ -2,25 +2,28 @@
 
 ``step_batch`` runs, for each env of a batch: action → voltages → amplifier currents →
 ``substeps`` RK4 substeps of the plant → reference → sensors → reward → termination.
-``reset_rows`` puts chosen rows at rest. The single env calls them on a batch of one,
+``reset_rows`` puts chosen envs at rest. The single env calls them on a batch of one,
 the vector env on a batch of N: one source of the dynamics.
 
-The batch goes in chunks of ``W_LANES`` envs: per-env work before the physics (actions,
-disturbance), the physics of the whole chunk in SIMD lanes
-(:func:`tendon_gym.dynamics.advance_lanes`), then per-env sensors, reward and termination.
+The batch lives in lane blocks of ``W_LANES`` envs (:mod:`tendon_gym.layout`), parameters
+and state included, so nothing is gathered or scattered per step. A chunk's step is four
+passes over its envs: the random draws and actions env by env (disturbance, reference,
+sensor noise, dropouts: in that order from each env's generator), the physics
+(:func:`tendon_gym.dynamics.advance_lanes`), sensors, reward and termination as
+branch-free arithmetic over all envs at once, and the copy of the staged observations
+and aux values out to the caller's arrays. Both branch-free passes compile to SIMD code.
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numba import njit, prange
 
 from tendon_gym._jit_cache import JIT
 from tendon_gym.disturbance import update_disturbance
-from tendon_gym.dynamics import advance_chunk
+from tendon_gym.dynamics import advance_lanes
 from tendon_gym.layout import (
     A_EFFORT,
     A_FE,
@@ -37,11 +40,11 @@ from tendon_gym.layout import (
     A_VE,
     A_VF,
     DIST_NONE,
+    N_AUX,
+    N_CHANNELS,
+    N_OBS,
+    N_STATE,
     N_WORK,
-    O_AE,
-    O_AF,
-    O_REF,
-    O_REF_RATE,
     P_AT,
     P_DELTA0,
     P_DIST_KIND,
@@ -57,7 +60,6 @@ from tendon_gym.layout import (
     P_MTRAVEL,
     P_RA,
     P_TERM_COST,
-    P_VLIM,
     P_VMAX,
     S_AE,
     S_AF,
@@ -77,202 +79,206 @@ from tendon_gym.layout import (
     S_TJ,
     S_TME,
     S_TMF,
+    S_WJ,
+    S_WME,
+    S_WMF,
     TERM_JOINT,
     TERM_MOTOR,
-    TERM_NONE,
     TERM_NONFINITE,
     TERM_TENSION,
+    W_AUX,
     W_CE,
     W_CF,
     W_FE,
     W_FF,
+    W_HOLD0,
     W_LANES,
     W_LOAD,
+    W_OBS,
+    W_STATE,
 )
 from tendon_gym.reward import reward_terms
-from tendon_gym.sensors import read_sensors, saturate
+from tendon_gym.sensors import draw_dropouts, draw_sensor_noise, sense
 from tendon_gym.tasks import reference
 
+L = W_LANES
+S0 = W_STATE  # state row k of a lane block is row S0 + k
 
-@njit(**JIT, inline="always")
+
+@njit(**JIT)
 def _clip1(a: float) -> float:
     return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
-@njit(**JIT, inline="always")
-def _current_command(a: float, p: np.ndarray) -> float:
+@njit(**JIT)
+def _current_command(a: float, w: np.ndarray, e: int) -> float:
     """Amplifier current command (A) for a normalised action in [-1, 1]."""
-    i = p[P_KAMP] * p[P_VMAX] * a
-    imax = p[P_IMAX]
+    i = w[P_KAMP * L + e] * w[P_VMAX * L + e] * a
+    imax = w[P_IMAX * L + e]
     return -imax if i < -imax else (imax if i > imax else i)
 
 
 @njit(**JIT)
-def holding_action(p: np.ndarray) -> float:
-    """Normalised action whose motor torque balances the pretension at rest."""
-    f0 = p[P_KT] * p[P_DELTA0]
-    return p[P_RA] * f0 / p[P_AT] / (p[P_KAMP] * p[P_VMAX])
+def holding_action(w: np.ndarray, e: int) -> float:
+    """Normalised action whose motor torque balances lane ``e``'s pretension at rest."""
+    f0 = w[P_KT * L + e] * w[P_DELTA0 * L + e]
+    return w[P_RA * L + e] * f0 / w[P_AT * L + e] / (w[P_KAMP * L + e] * w[P_VMAX * L + e])
 
 
 @njit(**JIT)
-def _termination(state: np.ndarray, params: np.ndarray, b: int, ff: float, fe: float) -> int:
-    st = state[b]
-    p = params[b]
-    for k in range(S_TJ + 2):
-        if not math.isfinite(st[k]):
-            return TERM_NONFINITE
-    if ff > p[P_FSAFE] or fe > p[P_FSAFE]:
-        return TERM_TENSION
-    if abs(st[S_TJ]) > p[P_JLIM]:
-        return TERM_JOINT
-    if abs(st[S_TMF]) > p[P_MTRAVEL] or abs(st[S_TME]) > p[P_MTRAVEL]:
-        return TERM_MOTOR
-    return TERM_NONE
+def _prepare(w: np.ndarray, e: int, rng: np.ndarray, b: int, af: float, ae: float) -> None:
+    """Lane ``e`` (env ``b``) before the physics: clipped action → current commands, and
+    this step's draws: disturbance → tip-load torque, reference, sensor noise, dropouts."""
+    af, ae = _clip1(af), _clip1(ae)
+    w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = af, ae
+    kind = w[P_DIST_KIND * L + e]
+    f_dist = update_disturbance(w, e, rng, b) if kind != DIST_NONE else 0.0
+    w[W_CF * L + e] = _current_command(af, w, e)
+    w[W_CE * L + e] = _current_command(ae, w, e)
+    w[W_LOAD * L + e] = w[P_LEN * L + e] * (w[P_FEXT * L + e] + f_dist)
+    step = w[(S0 + S_STEP) * L + e] + 1.0
+    w[(S0 + S_STEP) * L + e] = step
+    ref, rate = reference(w, e, rng, b, step * w[P_DT * L + e])
+    w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
+    draw_sensor_noise(w, e, rng, b)
+    draw_dropouts(w, e, rng, b)
 
 
 @njit(**JIT)
-def _write_reference_obs(state: np.ndarray, params: np.ndarray, obs: np.ndarray, b: int) -> None:
-    st = state[b]
-    p = params[b]
-    ob = obs[b]
-    ob[O_REF] = saturate(st[S_REF], p[P_JLIM])
-    ob[O_REF_RATE] = saturate(st[S_REF_RATE], p[P_VLIM])
-    ob[O_AF] = st[S_AF]
-    ob[O_AE] = st[S_AE]
+def _termination(w: np.ndarray, e: int, ff: float, fe: float) -> float:
+    """Termination code (as a float; 0 = none) of lane ``e`` after its physics."""
+    tmf, tme, tj = w[(S0 + S_TMF) * L + e], w[(S0 + S_TME) * L + e], w[(S0 + S_TJ) * L + e]
+    zero = (tmf * 0.0 + w[(S0 + S_WMF) * L + e] * 0.0 + tme * 0.0
+            + w[(S0 + S_WME) * L + e] * 0.0 + tj * 0.0 + w[(S0 + S_WJ) * L + e] * 0.0)
+    travel = w[P_MTRAVEL * L + e]
+    fsafe = w[P_FSAFE * L + e]
+    code = float(TERM_MOTOR) if (abs(tmf) > travel) | (abs(tme) > travel) else 0.0
+    code = float(TERM_JOINT) if abs(tj) > w[P_JLIM * L + e] else code
+    code = float(TERM_TENSION) if (ff > fsafe) | (fe > fsafe) else code
+    return code if zero == 0.0 else float(TERM_NONFINITE)  # x · 0 is NaN for inf, NaN
 
 
-@njit(**JIT, inline="always")
-def _before_physics(b: int, e: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                    params: np.ndarray, w: np.ndarray) -> None:
-    """Env ``b`` (lane ``e``): clipped action → current commands, this period's
-    disturbance → tip-load torque."""
-    st = state[b]
-    p = params[b]
-    af = _clip1(action[b, 0])
-    ae = _clip1(action[b, 1])
-    st[S_AF], st[S_AE] = af, ae
-    f_dist = update_disturbance(params, state, rng, b) if p[P_DIST_KIND] != DIST_NONE else 0.0
-    w[W_CF * W_LANES + e] = _current_command(af, p)
-    w[W_CE * W_LANES + e] = _current_command(ae, p)
-    w[W_LOAD * W_LANES + e] = p[P_LEN] * (p[P_FEXT] + f_dist)
-
-
-@njit(**JIT, inline="always")
-def _after_physics(b: int, ff: float, fe: float, state: np.ndarray, rng: np.ndarray,
-                   params: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
-    """Env ``b`` after the physics with end tensions ``ff, fe`` (N): reference, sensors,
-    reward, termination."""
-    st = state[b]
-    p = params[b]
-    af, ae = st[S_AF], st[S_AE]
-    ff_prev, fe_prev = st[S_FF], st[S_FE]
-    st[S_STEP] += 1.0
-    t = st[S_STEP] * p[P_DT]
-    ref, rate = reference(params, state, rng, b, t)
-    st[S_REF], st[S_REF_RATE] = ref, rate
-    st[S_FF], st[S_FE] = ff, fe
-    read_sensors(state, params, rng, b, obs, False)
-    _write_reference_obs(state, params, obs, b)
+@njit(**JIT)
+def _finish(w: np.ndarray, e: int) -> None:
+    """Lane ``e`` after the physics: sensors, reward, termination; stages its observation
+    and aux values (branch-free)."""
+    af, ae = w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e]
+    ff, fe = w[W_FF * L + e], w[W_FE * L + e]
+    ff_prev, fe_prev = w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e]
+    w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e] = ff, fe
+    sense(w, e, False)
+    tj, ref = w[(S0 + S_TJ) * L + e], w[(S0 + S_REF) * L + e]
     track, fluct, slack, effort, reward = reward_terms(
-        st[S_TJ], ref, ff, fe, ff_prev, fe_prev, af, ae, p)
-    code = _termination(state, params, b, ff, fe)
-    if code != TERM_NONE:
-        left = p[P_HORIZON] - st[S_STEP]
-        if left > 0.0:
-            reward -= p[P_TERM_COST] * left
-    if not math.isfinite(reward):
-        reward = -p[P_TERM_COST] * max(p[P_HORIZON], 1.0)
-    aux[A_THETA, b], aux[A_REF, b], aux[A_FF, b], aux[A_FE, b] = st[S_TJ], ref, ff, fe
-    aux[A_SLACK, b] = 1.0 if (ff <= 0.0 or fe <= 0.0) else 0.0
-    aux[A_TRACK, b], aux[A_FLUCT, b], aux[A_SLACKTERM, b] = track, fluct, slack
-    aux[A_EFFORT, b], aux[A_REWARD, b], aux[A_TERM, b] = effort, reward, code
-    aux[A_VF, b], aux[A_VE, b] = af * p[P_VMAX], ae * p[P_VMAX]
-    aux[A_STEP, b] = st[S_STEP]
+        tj, ref, ff, fe, ff_prev, fe_prev, af, ae, w, e)
+    code = _termination(w, e, ff, fe)
+    step, horizon, cost = w[(S0 + S_STEP) * L + e], w[P_HORIZON * L + e], w[P_TERM_COST * L + e]
+    left = horizon - step
+    reward = reward - cost * left if (code != 0.0) & (left > 0.0) else reward
+    reward = reward if abs(reward) < math.inf else -cost * max(horizon, 1.0)
+    vmax = w[P_VMAX * L + e]
+    w[(W_AUX + A_THETA) * L + e], w[(W_AUX + A_REF) * L + e] = tj, ref
+    w[(W_AUX + A_FF) * L + e], w[(W_AUX + A_FE) * L + e] = ff, fe
+    w[(W_AUX + A_VF) * L + e], w[(W_AUX + A_VE) * L + e] = af * vmax, ae * vmax
+    w[(W_AUX + A_SLACK) * L + e] = 1.0 if (ff <= 0.0) | (fe <= 0.0) else 0.0
+    w[(W_AUX + A_TRACK) * L + e], w[(W_AUX + A_FLUCT) * L + e] = track, fluct
+    w[(W_AUX + A_SLACKTERM) * L + e], w[(W_AUX + A_EFFORT) * L + e] = slack, effort
+    w[(W_AUX + A_REWARD) * L + e], w[(W_AUX + A_TERM) * L + e] = reward, code
+    w[(W_AUX + A_STEP) * L + e] = step
 
 
 @njit(**JIT)
-def _step_chunk(lo: int, m: int, state: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                params: np.ndarray, obs: np.ndarray, aux: np.ndarray, w: np.ndarray) -> None:
-    """One control period for envs lo … lo+m−1, with ``w`` as their lane work array."""
+def _finish_lanes(w: np.ndarray, m: int) -> None:
     for e in range(m):
-        _before_physics(lo + e, e, state, rng, action, params, w)
-    advance_chunk(w, state, params, lo, m)
-    for e in range(m):
-        ff, fe = w[W_FF * W_LANES + e], w[W_FE * W_LANES + e]
-        _after_physics(lo + e, ff, fe, state, rng, params, obs, aux)
-
-
-#: the most threads a parallel region can have (numba.set_num_threads can only lower it)
-MAX_THREADS = numba.config.NUMBA_NUM_THREADS
-
-
-def work_arrays(n: int) -> np.ndarray:
-    """Lane work arrays for a batch of ``n`` envs: one row per thread that can run a
-    chunk (reused chunk after chunk, so it stays in cache; every value a step reads is
-    written first). Allocated once per batch."""
-    rows = 1 if n <= W_LANES else MAX_THREADS
-    return np.zeros((rows, N_WORK * W_LANES))
+        _finish(w, e)
 
 
 @njit(**JIT)
-def step_batch(state: np.ndarray, rng: np.ndarray, action: np.ndarray, params: np.ndarray,
-               obs: np.ndarray, aux: np.ndarray, work: np.ndarray) -> None:
+def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) -> None:
+    """Staged observation and aux values of lanes 0 … m−1 → rows lo … lo+m−1."""
+    for k in range(N_AUX):
+        r = (W_AUX + k) * L
+        for e in range(m):
+            aux[k, lo + e] = w[r + e]
+    for e in range(m):
+        for k in range(N_OBS):
+            obs[lo + e, k] = w[(W_OBS + k) * L + e]
+
+
+@njit(**JIT)
+def _step_chunk(w: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
+                aux: np.ndarray, lo: int, m: int) -> None:
+    """One control period for envs lo … lo+m−1, lanes 0 … m−1 of their block ``w``."""
+    for e in range(m):
+        _prepare(w, e, rng, lo + e, action[lo + e, 0], action[lo + e, 1])
+    advance_lanes(w, m)
+    _finish_lanes(w, m)
+    _copy_out(w, lo, m, obs, aux)
+
+
+def lane_blocks(n: int) -> np.ndarray:
+    """Zeroed lane blocks (chunks, N_WORK · W_LANES) for a batch of ``n`` envs."""
+    return np.zeros(((n + L - 1) // L, N_WORK * L))
+
+
+@njit(**JIT)
+def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
+               aux: np.ndarray) -> None:
     """One control period for every env of the batch (all arrays updated in place).
 
-    ``action`` (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32;
-    ``aux`` (N_AUX, n) float64, a row per quantity: true values, reward terms, reward and
-    termination code;
-    ``work`` from :func:`work_arrays` (row 0 is used).
+    ``lanes`` from :func:`lane_blocks`; ``rng`` (chunks · W_LANES,) uint64; ``action``
+    (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32; ``aux``
+    (N_AUX, n) float64, a row per quantity: true values, reward terms, reward and
+    termination code.
     """
-    n = state.shape[0]
-    for c in range((n + W_LANES - 1) // W_LANES):
-        lo = c * W_LANES
-        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, work[0])
+    n = obs.shape[0]
+    for c in range(lanes.shape[0]):
+        lo = c * L
+        _step_chunk(lanes[c], rng, action, obs, aux, lo, min(L, n - lo))
 
 
 @njit(**JIT, parallel=True)
-def step_batch_parallel(state: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                        params: np.ndarray, obs: np.ndarray, aux: np.ndarray,
-                        work: np.ndarray) -> None:
+def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
+                        obs: np.ndarray, aux: np.ndarray) -> None:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
-    n = state.shape[0]
-    if work.shape[0] < MAX_THREADS:  # a work row per thread, or run serially
-        step_batch(state, rng, action, params, obs, aux, work)
-        return
-    for c in prange((n + W_LANES - 1) // W_LANES):
-        lo = c * W_LANES
-        w = work[numba.get_thread_id()]
-        _step_chunk(lo, min(W_LANES, n - lo), state, rng, action, params, obs, aux, w)
+    n = obs.shape[0]
+    for c in prange(lanes.shape[0]):
+        lo = c * L
+        _step_chunk(lanes[c], rng, action, obs, aux, lo, min(L, n - lo))
 
 
 @njit(**JIT)
-def reset_rows(state: np.ndarray, rng: np.ndarray, params: np.ndarray, seeds: np.ndarray,
-               rows: np.ndarray, obs: np.ndarray, aux: np.ndarray) -> None:
-    """Put the chosen rows at rest at θ = 0 with the pretension held, and observe them.
+def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.ndarray,
+               obs: np.ndarray, aux: np.ndarray) -> None:
+    """Put the chosen envs at rest at θ = 0 with the pretension held, and observe them.
 
-    ``seeds`` (len(rows),) uint64 re-seed each row's generator. The amplifiers start at the
+    ``seeds`` (len(rows),) uint64 re-seed each env's generator. The amplifiers start at the
     holding current (as if the controller had been holding the pretension before t = 0).
     """
     for j in range(rows.shape[0]):
         b = rows[j]
-        st = state[b]
-        p = params[b]
+        c = b // L
+        e = b - c * L
+        w = lanes[c]
         rng[b] = seeds[j]
-        st[:] = 0.0
-        f0 = p[P_KT] * p[P_DELTA0]
-        a_hold = holding_action(p)
-        i_hold = _current_command(a_hold, p)
-        st[S_IF], st[S_IE] = i_hold, i_hold
-        st[S_SF], st[S_SE] = f0, f0
-        st[S_FF], st[S_FE] = f0, f0
-        st[S_HOLD_FF], st[S_HOLD_FE] = f0, f0
-        st[S_AF], st[S_AE] = _clip1(a_hold), _clip1(a_hold)
-        st[S_REF_TARGET], st[S_REF_NEXT] = 0.0, 0.0
-        ref, rate = reference(params, state, rng, b, 0.0)
-        st[S_REF], st[S_REF_RATE] = ref, rate
-        read_sensors(state, params, rng, b, obs, True)
-        _write_reference_obs(state, params, obs, b)
+        for k in range(N_STATE):
+            w[(S0 + k) * L + e] = 0.0
+        f0 = w[P_KT * L + e] * w[P_DELTA0 * L + e]
+        a_hold = holding_action(w, e)
+        i_hold = _current_command(a_hold, w, e)
+        w[(S0 + S_IF) * L + e], w[(S0 + S_IE) * L + e] = i_hold, i_hold
+        w[(S0 + S_SF) * L + e], w[(S0 + S_SE) * L + e] = f0, f0
+        w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e] = f0, f0
+        w[(S0 + S_HOLD_FF) * L + e], w[(S0 + S_HOLD_FE) * L + e] = f0, f0
+        w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = _clip1(a_hold), _clip1(a_hold)
+        w[(S0 + S_REF_TARGET) * L + e], w[(S0 + S_REF_NEXT) * L + e] = 0.0, 0.0
+        ref, rate = reference(w, e, rng, b, 0.0)
+        w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
+        draw_sensor_noise(w, e, rng, b)
+        for ch in range(N_CHANNELS):
+            w[(W_HOLD0 + ch) * L + e] = 0.0
+        sense(w, e, True)
+        for k in range(N_OBS):
+            obs[b, k] = w[(W_OBS + k) * L + e]
         aux[:, b] = 0.0
         aux[A_THETA, b], aux[A_REF, b], aux[A_FF, b], aux[A_FE, b] = 0.0, ref, f0, f0
-

@@ -131,29 +131,37 @@ N_AUX = len(AUX_NAMES)
 (A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_SLACK, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT,
  A_REWARD, A_TERM, A_STEP) = range(N_AUX)
 
-# ---------------------------------------------------------------- lane work array
-# The batched physics works on W_LANES envs at a time, in a flat float64 array of N_WORK
-# rows of W_LANES: entry [row * W_LANES + e] is env e's value of ``row``. The parameter
-# rows keep their P_ index (only the physics ones are filled), then come the per-env
-# physics variables. Rows of a compile-time length let the compiler prove the rows apart
-# and run the envs of a chunk through each arithmetic instruction together (SIMD).
+# ---------------------------------------------------------------- lane blocks
+# The kernels keep a batch in chunks of W_LANES envs, each chunk one flat float64 block of
+# N_WORK rows of W_LANES ("lanes"): entry [row * W_LANES + e] is env e's value of ``row``.
+# Rows 0 … N_PARAMS−1 are the parameter rows (P_ index), then the state rows
+# (W_STATE + S_ index), then per-step scratch: the physics' true end tensions, commands,
+# tip load and current-lag terms, this step's sensor noise and dropout flags, and the
+# observation and aux values staged before they are copied out. Rows of a compile-time
+# length let the compiler prove the rows apart and run the envs of a chunk through each
+# arithmetic instruction together (SIMD); the state never leaves this layout.
 W_LANES = 64
+W_STATE = N_PARAMS
 _W_NAMES = (
-    "TMF", "WMF", "TME", "WME", "TJ", "WJ",  # mechanics, as S_TMF..S_WJ
-    "IF", "IE", "SF", "SE",  # amplifier currents (A), tension filters (N)
-    "FF", "FE",  # true tensions (N)
+    "FF", "FE",  # true tensions at the end of the physics (N)
     "CF", "CE",  # current commands (A)
     "LOAD",  # tip-load torque ℓ (F_ext + f_dist) (N·m)
     "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
+    "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
+    "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
 )
-W_ROW = {name: N_PARAMS + i for i, name in enumerate(_W_NAMES)}
-N_WORK = N_PARAMS + len(_W_NAMES)
-W_TMF, W_WMF, W_TME, W_WME, W_TJ, W_WJ = (W_ROW[k] for k in ("TMF", "WMF", "TME", "WME", "TJ",
-                                                             "WJ"))
-W_IF, W_IE, W_SF, W_SE = W_ROW["IF"], W_ROW["IE"], W_ROW["SF"], W_ROW["SE"]
+W_ROW = {name: W_STATE + N_STATE + i for i, name in enumerate(_W_NAMES)}
+W_OBS = W_STATE + N_STATE + len(_W_NAMES)  # staged observation rows (O_ index)
+W_AUX = W_OBS + N_OBS  # staged aux rows (A_ index)
+N_WORK = W_AUX + N_AUX
+W_TMF, W_WMF, W_TME, W_WME, W_TJ, W_WJ = (W_STATE + k for k in (S_TMF, S_WMF, S_TME, S_WME,
+                                                               S_TJ, S_WJ))
+W_IF, W_IE, W_SF, W_SE = W_STATE + S_IF, W_STATE + S_IE, W_STATE + S_SF, W_STATE + S_SE
 W_FF, W_FE, W_CF, W_CE, W_LOAD = W_ROW["FF"], W_ROW["FE"], W_ROW["CF"], W_ROW["CE"], W_ROW[
     "LOAD"]
 W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
+W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
+N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e
 #: the parameter rows the physics reads (copied into the work array)
 PHYSICS_PARAMS = np.array([
     P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "AT", "BM", "FM", "RA", "RJ", "DELTA0",

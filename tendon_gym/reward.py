@@ -19,26 +19,34 @@ import numpy as np
 from numba import njit
 
 from tendon_gym._jit_cache import JIT
-from tendon_gym.layout import P_SLACK_BAND, P_W_EFFORT, P_W_FLUCT, P_W_SLACK, P_W_TRACK
+from tendon_gym.layout import (
+    P_SLACK_BAND,
+    P_W_EFFORT,
+    P_W_FLUCT,
+    P_W_SLACK,
+    P_W_TRACK,
+    W_LANES,
+)
+
+L = W_LANES
 
 
-@njit(**JIT, inline="always")
+@njit(**JIT)
 def _slack_one(f: float, band: float) -> float:
     s = 1.0 - f / band
-    if s <= 0.0:
-        return 0.0
-    return 1.0 if s >= 1.0 else s * s
+    r = 1.0 if s >= 1.0 else s * s
+    return 0.0 if s <= 0.0 else r
 
 
-@njit(**JIT, inline="always")
+@njit(**JIT)
 def reward_terms(theta: float, ref: float, ff: float, fe: float, ff_prev: float,
-                 fe_prev: float, af: float, ae: float, p: np.ndarray):
-    """(track, fluct, slack, effort, reward) for one step."""
+                 fe_prev: float, af: float, ae: float, w: np.ndarray, e: int):
+    """(track, fluct, slack, effort, reward) of one step, weights from lane ``e`` of ``w``."""
     track = (theta - ref) ** 2
     fluct = (ff - ff_prev) ** 2 + (fe - fe_prev) ** 2
-    band = p[P_SLACK_BAND]
+    band = w[P_SLACK_BAND * L + e]
     slack = _slack_one(ff, band) + _slack_one(fe, band)
     effort = af * af + ae * ae
-    reward = -(p[P_W_TRACK] * track + p[P_W_FLUCT] * fluct + p[P_W_SLACK] * slack
-               + p[P_W_EFFORT] * effort)
+    reward = -(w[P_W_TRACK * L + e] * track + w[P_W_FLUCT * L + e] * fluct
+               + w[P_W_SLACK * L + e] * slack + w[P_W_EFFORT * L + e] * effort)
     return track, fluct, slack, effort, reward

@@ -14,6 +14,11 @@
   ``dropout_prob`` per step and then repeats its last reading for ``dropout_steps``
   samples (a large value models a stuck sensor); rates read 0 while a channel is held.
 A non-finite true value reads as 0, so an observation is always finite.
+
+Layout: the functions work on lane ``e`` of a chunk's lane block ``w``
+(:mod:`tendon_gym.layout`). The random draws of a step (:func:`draw_sensor_noise`,
+:func:`draw_dropouts`) run env by env; :func:`sense` is branch-free arithmetic that the
+kernel runs over all the envs of a chunk at once (SIMD), and the reset reuses it.
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ from numba import njit
 
 from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
+    N_CHANNELS,
+    O_AE,
+    O_AF,
     O_ENCE,
     O_ENCE_RATE,
     O_ENCF,
@@ -33,6 +41,8 @@ from tendon_gym.layout import (
     O_FF,
     O_POT,
     O_POT_RATE,
+    O_REF,
+    O_REF_RATE,
     P_DROP_PROB,
     P_DROP_STEPS,
     P_ENC_RES,
@@ -42,109 +52,134 @@ from tendon_gym.layout import (
     P_F_RANGE,
     P_INV_DT,
     P_INV_ENC_RES,
+    P_JLIM,
     P_MTRAVEL,
     P_POT_HALF,
     P_POT_INV_LSB,
     P_POT_LSB,
     P_POT_NOISE,
     P_VLIM,
+    S_AE,
+    S_AF,
     S_DROP_POT,
     S_HOLD_FE,
     S_HOLD_FF,
     S_PREV_ENCE,
     S_PREV_ENCF,
     S_PREV_POT,
+    S_REF,
+    S_REF_RATE,
     S_SE,
     S_SF,
     S_TJ,
     S_TME,
     S_TMF,
+    W_HOLD0,
+    W_LANES,
+    W_NFE,
+    W_NFF,
+    W_NPOT,
+    W_OBS,
+    W_STATE,
 )
 from tendon_gym.rng import normal, uniform
 
 ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
-
-
-@njit(**JIT, inline="always")
-def saturate(x: float, lim: float) -> float:
-    """Clip to ±lim; NaN reads as 0."""
-    if not (x == x):
-        return 0.0
-    if x > lim:
-        return lim
-    if x < -lim:
-        return -lim
-    return x
-
-
-@njit(**JIT, inline="always")
-def quantize(x: float, lsb: float, inv_lsb: float) -> float:
-    """Round to the nearest multiple of ``lsb`` (``inv_lsb`` = 1/lsb; exact when lsb = 0)."""
-    if lsb <= 0.0:
-        return x
-    return lsb * math.floor(x * inv_lsb + 0.5)
-
-
-@njit(**JIT, inline="always")
-def _dropout(st: np.ndarray, c: int, new: float, held: float, p: np.ndarray,
-             rng: np.ndarray, b: int) -> float:
-    """Channel ``c``'s reading: ``held`` while a dropout lasts, else ``new``; a dropout
-    starts with probability ``dropout_prob`` and holds for ``dropout_steps`` samples."""
-    k = S_DROP_POT + c
-    if st[k] > 0.0:
-        st[k] -= 1.0
-        return held
-    if uniform(rng, b) < p[P_DROP_PROB]:
-        st[k] = p[P_DROP_STEPS] - 1.0
-        return held
-    return new
+L = W_LANES
+S0 = W_STATE  # state row k of a lane block is row S0 + k
 
 
 @njit(**JIT)
-def read_sensors(state: np.ndarray, params: np.ndarray, rng: np.ndarray, b: int,
-                 obs: np.ndarray, first: bool) -> None:
-    """Write the sensor part of env ``b``'s observation row; ``first`` zeroes the rates."""
-    st = state[b]
-    p = params[b]
-    obs = obs[b]
-    pot = st[S_TJ]
-    if p[P_POT_NOISE] > 0.0:
-        pot += p[P_POT_NOISE] * normal(rng, b)
-    pot = saturate(quantize(pot, p[P_POT_LSB], p[P_POT_INV_LSB]), p[P_POT_HALF])
-    res = p[P_ENC_RES]
-    enc_lim = ENCODER_SPAN * p[P_MTRAVEL]
-    encf, ence = st[S_TMF], st[S_TME]
-    if res > 0.0:
-        inv_res = p[P_INV_ENC_RES]
-        encf = res * math.floor(encf * inv_res)
-        ence = res * math.floor(ence * inv_res)
-    encf = saturate(encf, enc_lim)
-    ence = saturate(ence, enc_lim)
-    ff, fe = st[S_SF], st[S_SE]
-    if p[P_F_NOISE] > 0.0:
-        ff += p[P_F_NOISE] * normal(rng, b)
-        fe += p[P_F_NOISE] * normal(rng, b)
-    ff = saturate(quantize(ff, p[P_F_LSB], p[P_F_INV_LSB]), p[P_F_RANGE])
-    fe = saturate(quantize(fe, p[P_F_LSB], p[P_F_INV_LSB]), p[P_F_RANGE])
+def saturate(x: float, lim: float) -> float:
+    """Clip to ±lim; NaN reads as 0 (branch-free)."""
+    y = lim if x > lim else x
+    y = -lim if x < -lim else y
+    return y if x == x else 0.0
+
+
+@njit(**JIT)
+def quantize(x: float, lsb: float, inv_lsb: float) -> float:
+    """Round to the nearest multiple of ``lsb`` (``inv_lsb`` = 1/lsb; exact when lsb = 0)."""
+    q = lsb * math.floor(x * inv_lsb + 0.5)
+    return q if lsb > 0.0 else x
+
+
+@njit(**JIT)
+def draw_sensor_noise(w: np.ndarray, e: int, rng: np.ndarray, b: int) -> None:
+    """This step's noise of the potentiometer (rad) and the two tension channels (N),
+    drawn in that order from generator ``b`` (none for a noiseless channel)."""
+    sp, sf = w[P_POT_NOISE * L + e], w[P_F_NOISE * L + e]
+    w[W_NPOT * L + e] = sp * normal(rng, b) if sp > 0.0 else 0.0
+    if sf > 0.0:
+        w[W_NFF * L + e] = sf * normal(rng, b)
+        w[W_NFE * L + e] = sf * normal(rng, b)
+    else:
+        w[W_NFF * L + e], w[W_NFE * L + e] = 0.0, 0.0
+
+
+@njit(**JIT)
+def draw_dropouts(w: np.ndarray, e: int, rng: np.ndarray, b: int) -> None:
+    """Which channels repeat their last reading this step (the hold rows): one held
+    ``dropout_steps`` samples from a miss, a miss with probability ``dropout_prob``."""
+    prob = w[P_DROP_PROB * L + e]
+    for c in range(N_CHANNELS):
+        k = (S0 + S_DROP_POT + c) * L + e
+        hold = 0.0
+        if prob > 0.0:
+            if w[k] > 0.0:
+                w[k] -= 1.0
+                hold = 1.0
+            elif uniform(rng, b) < prob:
+                w[k] = w[P_DROP_STEPS * L + e] - 1.0
+                hold = 1.0
+        w[(W_HOLD0 + c) * L + e] = hold
+
+
+@njit(**JIT)
+def sense(w: np.ndarray, e: int, first: bool) -> None:
+    """Lane ``e``'s observation (the staged rows ``W_OBS + O_*``) from its state, this
+    step's noise and hold rows, the reference and the last action. ``first`` (a reset)
+    starts the rates at 0 and clears the dropouts."""
+    pot = w[(S0 + S_TJ) * L + e] + w[W_NPOT * L + e]
+    pot = saturate(quantize(pot, w[P_POT_LSB * L + e], w[P_POT_INV_LSB * L + e]),
+                   w[P_POT_HALF * L + e])
+    res, inv_res = w[P_ENC_RES * L + e], w[P_INV_ENC_RES * L + e]
+    enc_lim = ENCODER_SPAN * w[P_MTRAVEL * L + e]
+    encf, ence = w[(S0 + S_TMF) * L + e], w[(S0 + S_TME) * L + e]
+    qf, qe = res * math.floor(encf * inv_res), res * math.floor(ence * inv_res)
+    encf = saturate(qf if res > 0.0 else encf, enc_lim)
+    ence = saturate(qe if res > 0.0 else ence, enc_lim)
+    f_lsb, f_inv, f_range = w[P_F_LSB * L + e], w[P_F_INV_LSB * L + e], w[P_F_RANGE * L + e]
+    ff = saturate(quantize(w[(S0 + S_SF) * L + e] + w[W_NFF * L + e], f_lsb, f_inv), f_range)
+    fe = saturate(quantize(w[(S0 + S_SE) * L + e] + w[W_NFE * L + e], f_lsb, f_inv), f_range)
     if first:
-        st[S_PREV_POT], st[S_PREV_ENCF], st[S_PREV_ENCE] = pot, encf, ence
-        st[S_HOLD_FF], st[S_HOLD_FE] = ff, fe
-        for c in range(5):
-            st[S_DROP_POT + c] = 0.0
-    elif p[P_DROP_PROB] > 0.0:
-        pot = _dropout(st, 0, pot, st[S_PREV_POT], p, rng, b)
-        encf = _dropout(st, 1, encf, st[S_PREV_ENCF], p, rng, b)
-        ence = _dropout(st, 2, ence, st[S_PREV_ENCE], p, rng, b)
-        ff = _dropout(st, 3, ff, st[S_HOLD_FF], p, rng, b)
-        fe = _dropout(st, 4, fe, st[S_HOLD_FE], p, rng, b)
-    st[S_HOLD_FF], st[S_HOLD_FE] = ff, fe
-    inv_dt, vlim = p[P_INV_DT], p[P_VLIM]
-    obs[O_POT] = pot
-    obs[O_POT_RATE] = saturate((pot - st[S_PREV_POT]) * inv_dt, vlim)
-    obs[O_ENCF] = encf
-    obs[O_ENCE] = ence
-    obs[O_ENCF_RATE] = saturate((encf - st[S_PREV_ENCF]) * inv_dt, vlim)
-    obs[O_ENCE_RATE] = saturate((ence - st[S_PREV_ENCE]) * inv_dt, vlim)
-    obs[O_FF] = ff
-    obs[O_FE] = fe
-    st[S_PREV_POT], st[S_PREV_ENCF], st[S_PREV_ENCE] = pot, encf, ence
+        w[(S0 + S_PREV_POT) * L + e] = pot
+        w[(S0 + S_PREV_ENCF) * L + e] = encf
+        w[(S0 + S_PREV_ENCE) * L + e] = ence
+        w[(S0 + S_HOLD_FF) * L + e], w[(S0 + S_HOLD_FE) * L + e] = ff, fe
+        for c in range(N_CHANNELS):
+            w[(S0 + S_DROP_POT + c) * L + e] = 0.0
+    p_pot, p_encf = w[(S0 + S_PREV_POT) * L + e], w[(S0 + S_PREV_ENCF) * L + e]
+    p_ence = w[(S0 + S_PREV_ENCE) * L + e]
+    pot = p_pot if w[W_HOLD0 * L + e] > 0.0 else pot
+    encf = p_encf if w[(W_HOLD0 + 1) * L + e] > 0.0 else encf
+    ence = p_ence if w[(W_HOLD0 + 2) * L + e] > 0.0 else ence
+    ff = w[(S0 + S_HOLD_FF) * L + e] if w[(W_HOLD0 + 3) * L + e] > 0.0 else ff
+    fe = w[(S0 + S_HOLD_FE) * L + e] if w[(W_HOLD0 + 4) * L + e] > 0.0 else fe
+    inv_dt, vlim = w[P_INV_DT * L + e], w[P_VLIM * L + e]
+    w[(W_OBS + O_POT) * L + e] = pot
+    w[(W_OBS + O_POT_RATE) * L + e] = saturate((pot - p_pot) * inv_dt, vlim)
+    w[(W_OBS + O_ENCF) * L + e] = encf
+    w[(W_OBS + O_ENCE) * L + e] = ence
+    w[(W_OBS + O_ENCF_RATE) * L + e] = saturate((encf - p_encf) * inv_dt, vlim)
+    w[(W_OBS + O_ENCE_RATE) * L + e] = saturate((ence - p_ence) * inv_dt, vlim)
+    w[(W_OBS + O_FF) * L + e] = ff
+    w[(W_OBS + O_FE) * L + e] = fe
+    w[(W_OBS + O_REF) * L + e] = saturate(w[(S0 + S_REF) * L + e], w[P_JLIM * L + e])
+    w[(W_OBS + O_REF_RATE) * L + e] = saturate(w[(S0 + S_REF_RATE) * L + e], vlim)
+    w[(W_OBS + O_AF) * L + e] = w[(S0 + S_AF) * L + e]
+    w[(W_OBS + O_AE) * L + e] = w[(S0 + S_AE) * L + e]
+    w[(S0 + S_PREV_POT) * L + e] = pot
+    w[(S0 + S_PREV_ENCF) * L + e] = encf
+    w[(S0 + S_PREV_ENCE) * L + e] = ence
+    w[(S0 + S_HOLD_FF) * L + e], w[(S0 + S_HOLD_FE) * L + e] = ff, fe

@@ -35,38 +35,41 @@ from tendon_gym.layout import (
     TASK_RANDOM_STEPS,
     TASK_SINE,
     TASK_STEP,
+    W_LANES,
+    W_STATE,
 )
 from tendon_gym.rng import uniform
 
 TWO_PI = 2.0 * math.pi
+L = W_LANES
+S0 = W_STATE
 
 
 @njit(**JIT)
-def reference(params: np.ndarray, state: np.ndarray, rng: np.ndarray, b: int,
-              t: float) -> tuple[float, float]:
-    """Env ``b``'s (θ_ref, dθ_ref/dt) at time ``t`` (s); advances its random-step
-    schedule in ``state``."""
-    p = params[b]
-    st = state[b]
-    kind = int(p[P_TASK])
+def reference(w: np.ndarray, e: int, rng: np.ndarray, b: int, t: float) -> tuple[float, float]:
+    """Lane ``e``'s (θ_ref, dθ_ref/dt) at time ``t`` (s); advances its random-step
+    schedule (state rows) with draws from generator ``b``."""
+    kind = int(w[P_TASK * L + e])
+    amp = w[P_AMP * L + e]
     if kind == TASK_STEP:
-        return (p[P_STEP_SIZE] if t >= p[P_STEP_TIME] else 0.0), 0.0
+        return (w[P_STEP_SIZE * L + e] if t >= w[P_STEP_TIME * L + e] else 0.0), 0.0
     if kind == TASK_SINE:
-        w = TWO_PI * p[P_FREQ]
-        return p[P_AMP] * math.sin(w * t), p[P_AMP] * w * math.cos(w * t)
+        om = TWO_PI * w[P_FREQ * L + e]
+        return amp * math.sin(om * t), amp * om * math.cos(om * t)
     if kind == TASK_RANDOM_STEPS:
-        while t >= st[S_REF_NEXT]:
-            st[S_REF_TARGET] = p[P_TRANGE] * (2.0 * uniform(rng, b) - 1.0)
-            hold = p[P_HOLD_MIN] + (p[P_HOLD_MAX] - p[P_HOLD_MIN]) * uniform(rng, b)
-            st[S_REF_NEXT] += hold
-        return st[S_REF_TARGET], 0.0
+        target, nxt = (S0 + S_REF_TARGET) * L + e, (S0 + S_REF_NEXT) * L + e
+        while t >= w[nxt]:
+            w[target] = w[P_TRANGE * L + e] * (2.0 * uniform(rng, b) - 1.0)
+            h0, h1 = w[P_HOLD_MIN * L + e], w[P_HOLD_MAX * L + e]
+            w[nxt] += h0 + (h1 - h0) * uniform(rng, b)
+        return w[target], 0.0
     if kind == TASK_CHIRP:
-        f0, f1, dur = p[P_CF0], p[P_CF1], p[P_CDUR]
+        f0, f1, dur = w[P_CF0 * L + e], w[P_CF1 * L + e], w[P_CDUR * L + e]
         if t < dur:
             f = f0 + (f1 - f0) * t / dur
             phase = TWO_PI * (f0 * t + 0.5 * (f1 - f0) * t * t / dur)
         else:
             f = f1
             phase = TWO_PI * (0.5 * (f0 + f1) * dur + f1 * (t - dur))
-        return p[P_AMP] * math.sin(phase), p[P_AMP] * TWO_PI * f * math.cos(phase)
+        return amp * math.sin(phase), amp * TWO_PI * f * math.cos(phase)
     return 0.0, 0.0

@@ -90,7 +90,7 @@ class TendonArmVectorEnv(VectorEnv):
         n = self.num_envs
         self.variation = template.variation
         self._batch = KernelBatch(self.configs, self.horizon, self.variation)
-        self._state, self._obs, self._aux = self._batch.state, self._batch.obs, self._batch.aux
+        self._obs, self._aux = self._batch.obs, self._batch.aux
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]
@@ -189,4 +189,4 @@ class TendonArmVectorEnv(VectorEnv):
     @property
     def state(self) -> np.ndarray:
         """A copy of the simulator state rows (num_envs, N_STATE)."""
-        return self._state.copy()
+        return self._batch.state

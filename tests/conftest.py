@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import tendon_gym  # noqa: F401  (registers the envs)
+from tendon_gym.dynamics import lane_params
 from tendon_gym.env import TendonArmEnv
 from tendon_gym.kernel import holding_action
 
@@ -18,7 +19,7 @@ def make_env(**kwargs) -> TendonArmEnv:
 
 def hold(env: TendonArmEnv) -> float:
     """The normalised action that holds the pretension at rest."""
-    return float(holding_action(env._params[0]))
+    return float(holding_action(lane_params(env.unwrapped._batch.params[0]), 0))
 
 
 def rollout(env: gym.Env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -206,7 +206,7 @@ def test_non_finite_state_terminates_with_a_flag_and_finite_obs():
 
     env = make_env()
     env.reset(seed=0)
-    env._state[0, S_WJ] = np.nan  # what a blown-up integration would leave
+    env._batch.set_state(0, S_WJ, np.nan)  # what a blown-up integration would leave
     obs, r, term, _, info = env.step(np.zeros(2))
     assert term and info["termination_reason"] == "non_finite_state"
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)

@@ -49,7 +49,7 @@ def test_ideal_sensors_read_the_true_values():
 def test_tension_filter_is_a_100hz_first_order_lag():
     env = make_env(task="step", sensors=SensorParams.ideal())
     env.reset(seed=0)
-    env._state[0, S_SF] = 0.0  # filter output 0 while the true tension holds at 20 N
+    env._batch.set_state(0, S_SF, 0.0)  # filter output 0 while the true tension holds at 20 N
     obs, _, _, _, info = env.step(np.full(2, hold(env)))
     tau = 1 / (2 * math.pi * 100.0)
     expect = info["tension_flexor"] * (1 - math.exp(-env.dt / tau))
