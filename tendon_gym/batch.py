@@ -7,11 +7,18 @@ order of work in a step (action delay, kernel, observation delay) exist once.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
-from tendon_gym.kernel import lane_blocks, reset_rows, step_batch, step_batch_parallel
+from tendon_gym.kernel import (
+    finite_actions,
+    lane_blocks,
+    reset_rows,
+    step_batch,
+    step_batch_parallel,
+)
 from tendon_gym.layout import (
     A_FE,
     A_FF,
@@ -74,6 +81,11 @@ class KernelBatch:
         self.obs = np.zeros((n, N_OBS), dtype=np.float32)
         self.aux = np.zeros((N_AUX, n), dtype=np.float64)  # a row per quantity
         self.action = np.zeros((n, 2), dtype=np.float64)
+        self.terminated = np.zeros(n, dtype=bool)  # flags of the last step
+        self.truncated = np.zeros(n, dtype=bool)
+        self.max_steps = math.inf  # truncation after this many steps (the vector env's)
+        self._reset = np.zeros(n, dtype=bool)  # envs the next kernel call starts afresh
+        self._seeds = np.zeros(n, dtype=np.uint64)
         self.delays = Delays(n, variation)
         self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
 
@@ -131,11 +143,36 @@ class KernelBatch:
         self.delays.reset(rows, self.obs, self.state, delays)
         return extras
 
-    def step(self) -> None:
-        """One control period of every row for the validated actions the caller wrote
-        into ``self.action`` (n, 2)."""
+    def step(self, rows: np.ndarray | None = None,
+             generators: list[np.random.Generator] | None = None, check: bool = True) -> int:
+        """One control period of every env for the actions the caller wrote into
+        ``self.action`` (n, 2); returns how many envs are done (flags in ``terminated``,
+        ``truncated``). ``check`` raises ``ValueError`` for a non-finite action first.
+
+        Envs ``rows`` start a new episode instead (the next-step autoreset), drawing their
+        kernel seeds from ``generators``: inside the kernel call when the episode variation
+        is off, else by :meth:`reset_rows` after it (its extras in ``reset_extras``).
+        """
+        if check and not finite_actions(self.action):
+            raise ValueError("actions must be finite (got NaN or inf)")
+        fused = rows is not None and len(rows) > 0 and not self.variation.active
+        self.reset_extras: list[dict[str, Any]] = [{} for _ in range(0 if rows is None else
+                                                                     len(rows))]
+        if fused:
+            self._reset[rows] = True
+            for r, g in zip(rows, generators, strict=True):
+                self._seeds[r] = seed_from(g)
         if self.delays.active:
             self.delays.delay_actions(self.action)
-        self._kernel(self.lanes, self.rng, self.action, self.obs, self.aux)
+        done = self._kernel(self.lanes, self.rng, self.action, self.obs, self.aux, self._reset,
+                            self._seeds, self.max_steps, self.terminated, self.truncated)
         if self.delays.active:
             self.delays.delay_obs(self.obs)
+        if fused:
+            self._reset[rows] = False
+        elif rows is not None and len(rows) > 0:
+            self.reset_extras = self.reset_rows(rows, generators)
+            self.terminated[rows] = False
+            self.truncated[rows] = False
+            done = int(np.count_nonzero(self.terminated) + np.count_nonzero(self.truncated))
+        return done

@@ -70,9 +70,7 @@ from tendon_gym.layout import (
     S_IE,
     S_IF,
     S_REF,
-    S_REF_NEXT,
     S_REF_RATE,
-    S_REF_TARGET,
     S_SE,
     S_SF,
     S_STEP,
@@ -206,13 +204,25 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
 
 @njit(**JIT)
 def _step_chunk(w: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
-                aux: np.ndarray, lo: int, m: int) -> None:
-    """One control period for envs lo … lo+m−1, lanes 0 … m−1 of their block ``w``."""
+                aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: float,
+                terminated: np.ndarray, truncated: np.ndarray, lo: int, m: int) -> int:
+    """One control period for envs lo … lo+m−1, lanes 0 … m−1 of their block ``w``;
+    returns how many of them are done."""
     for e in range(m):
         _prepare(w, e, rng, lo + e, action[lo + e, 0], action[lo + e, 1])
     advance_lanes(w, m)
     _finish_lanes(w, m)
+    for e in range(m):
+        if reset[lo + e]:  # stepped for nothing (SIMD), now started afresh
+            _reset_lane(w, e, rng, lo + e, seeds[lo + e])
     _copy_out(w, lo, m, obs, aux)
+    done = 0
+    for e in range(m):
+        term = w[(W_AUX + A_TERM) * L + e] != 0.0
+        trunc = (w[(W_AUX + A_STEP) * L + e] >= max_steps) & ~term
+        terminated[lo + e], truncated[lo + e] = term, trunc
+        done += term | trunc
+    return done
 
 
 def lane_blocks(n: int) -> np.ndarray:
@@ -221,64 +231,93 @@ def lane_blocks(n: int) -> np.ndarray:
 
 
 @njit(**JIT)
-def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
-               aux: np.ndarray) -> None:
-    """One control period for every env of the batch (all arrays updated in place).
+def finite_actions(action: np.ndarray) -> bool:
+    """Whether every entry of ``action`` (n, 2) is finite."""
+    bad = 0.0
+    for i in range(action.shape[0]):
+        bad += action[i, 0] * 0.0 + action[i, 1] * 0.0  # NaN for inf or NaN
+    return bad == 0.0
 
-    ``lanes`` from :func:`lane_blocks`; ``rng`` (chunks · W_LANES,) uint64; ``action``
-    (n, 2) normalised voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32; ``aux``
-    (N_AUX, n) float64, a row per quantity: true values, reward terms, reward and
-    termination code.
+
+@njit(**JIT)
+def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
+               aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: float,
+               terminated: np.ndarray, truncated: np.ndarray) -> int:
+    """One control period for every env of the batch (all arrays updated in place);
+    returns the number of envs done.
+
+    ``lanes`` from :func:`lane_blocks`; ``rng`` (n,) uint64; ``action`` (n, 2) finite
+    normalised voltages (see :func:`finite_actions`), clipped to [-1, 1]; ``obs``
+    (n, N_OBS) float32; ``aux`` (N_AUX, n) float64, a row per quantity: true values,
+    reward terms, reward and termination code. Envs with ``reset[i]`` (bool) start a new
+    episode instead, seeded with ``seeds[i]`` (uint64; the next-step autoreset).
+    ``terminated`` / ``truncated`` (n,) bool receive the flags (truncated: ``max_steps``
+    steps reached without terminating).
     """
     n = obs.shape[0]
+    done = 0
     for c in range(lanes.shape[0]):
         lo = c * L
-        _step_chunk(lanes[c], rng, action, obs, aux, lo, min(L, n - lo))
+        done += _step_chunk(lanes[c], rng, action, obs, aux, reset, seeds, max_steps,
+                            terminated, truncated, lo, min(L, n - lo))
+    return done
 
 
 @njit(**JIT, parallel=True)
 def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                        obs: np.ndarray, aux: np.ndarray) -> None:
+                        obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
+                        max_steps: float, terminated: np.ndarray, truncated: np.ndarray) -> int:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
     n = obs.shape[0]
+    done = 0
     for c in prange(lanes.shape[0]):
         lo = c * L
-        _step_chunk(lanes[c], rng, action, obs, aux, lo, min(L, n - lo))
+        done += _step_chunk(lanes[c], rng, action, obs, aux, reset, seeds, max_steps,
+                            terminated, truncated, lo, min(L, n - lo))
+    return done
+
+
+@njit(**JIT)
+def _reset_lane(w: np.ndarray, e: int, rng: np.ndarray, b: int, seed: np.uint64) -> None:
+    """Lane ``e`` (env ``b``, its generator re-seeded with ``seed``) at rest at θ = 0 with
+    the pretension held; stages its first observation and aux values. The amplifiers start
+    at the holding current (as if the controller had been holding the pretension)."""
+    rng[b] = seed
+    for k in range(N_STATE):
+        w[(S0 + k) * L + e] = 0.0
+    f0 = w[P_KT * L + e] * w[P_DELTA0 * L + e]
+    a_hold = holding_action(w, e)
+    i_hold = _current_command(a_hold, w, e)
+    w[(S0 + S_IF) * L + e], w[(S0 + S_IE) * L + e] = i_hold, i_hold
+    w[(S0 + S_SF) * L + e], w[(S0 + S_SE) * L + e] = f0, f0
+    w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e] = f0, f0
+    w[(S0 + S_HOLD_FF) * L + e], w[(S0 + S_HOLD_FE) * L + e] = f0, f0
+    w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = _clip1(a_hold), _clip1(a_hold)
+    ref, rate = reference(w, e, rng, b, 0.0)
+    w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
+    draw_sensor_noise(w, e, rng, b)
+    for ch in range(N_CHANNELS):
+        w[(W_HOLD0 + ch) * L + e] = 0.0
+    sense(w, e, True)
+    for k in range(N_AUX):
+        w[(W_AUX + k) * L + e] = 0.0
+    w[(W_AUX + A_REF) * L + e], w[(W_AUX + A_FF) * L + e], w[(W_AUX + A_FE) * L + e] = (
+        ref, f0, f0)
 
 
 @njit(**JIT)
 def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.ndarray,
                obs: np.ndarray, aux: np.ndarray) -> None:
-    """Put the chosen envs at rest at θ = 0 with the pretension held, and observe them.
-
-    ``seeds`` (len(rows),) uint64 re-seed each env's generator. The amplifiers start at the
-    holding current (as if the controller had been holding the pretension before t = 0).
-    """
+    """Start a new episode in the chosen envs (see :func:`_reset_lane`) and observe them;
+    ``seeds`` (len(rows),) uint64 re-seed each env's generator."""
     for j in range(rows.shape[0]):
         b = rows[j]
         c = b // L
         e = b - c * L
         w = lanes[c]
-        rng[b] = seeds[j]
-        for k in range(N_STATE):
-            w[(S0 + k) * L + e] = 0.0
-        f0 = w[P_KT * L + e] * w[P_DELTA0 * L + e]
-        a_hold = holding_action(w, e)
-        i_hold = _current_command(a_hold, w, e)
-        w[(S0 + S_IF) * L + e], w[(S0 + S_IE) * L + e] = i_hold, i_hold
-        w[(S0 + S_SF) * L + e], w[(S0 + S_SE) * L + e] = f0, f0
-        w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e] = f0, f0
-        w[(S0 + S_HOLD_FF) * L + e], w[(S0 + S_HOLD_FE) * L + e] = f0, f0
-        w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = _clip1(a_hold), _clip1(a_hold)
-        w[(S0 + S_REF_TARGET) * L + e], w[(S0 + S_REF_NEXT) * L + e] = 0.0, 0.0
-        ref, rate = reference(w, e, rng, b, 0.0)
-        w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
-        draw_sensor_noise(w, e, rng, b)
-        for ch in range(N_CHANNELS):
-            w[(W_HOLD0 + ch) * L + e] = 0.0
-        sense(w, e, True)
+        _reset_lane(w, e, rng, b, seeds[j])
         for k in range(N_OBS):
             obs[b, k] = w[(W_OBS + k) * L + e]
-        aux[:, b] = 0.0
-        aux[A_THETA, b], aux[A_REF, b], aux[A_FF, b], aux[A_FE, b] = 0.0, ref, f0, f0
+        for k in range(N_AUX):
+            aux[k, b] = w[(W_AUX + k) * L + e]

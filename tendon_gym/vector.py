@@ -30,9 +30,7 @@ from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
 from tendon_gym.layout import (
     A_REWARD,
-    A_STEP,
     A_TERM,
-    TERM_NONE,
 )
 from tendon_gym.params import EnvConfig
 
@@ -96,7 +94,9 @@ class TendonArmVectorEnv(VectorEnv):
         ]
         self.episode_values: dict[str, np.ndarray] = {
             r.key: np.full(n, np.nan) for r in self.variation.ranges}
-        self._done = np.zeros(n, dtype=bool)
+        self._done = np.zeros(n, dtype=bool)  # done at the last step (next-step autoreset)
+        self._n_done = 0
+        self._batch.max_steps = float(self.max_episode_steps)
         self._all = np.arange(n, dtype=np.int64)
         self._mask = np.ones(n, dtype=bool)
 
@@ -122,6 +122,7 @@ class TendonArmVectorEnv(VectorEnv):
         rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
         self._reset_rows(rows)
         self._done[rows] = False
+        self._n_done = int(np.count_nonzero(self._done))
         return self._obs.copy(), self._info(terminated=np.zeros(n, dtype=bool))
 
     def step(
@@ -130,28 +131,30 @@ class TendonArmVectorEnv(VectorEnv):
         a = np.asarray(actions)
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        buf = self._batch.action  # the kernel's action rows, float64
-        np.copyto(buf, a)
-        if not np.isfinite(buf).all():
-            raise ValueError("actions must be finite (got NaN or inf)")
-        prev_done = self._done
-        self._batch.step()
-        reward = self._aux[A_REWARD].copy()
-        terminated = self._aux[A_TERM] != TERM_NONE
-        truncated = (self._aux[A_STEP] >= self.max_episode_steps) & ~terminated
+        batch = self._batch
+        np.copyto(batch.action, a)  # the kernel's action rows, float64
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            if prev_done.any():
-                rows = np.flatnonzero(prev_done)
-                self._reset_rows(rows)
-                reward[rows] = 0.0
-                terminated[rows] = False
-                truncated[rows] = False
-            self._done = terminated | truncated
-            return self._obs.copy(), reward, terminated, truncated, self._info(terminated)
+            # envs done at the last step start afresh in this one (reward 0, flags False)
+            prev = self._n_done
+            rows = np.flatnonzero(self._done) if prev else None
+            gens = None if rows is None else [self._np_randoms[r] for r in rows]
+            self._n_done = batch.step(rows, gens)
+            if rows is not None:
+                self._record(rows, batch.reset_extras)
+            terminated, truncated = batch.terminated.copy(), batch.truncated.copy()
+            if self._n_done:
+                self._done = terminated | truncated
+            elif prev:
+                self._done[:] = False
+            return (self._obs.copy(), self._aux[A_REWARD].copy(), terminated, truncated,
+                    self._info(terminated))
         # SAME_STEP: reset done envs now, keep their final observation and info.
-        done = terminated | truncated
+        self._n_done = batch.step()
+        terminated, truncated = batch.terminated.copy(), batch.truncated.copy()
+        reward = self._aux[A_REWARD].copy()
         info = self._info(terminated)
-        if done.any():
+        if self._n_done:
+            done = terminated | truncated
             rows = np.flatnonzero(done)
             info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
             info["final_info"] = {k: v.copy() for k, v in info.items() if k != "final_obs"}
@@ -160,12 +163,16 @@ class TendonArmVectorEnv(VectorEnv):
             info["_final_obs"] = done.copy()
             info["_final_info"] = done.copy()
             self._reset_rows(rows)
+        self._n_done = 0
         return self._obs.copy(), reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Reset ``rows`` with their own generators (same draws as the single env)."""
-        extras = self._batch.reset_rows(rows, [self._np_randoms[r] for r in rows])
+        self._record(rows, self._batch.reset_rows(rows, [self._np_randoms[r] for r in rows]))
+
+    def _record(self, rows: np.ndarray, extras: list[dict[str, Any]]) -> None:
+        """Keep the plant values drawn at the resets of ``rows``."""
         if not self.episode_values:
             return
         for r, extra in zip(rows, extras, strict=True):
