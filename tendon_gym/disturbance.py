@@ -37,26 +37,27 @@ S0 = W_STATE
 
 
 @njit(**JIT)
-def update_disturbance(w: np.ndarray, e: int, rng: np.ndarray, b: int) -> float:
-    """Advance lane ``e``'s disturbance by one period (draws from generator ``b``);
-    returns the force (N) for this period."""
-    kind = int(w[P_DIST_KIND * L + e])
-    fd, left = (S0 + S_FDIST) * L + e, (S0 + S_DIST_LEFT) * L + e
-    if kind == 0:
-        return 0.0
-    dt, mag = w[P_DT * L + e], w[P_DIST_MAG * L + e]
-    if kind == DIST_IMPULSES:
-        if w[left] > 0.0:
-            w[left] -= dt
-            if w[left] <= 0.0:
-                w[fd] = 0.0
-        elif uniform(rng, b) < w[P_DIST_RATE * L + e] * dt:
-            w[fd] = mag if uniform(rng, b) < 0.5 else -mag
-            w[left] = w[P_DIST_DUR * L + e]
-    elif kind == DIST_STEPS:
-        if uniform(rng, b) < w[P_DIST_RATE * L + e] * dt:
-            w[fd] = mag * (2.0 * uniform(rng, b) - 1.0)
-    elif kind == DIST_NOISE:
-        a = math.exp(-2.0 * math.pi * w[P_DIST_BW * L + e] * dt)
-        w[fd] = a * w[fd] + math.sqrt(1.0 - a * a) * mag * normal(rng, b)
-    return w[fd]
+def disturbance_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int) -> None:
+    """Advance the disturbance force (state row ``S_FDIST``, N) of lanes 0 … m−1 by one
+    period, with draws from generators lo … lo+m−1; lanes without one keep 0."""
+    g = rng[lo:lo + m]
+    for e in range(m):
+        kind = int(w[P_DIST_KIND * L + e])
+        if kind == 0:
+            continue
+        fd, left = (S0 + S_FDIST) * L + e, (S0 + S_DIST_LEFT) * L + e
+        dt, mag = w[P_DT * L + e], w[P_DIST_MAG * L + e]
+        if kind == DIST_IMPULSES:
+            if w[left] > 0.0:
+                w[left] -= dt
+                if w[left] <= 0.0:
+                    w[fd] = 0.0
+            elif uniform(g, e) < w[P_DIST_RATE * L + e] * dt:
+                w[fd] = mag if uniform(g, e) < 0.5 else -mag
+                w[left] = w[P_DIST_DUR * L + e]
+        elif kind == DIST_STEPS:
+            if uniform(g, e) < w[P_DIST_RATE * L + e] * dt:
+                w[fd] = mag * (2.0 * uniform(g, e) - 1.0)
+        elif kind == DIST_NOISE:
+            a = math.exp(-2.0 * math.pi * w[P_DIST_BW * L + e] * dt)
+            w[fd] = a * w[fd] + math.sqrt(1.0 - a * a) * mag * normal(g, e)

@@ -6,12 +6,13 @@
 the vector env on a batch of N: one source of the dynamics.
 
 The batch lives in lane blocks of ``W_LANES`` envs (:mod:`tendon_gym.layout`), parameters
-and state included, so nothing is gathered or scattered per step. A chunk's step is four
-passes over its envs: the random draws and actions env by env (disturbance, reference,
-sensor noise, dropouts: in that order from each env's generator), the physics
+and state included, so nothing is gathered or scattered per step. A chunk's step is a
+sequence of passes over its envs: the random draws (disturbance, reference, sensor noise,
+dropouts: in that order from each env's generator) and the actions, the physics
 (:func:`tendon_gym.dynamics.advance_lanes`), sensors, reward and termination as
 branch-free arithmetic over all envs at once, and the copy of the staged observations
-and aux values out to the caller's arrays. Both branch-free passes compile to SIMD code.
+and aux values out to the caller's arrays. The branch-free passes (actions, the fast path
+of the normal draws, physics, sensors) compile to SIMD code.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from tendon_gym._jit_cache import JIT
-from tendon_gym.disturbance import update_disturbance
+from tendon_gym.disturbance import disturbance_lanes
 from tendon_gym.dynamics import advance_lanes
 from tendon_gym.layout import (
     A_EFFORT,
@@ -39,7 +40,6 @@ from tendon_gym.layout import (
     A_TRACK,
     A_VE,
     A_VF,
-    DIST_NONE,
     N_AUX,
     N_CHANNELS,
     N_OBS,
@@ -47,8 +47,6 @@ from tendon_gym.layout import (
     N_WORK,
     P_AT,
     P_DELTA0,
-    P_DIST_KIND,
-    P_DT,
     P_FEXT,
     P_FSAFE,
     P_HORIZON,
@@ -63,6 +61,7 @@ from tendon_gym.layout import (
     P_VMAX,
     S_AE,
     S_AF,
+    S_FDIST,
     S_FE,
     S_FF,
     S_HOLD_FE,
@@ -70,7 +69,6 @@ from tendon_gym.layout import (
     S_IE,
     S_IF,
     S_REF,
-    S_REF_RATE,
     S_SE,
     S_SF,
     S_STEP,
@@ -96,8 +94,8 @@ from tendon_gym.layout import (
     W_STATE,
 )
 from tendon_gym.reward import reward_terms
-from tendon_gym.sensors import draw_dropouts, draw_sensor_noise, sense
-from tendon_gym.tasks import reference
+from tendon_gym.sensors import dropouts_lanes, sense, sensor_noise_lanes
+from tendon_gym.tasks import reference_lanes
 
 L = W_LANES
 S0 = W_STATE  # state row k of a lane block is row S0 + k
@@ -124,22 +122,17 @@ def holding_action(w: np.ndarray, e: int) -> float:
 
 
 @njit(**JIT)
-def _prepare(w: np.ndarray, e: int, rng: np.ndarray, b: int, af: float, ae: float) -> None:
-    """Lane ``e`` (env ``b``) before the physics: clipped action → current commands, and
-    this step's draws: disturbance → tip-load torque, reference, sensor noise, dropouts."""
-    af, ae = _clip1(af), _clip1(ae)
-    w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = af, ae
-    kind = w[P_DIST_KIND * L + e]
-    f_dist = update_disturbance(w, e, rng, b) if kind != DIST_NONE else 0.0
-    w[W_CF * L + e] = _current_command(af, w, e)
-    w[W_CE * L + e] = _current_command(ae, w, e)
-    w[W_LOAD * L + e] = w[P_LEN * L + e] * (w[P_FEXT * L + e] + f_dist)
-    step = w[(S0 + S_STEP) * L + e] + 1.0
-    w[(S0 + S_STEP) * L + e] = step
-    ref, rate = reference(w, e, rng, b, step * w[P_DT * L + e])
-    w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
-    draw_sensor_noise(w, e, rng, b)
-    draw_dropouts(w, e, rng, b)
+def _commands(w: np.ndarray, action: np.ndarray, lo: int, m: int) -> None:
+    """Lanes 0 … m−1 (envs lo …): clipped actions → current commands, tip-load torque
+    with this period's disturbance, step count + 1 (branch-free)."""
+    a = action[lo:lo + m]
+    for e in range(m):
+        af, ae = _clip1(a[e, 0]), _clip1(a[e, 1])
+        w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = af, ae
+        w[W_CF * L + e] = _current_command(af, w, e)
+        w[W_CE * L + e] = _current_command(ae, w, e)
+        w[W_LOAD * L + e] = w[P_LEN * L + e] * (w[P_FEXT * L + e] + w[(S0 + S_FDIST) * L + e])
+        w[(S0 + S_STEP) * L + e] += 1.0
 
 
 @njit(**JIT)
@@ -195,11 +188,11 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
     """Staged observation and aux values of lanes 0 … m−1 → rows lo … lo+m−1."""
     for k in range(N_AUX):
         r = (W_AUX + k) * L
-        for e in range(m):
-            aux[k, lo + e] = w[r + e]
+        aux[k, lo:lo + m] = w[r:r + m]
+    o = obs[lo:lo + m]
     for e in range(m):
         for k in range(N_OBS):
-            obs[lo + e, k] = w[(W_OBS + k) * L + e]
+            o[e, k] = w[(W_OBS + k) * L + e]
 
 
 @njit(**JIT)
@@ -208,8 +201,12 @@ def _step_chunk(w: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndar
                 terminated: np.ndarray, truncated: np.ndarray, lo: int, m: int) -> int:
     """One control period for envs lo … lo+m−1, lanes 0 … m−1 of their block ``w``;
     returns how many of them are done."""
-    for e in range(m):
-        _prepare(w, e, rng, lo + e, action[lo + e, 0], action[lo + e, 1])
+    # each env's draws in this order: disturbance, reference, sensor noise, dropouts
+    disturbance_lanes(w, rng, lo, m)
+    _commands(w, action, lo, m)
+    reference_lanes(w, rng, lo, m)
+    sensor_noise_lanes(w, rng, lo, m)
+    dropouts_lanes(w, rng, lo, m)
     advance_lanes(w, m)
     _finish_lanes(w, m)
     for e in range(m):
@@ -294,9 +291,10 @@ def _reset_lane(w: np.ndarray, e: int, rng: np.ndarray, b: int, seed: np.uint64)
     w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e] = f0, f0
     w[(S0 + S_HOLD_FF) * L + e], w[(S0 + S_HOLD_FE) * L + e] = f0, f0
     w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = _clip1(a_hold), _clip1(a_hold)
-    ref, rate = reference(w, e, rng, b, 0.0)
-    w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
-    draw_sensor_noise(w, e, rng, b)
+    v = w[e:]  # lane e as lane 0 of a view (same rows)
+    reference_lanes(v, rng, b, 1)
+    sensor_noise_lanes(v, rng, b, 1)
+    ref = w[(S0 + S_REF) * L + e]
     for ch in range(N_CHANNELS):
         w[(W_HOLD0 + ch) * L + e] = 0.0
     sense(w, e, True)

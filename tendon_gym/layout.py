@@ -149,6 +149,7 @@ _W_NAMES = (
     "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
     "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
     "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
+    "ZREJ", "ZLAYER", "ZU",  # ziggurat rejections of a lane pass (rng.normal_lanes)
 )
 W_ROW = {name: W_STATE + N_STATE + i for i, name in enumerate(_W_NAMES)}
 W_OBS = W_STATE + N_STATE + len(_W_NAMES)  # staged observation rows (O_ index)
@@ -161,6 +162,7 @@ W_FF, W_FE, W_CF, W_CE, W_LOAD = W_ROW["FF"], W_ROW["FE"], W_ROW["CF"], W_ROW["C
     "LOAD"]
 W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
 W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
+W_ZIG = W_ROW["ZREJ"]
 N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e
 #: the parameter rows the physics reads (copied into the work array)
 PHYSICS_PARAMS = np.array([

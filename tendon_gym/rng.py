@@ -17,6 +17,9 @@ import numpy as np
 from numba import njit
 
 from tendon_gym._jit_cache import JIT
+from tendon_gym.layout import W_LANES
+
+L = W_LANES
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -25,14 +28,20 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
 
 
+@njit(**JIT)
+def _mix(s: np.uint64) -> np.uint64:
+    """SplitMix64's output function of the advanced state ``s``."""
+    z = (s ^ (s >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
 @njit(**JIT, inline="always")
 def next_u64(rng: np.ndarray, b: int) -> np.uint64:
     """Advance generator ``b`` of the array and return 64 random bits."""
     s = rng[b] + _GOLDEN
     rng[b] = s
-    z = (s ^ (s >> _S30)) * _M1
-    z = (z ^ (z >> _S27)) * _M2
-    return z ^ (z >> _S31)
+    return _mix(s)
 
 
 @njit(**JIT, inline="always")
@@ -63,31 +72,68 @@ _ZIG_X, _ZIG_RATIO = _ziggurat_tables()
 
 
 @njit(**JIT)
+def _zig_fast(bits: np.uint64) -> tuple[float, int, float, bool]:
+    """The ziggurat's fast path for 64 random bits: (x, layer, abscissa fraction,
+    accepted)."""
+    i = np.int64(bits & _LOW7)
+    u = float(bits >> _S11) * _INV52 - 1.0  # [-1, 1)
+    return u * _ZIG_X[i], i, u, abs(u) < _ZIG_RATIO[i]
+
+
+@njit(**JIT)
 def _normal_slow(rng: np.ndarray, b: int, i: int, u: float) -> float:
-    """The ziggurat's rejection step for layer ``i`` at abscissa fraction ``u``."""
-    if i == 0:  # tail beyond R, by Marsaglia's exponential rejection
-        while True:
-            x = math.log(1.0 - uniform(rng, b)) / _ZIG_R
-            y = math.log(1.0 - uniform(rng, b))
-            if -2.0 * y >= x * x:
-                return x - _ZIG_R if u < 0.0 else _ZIG_R - x
-    x = u * _ZIG_X[i]
-    f0 = math.exp(-0.5 * (_ZIG_X[i] * _ZIG_X[i] - x * x))
-    f1 = math.exp(-0.5 * (_ZIG_X[i + 1] * _ZIG_X[i + 1] - x * x))
-    if f1 + uniform(rng, b) * (f0 - f1) < 1.0:
-        return x
-    return normal(rng, b)
+    """The ziggurat's rejection step for layer ``i`` at abscissa fraction ``u``, and the
+    fresh draws after a rejection."""
+    while True:
+        if i == 0:  # tail beyond R, by Marsaglia's exponential rejection
+            while True:
+                x = math.log(1.0 - uniform(rng, b)) / _ZIG_R
+                y = math.log(1.0 - uniform(rng, b))
+                if -2.0 * y >= x * x:
+                    return x - _ZIG_R if u < 0.0 else _ZIG_R - x
+        x = u * _ZIG_X[i]
+        f0 = math.exp(-0.5 * (_ZIG_X[i] * _ZIG_X[i] - x * x))
+        f1 = math.exp(-0.5 * (_ZIG_X[i + 1] * _ZIG_X[i + 1] - x * x))
+        if f1 + uniform(rng, b) * (f0 - f1) < 1.0:
+            return x
+        x, i, u, ok = _zig_fast(next_u64(rng, b))
+        if ok:
+            return x
 
 
 @njit(**JIT, inline="always")
 def normal(rng: np.ndarray, b: int) -> float:
     """A standard normal deviate (ziggurat)."""
-    bits = next_u64(rng, b)
-    i = int(bits & _LOW7)
-    u = float(bits >> _S11) * _INV52 - 1.0  # [-1, 1)
-    if abs(u) < _ZIG_RATIO[i]:
-        return u * _ZIG_X[i]
+    x, i, u, ok = _zig_fast(next_u64(rng, b))
+    if ok:
+        return x
     return _normal_slow(rng, b, i, u)
+
+
+@njit(**JIT)
+def normal_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int, out: int, scale: int,
+                 scratch: int) -> None:
+    """Row ``out`` of lane block ``w`` ← row ``scale`` × N(0, 1) for lanes 0 … m−1 with
+    generators lo … lo+m−1 (0 and no draw where the scale is 0): the same numbers as
+    :func:`normal` env by env, its fast path run over all lanes at once (SIMD) and the
+    ≈ 1 % rejections redone one by one. Rows ``scratch`` … +2 hold the rejected lanes'
+    layer and abscissa."""
+    g = rng[lo:lo + m]  # a view: its index is provably ≥ 0, so the loop vectorises
+    for e in range(m):
+        sc = w[scale * L + e]
+        s0 = g[e]
+        s = s0 + _GOLDEN
+        x, i, u, ok = _zig_fast(_mix(s))
+        draw = sc > 0.0
+        g[e] = s if draw else s0
+        w[out * L + e] = sc * x if draw else 0.0
+        w[scratch * L + e] = 0.0 if (ok | ~draw) else 1.0
+        w[(scratch + 1) * L + e] = float(i)
+        w[(scratch + 2) * L + e] = u
+    for e in range(m):
+        if w[scratch * L + e] != 0.0:
+            w[out * L + e] = w[scale * L + e] * _normal_slow(
+                g, e, int(w[(scratch + 1) * L + e]), w[(scratch + 2) * L + e])
 
 
 def seed_from(np_random: np.random.Generator) -> np.uint64:

@@ -16,8 +16,8 @@
 A non-finite true value reads as 0, so an observation is always finite.
 
 Layout: the functions work on lane ``e`` of a chunk's lane block ``w``
-(:mod:`tendon_gym.layout`). The random draws of a step (:func:`draw_sensor_noise`,
-:func:`draw_dropouts`) run env by env; :func:`sense` is branch-free arithmetic that the
+(:mod:`tendon_gym.layout`). The random draws of a step (:func:`sensor_noise_lanes`,
+:func:`dropouts_lanes`) go env by env; :func:`sense` is branch-free arithmetic that the
 kernel runs over all the envs of a chunk at once (SIMD), and the reset reuses it.
 """
 
@@ -81,8 +81,9 @@ from tendon_gym.layout import (
     W_NPOT,
     W_OBS,
     W_STATE,
+    W_ZIG,
 )
-from tendon_gym.rng import normal, uniform
+from tendon_gym.rng import normal_lanes, uniform
 
 ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
 L = W_LANES
@@ -105,34 +106,40 @@ def quantize(x: float, lsb: float, inv_lsb: float) -> float:
 
 
 @njit(**JIT)
-def draw_sensor_noise(w: np.ndarray, e: int, rng: np.ndarray, b: int) -> None:
-    """This step's noise of the potentiometer (rad) and the two tension channels (N),
-    drawn in that order from generator ``b`` (none for a noiseless channel)."""
-    sp, sf = w[P_POT_NOISE * L + e], w[P_F_NOISE * L + e]
-    w[W_NPOT * L + e] = sp * normal(rng, b) if sp > 0.0 else 0.0
-    if sf > 0.0:
-        w[W_NFF * L + e] = sf * normal(rng, b)
-        w[W_NFE * L + e] = sf * normal(rng, b)
-    else:
-        w[W_NFF * L + e], w[W_NFE * L + e] = 0.0, 0.0
+def sensor_noise_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int) -> None:
+    """This step's noise of the potentiometer (rad) and the two tension channels (N) of
+    lanes 0 … m−1, drawn in that order from generators lo … lo+m−1 (none for a noiseless
+    channel)."""
+    normal_lanes(w, rng, lo, m, W_NPOT, P_POT_NOISE, W_ZIG)
+    normal_lanes(w, rng, lo, m, W_NFF, P_F_NOISE, W_ZIG)
+    normal_lanes(w, rng, lo, m, W_NFE, P_F_NOISE, W_ZIG)
 
 
 @njit(**JIT)
-def draw_dropouts(w: np.ndarray, e: int, rng: np.ndarray, b: int) -> None:
-    """Which channels repeat their last reading this step (the hold rows): one held
-    ``dropout_steps`` samples from a miss, a miss with probability ``dropout_prob``."""
-    prob = w[P_DROP_PROB * L + e]
-    for c in range(N_CHANNELS):
-        k = (S0 + S_DROP_POT + c) * L + e
-        hold = 0.0
-        if prob > 0.0:
+def dropouts_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int) -> None:
+    """Which channels of lanes 0 … m−1 repeat their last reading this step (the hold
+    rows): one held ``dropout_steps`` samples from a miss, a miss with probability
+    ``dropout_prob`` (draws from generators lo …)."""
+    on = False
+    for e in range(m):
+        on |= w[P_DROP_PROB * L + e] > 0.0
+    if not on:
+        return
+    g = rng[lo:lo + m]
+    for e in range(m):
+        prob = w[P_DROP_PROB * L + e]
+        if prob <= 0.0:  # its hold rows stay 0 (a reset clears them; prob changes only there)
+            continue
+        for c in range(N_CHANNELS):
+            k = (S0 + S_DROP_POT + c) * L + e
+            hold = 0.0
             if w[k] > 0.0:
                 w[k] -= 1.0
                 hold = 1.0
-            elif uniform(rng, b) < prob:
+            elif uniform(g, e) < prob:
                 w[k] = w[P_DROP_STEPS * L + e] - 1.0
                 hold = 1.0
-        w[(W_HOLD0 + c) * L + e] = hold
+            w[(W_HOLD0 + c) * L + e] = hold
 
 
 @njit(**JIT)

@@ -22,6 +22,7 @@ from tendon_gym.layout import (
     P_CDUR,
     P_CF0,
     P_CF1,
+    P_DT,
     P_FREQ,
     P_HOLD_MAX,
     P_HOLD_MIN,
@@ -29,8 +30,11 @@ from tendon_gym.layout import (
     P_STEP_TIME,
     P_TASK,
     P_TRANGE,
+    S_REF,
     S_REF_NEXT,
+    S_REF_RATE,
     S_REF_TARGET,
+    S_STEP,
     TASK_CHIRP,
     TASK_RANDOM_STEPS,
     TASK_SINE,
@@ -46,30 +50,36 @@ S0 = W_STATE
 
 
 @njit(**JIT)
-def reference(w: np.ndarray, e: int, rng: np.ndarray, b: int, t: float) -> tuple[float, float]:
-    """Lane ``e``'s (θ_ref, dθ_ref/dt) at time ``t`` (s); advances its random-step
-    schedule (state rows) with draws from generator ``b``."""
-    kind = int(w[P_TASK * L + e])
-    amp = w[P_AMP * L + e]
-    if kind == TASK_STEP:
-        return (w[P_STEP_SIZE * L + e] if t >= w[P_STEP_TIME * L + e] else 0.0), 0.0
-    if kind == TASK_SINE:
-        om = TWO_PI * w[P_FREQ * L + e]
-        return amp * math.sin(om * t), amp * om * math.cos(om * t)
-    if kind == TASK_RANDOM_STEPS:
-        target, nxt = (S0 + S_REF_TARGET) * L + e, (S0 + S_REF_NEXT) * L + e
-        while t >= w[nxt]:
-            w[target] = w[P_TRANGE * L + e] * (2.0 * uniform(rng, b) - 1.0)
-            h0, h1 = w[P_HOLD_MIN * L + e], w[P_HOLD_MAX * L + e]
-            w[nxt] += h0 + (h1 - h0) * uniform(rng, b)
-        return w[target], 0.0
-    if kind == TASK_CHIRP:
-        f0, f1, dur = w[P_CF0 * L + e], w[P_CF1 * L + e], w[P_CDUR * L + e]
-        if t < dur:
-            f = f0 + (f1 - f0) * t / dur
-            phase = TWO_PI * (f0 * t + 0.5 * (f1 - f0) * t * t / dur)
-        else:
-            f = f1
-            phase = TWO_PI * (0.5 * (f0 + f1) * dur + f1 * (t - dur))
-        return amp * math.sin(phase), amp * TWO_PI * f * math.cos(phase)
-    return 0.0, 0.0
+def reference_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int) -> None:
+    """θ_ref (rad) and dθ_ref/dt (rad/s) of lanes 0 … m−1 at their time step · dt, into
+    their ``S_REF, S_REF_RATE`` state rows; advances the random-step schedules with draws
+    from generators lo … lo+m−1. (A lane loop in one function: per-lane calls that take
+    arrays cost reference-count updates.)"""
+    g = rng[lo:lo + m]
+    for e in range(m):
+        t = w[(S0 + S_STEP) * L + e] * w[P_DT * L + e]
+        kind = int(w[P_TASK * L + e])
+        amp = w[P_AMP * L + e]
+        ref, rate = 0.0, 0.0
+        if kind == TASK_RANDOM_STEPS:
+            target, nxt = (S0 + S_REF_TARGET) * L + e, (S0 + S_REF_NEXT) * L + e
+            while t >= w[nxt]:
+                w[target] = w[P_TRANGE * L + e] * (2.0 * uniform(g, e) - 1.0)
+                h0, h1 = w[P_HOLD_MIN * L + e], w[P_HOLD_MAX * L + e]
+                w[nxt] += h0 + (h1 - h0) * uniform(g, e)
+            ref = w[target]
+        elif kind == TASK_STEP:
+            ref = w[P_STEP_SIZE * L + e] * (t >= w[P_STEP_TIME * L + e])
+        elif kind == TASK_SINE:
+            om = TWO_PI * w[P_FREQ * L + e]
+            ref, rate = amp * math.sin(om * t), amp * om * math.cos(om * t)
+        elif kind == TASK_CHIRP:
+            f0, f1, dur = w[P_CF0 * L + e], w[P_CF1 * L + e], w[P_CDUR * L + e]
+            if t < dur:
+                f = f0 + (f1 - f0) * t / dur
+                phase = TWO_PI * (f0 * t + 0.5 * (f1 - f0) * t * t / dur)
+            else:
+                f = f1
+                phase = TWO_PI * (0.5 * (f0 + f1) * dur + f1 * (t - dur))
+            ref, rate = amp * math.sin(phase), amp * TWO_PI * f * math.cos(phase)
+        w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
