@@ -52,6 +52,9 @@ INFO_COLUMNS = {
 SLACK_COLUMN = A_SLACK
 
 
+_NO_EXTRAS: list[dict[str, Any]] = []
+
+
 class KernelBatch:
     """Parameter, state, generator, observation, aux and action arrays of
     ``len(configs)`` envs, each with its own nominal plant ``configs[i]``.
@@ -83,11 +86,24 @@ class KernelBatch:
         self.action = np.zeros((n, 2), dtype=np.float64)
         self.terminated = np.zeros(n, dtype=bool)  # flags of the last step
         self.truncated = np.zeros(n, dtype=bool)
-        self.max_steps = math.inf  # truncation after this many steps (the vector env's)
         self._reset = np.zeros(n, dtype=bool)  # envs the next kernel call starts afresh
         self._seeds = np.zeros(n, dtype=np.uint64)
         self.delays = Delays(n, variation)
         self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
+        self._varied = variation.active  # plants or delays drawn per episode (in Python)
+        self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
+        self.max_steps = math.inf
+
+    @property
+    def max_steps(self) -> float:
+        """Truncation after this many steps (the vector env's ``max_episode_steps``)."""
+        return self._kernel_args[7]
+
+    @max_steps.setter
+    def max_steps(self, value: float) -> None:
+        self._kernel_args = (self.lanes, self.rng, self.action, self.obs, self.aux,
+                             self._reset, self._seeds, float(value), self.terminated,
+                             self.truncated)
 
     @property
     def _blocks(self) -> np.ndarray:
@@ -155,18 +171,16 @@ class KernelBatch:
         """
         if check and not finite_actions(self.action):
             raise ValueError("actions must be finite (got NaN or inf)")
-        fused = rows is not None and len(rows) > 0 and not self.variation.active
-        self.reset_extras: list[dict[str, Any]] = [{} for _ in range(0 if rows is None else
-                                                                     len(rows))]
+        self.reset_extras = _NO_EXTRAS
+        fused = rows is not None and len(rows) > 0 and not self._varied
         if fused:
             self._reset[rows] = True
-            for r, g in zip(rows, generators, strict=True):
-                self._seeds[r] = seed_from(g)
-        if self.delays.active:
+            self._seeds[rows] = [seed_from(g) for g in generators]
+        delays = self.delays.active
+        if delays:
             self.delays.delay_actions(self.action)
-        done = self._kernel(self.lanes, self.rng, self.action, self.obs, self.aux, self._reset,
-                            self._seeds, self.max_steps, self.terminated, self.truncated)
-        if self.delays.active:
+        done = self._kernel(*self._kernel_args)
+        if delays:
             self.delays.delay_obs(self.obs)
         if fused:
             self._reset[rows] = False

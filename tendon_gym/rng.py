@@ -136,6 +136,18 @@ def normal_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int, out: int, scal
                 g, e, int(w[(scratch + 1) * L + e]), w[(scratch + 2) * L + e])
 
 
-def seed_from(np_random: np.random.Generator) -> np.uint64:
-    """Draw a kernel seed from a Gymnasium ``np_random`` generator."""
-    return np.uint64(np_random.integers(0, 2**63 - 1, dtype=np.int64))
+_SEED_SPAN = 2**63 - 1
+_LOW64 = 2**64 - 1
+_LEMIRE_THRESHOLD = (2**64 - _SEED_SPAN) % _SEED_SPAN
+
+
+def seed_from(np_random: np.random.Generator) -> int:
+    """Draw a kernel seed from a Gymnasium ``np_random`` generator: the value (and the
+    generator state after it) of ``np_random.integers(0, 2**63 - 1, dtype=np.int64)``,
+    computed as NumPy does (Lemire's multiply-and-reject on one raw 64-bit draw) at a
+    third of the cost of the call; a test holds it to ``integers``."""
+    bits = np_random.bit_generator
+    x = bits.random_raw() * _SEED_SPAN
+    while (x & _LOW64) < _LEMIRE_THRESHOLD:  # (2 in 2**64: essentially never)
+        x = bits.random_raw() * _SEED_SPAN
+    return x >> 64

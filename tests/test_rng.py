@@ -38,3 +38,15 @@ def test_uniforms_are_uniform_and_seeded():
     assert stats.kstest(u, "uniform").pvalue > 1e-3
     assert np.array_equal(u, _draw(200_000, 7, 1))
     assert not np.array_equal(u, _draw(200_000, 8, 1))
+
+
+def test_seed_from_is_numpys_integers_draw():
+    """seed_from replicates Generator.integers(0, 2**63 - 1) (value and stream position),
+    so every reset(seed=...) keeps its documented meaning."""
+    from tendon_gym.rng import seed_from
+
+    for s in (0, 1, 12345):
+        a, b = np.random.default_rng(s), np.random.default_rng(s)
+        for _ in range(20_000):
+            assert seed_from(a) == int(b.integers(0, 2**63 - 1, dtype=np.int64))
+        assert a.random() == b.random()
