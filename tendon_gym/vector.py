@@ -61,6 +61,7 @@ class TendonArmVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError("TendonArmVectorEnv does not render; use the single env")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self._next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         # One template env validates the kwargs exactly as gym.make would.
         template = TendonArmEnv(**env_kwargs)
@@ -99,6 +100,9 @@ class TendonArmVectorEnv(VectorEnv):
         self._batch.max_steps = float(self.max_episode_steps)
         self._all = np.arange(n, dtype=np.int64)
         self._mask = np.ones(n, dtype=bool)
+        keys = [*INFO_COLUMNS, "slack", "termination_code"] + (
+            ["randomized"] if self.episode_values else [])
+        self._info_masks = {"_" + k: self._mask for k in keys}
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -133,10 +137,10 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+        if self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False)
             prev = self._n_done
-            rows = np.flatnonzero(self._done) if prev else None
+            rows = self._done.nonzero()[0] if prev else None
             gens = None if rows is None else [self._np_randoms[r] for r in rows]
             self._n_done = batch.step(rows, gens)
             if rows is not None:
@@ -181,16 +185,13 @@ class TendonArmVectorEnv(VectorEnv):
 
     def _info(self, terminated: np.ndarray) -> dict[str, Any]:
         cols = self._aux[:INFO_ROWS].copy()  # one copy; each info array is a fresh row of it
-        m = self._mask
-        info: dict[str, Any] = {}
+        info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
         for k, c in INFO_COLUMNS.items():
-            info[k], info["_" + k] = cols[c], m
-        info["slack"], info["_slack"] = cols[SLACK_COLUMN] > 0.5, m
+            info[k] = cols[c]
+        info["slack"] = cols[SLACK_COLUMN] > 0.5
         info["termination_code"] = self._aux[A_TERM].astype(np.int8)
-        info["_termination_code"] = m
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
-            info["_randomized"] = m
         return info
 
     @property

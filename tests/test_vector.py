@@ -86,3 +86,21 @@ def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     assert np.array_equal(vobs, sobs)
     actions = rng.uniform(-1, 1, size=(2 * horizon, n, 2))
     assert assert_vector_matches_singles(venv, singles, actions) >= n
+
+
+def test_partial_reset_after_an_autoreset_leaves_the_other_envs_running():
+    """reset(options={"reset_mask": ...}) after envs were autoreset inside a step must not
+    restart the envs it leaves out (the done flags of past steps are not kept)."""
+    from tendon_gym.layout import S_STEP
+
+    venv = TendonArmVectorEnv(num_envs=2, max_episode_steps=3, task="step")
+    venv.reset(seed=0)
+    z = np.zeros((2, 2))
+    for _ in range(3):
+        _, _, _, trunc, _ = venv.step(z)
+    assert trunc.all()
+    venv.step(z)  # both start afresh (step 0)
+    venv.step(z)  # step 1
+    venv.reset(options={"reset_mask": np.array([True, False])})
+    venv.step(z)
+    assert venv.state[:, S_STEP].tolist() == [1.0, 2.0]
