@@ -92,18 +92,39 @@ class KernelBatch:
         self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
-        self.max_steps = math.inf
+        self._max_steps = math.inf
+        self._bind()
+
+    def _bind(self) -> None:
+        self._kernel_args = (self.lanes, self.rng, self.action, self.obs, self.aux,
+                             self._reset, self._seeds, self._max_steps, self.terminated,
+                             self.truncated)
 
     @property
     def max_steps(self) -> float:
         """Truncation after this many steps (the vector env's ``max_episode_steps``)."""
-        return self._kernel_args[7]
+        return self._max_steps
 
     @max_steps.setter
     def max_steps(self, value: float) -> None:
-        self._kernel_args = (self.lanes, self.rng, self.action, self.obs, self.aux,
-                             self._reset, self._seeds, float(value), self.terminated,
-                             self.truncated)
+        self._max_steps = float(value)
+        self._bind()
+
+    def new_outputs(self, keep: bool = False) -> None:
+        """Give the next step or reset new ``obs``, ``aux``, ``terminated`` and
+        ``truncated`` arrays (``keep``: holding the current values), so that arrays
+        already handed out are never written again and need no copy. The kernel writes
+        every entry of them in a step; a reset writes only the rows it resets."""
+        if keep:
+            self.obs, self.aux = self.obs.copy(), self.aux.copy()
+            self.terminated, self.truncated = self.terminated.copy(), self.truncated.copy()
+        else:
+            n = self.n
+            self.obs = np.empty((n, N_OBS), dtype=np.float32)
+            self.aux = np.empty((N_AUX, n), dtype=np.float64)
+            self.terminated = np.empty(n, dtype=bool)
+            self.truncated = np.empty(n, dtype=bool)
+        self._bind()
 
     @property
     def _blocks(self) -> np.ndarray:

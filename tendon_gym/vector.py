@@ -34,9 +34,6 @@ from tendon_gym.layout import (
 )
 from tendon_gym.params import EnvConfig
 
-#: the aux rows that hold the ``info`` arrays come first (see ``layout.AUX_NAMES``)
-INFO_ROWS = max(*INFO_COLUMNS.values(), SLACK_COLUMN) + 1
-
 
 class TendonArmVectorEnv(VectorEnv):
     """N TendonArm envs stepped together by one compiled kernel call.
@@ -89,7 +86,6 @@ class TendonArmVectorEnv(VectorEnv):
         n = self.num_envs
         self.variation = template.variation
         self._batch = KernelBatch(self.configs, self.horizon, self.variation)
-        self._obs, self._aux = self._batch.obs, self._batch.aux
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]
@@ -124,10 +120,11 @@ class TendonArmVectorEnv(VectorEnv):
                 self._np_randoms[i] = seeding.np_random(s)[0]
         mask = None if options is None else options.get("reset_mask")
         rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        self._batch.new_outputs(keep=True)  # the rows not reset keep their values
         self._reset_rows(rows)
         self._done[rows] = False
         self._n_done = int(np.count_nonzero(self._done))
-        return self._obs.copy(), self._info(terminated=np.zeros(n, dtype=bool))
+        return self._batch.obs.copy(), self._info(self._batch.aux.copy())
 
     def step(
         self, actions: Any
@@ -137,6 +134,7 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
+        batch.new_outputs()  # the arrays returned below are this step's own
         if self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False)
             prev = self._n_done
@@ -145,30 +143,30 @@ class TendonArmVectorEnv(VectorEnv):
             self._n_done = batch.step(rows, gens)
             if rows is not None:
                 self._record(rows, batch.reset_extras)
-            terminated, truncated = batch.terminated.copy(), batch.truncated.copy()
+            terminated, truncated = batch.terminated, batch.truncated
             if self._n_done:
                 self._done = terminated | truncated
             elif prev:
                 self._done[:] = False
-            return (self._obs.copy(), self._aux[A_REWARD].copy(), terminated, truncated,
-                    self._info(terminated))
+            return (batch.obs, batch.aux[A_REWARD], terminated, truncated,
+                    self._info(batch.aux))
         # SAME_STEP: reset done envs now, keep their final observation and info.
         self._n_done = batch.step()
         terminated, truncated = batch.terminated.copy(), batch.truncated.copy()
-        reward = self._aux[A_REWARD].copy()
-        info = self._info(terminated)
+        reward = batch.aux[A_REWARD].copy()
+        info = self._info(batch.aux.copy())
         if self._n_done:
             done = terminated | truncated
             rows = np.flatnonzero(done)
             info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
             info["final_info"] = {k: v.copy() for k, v in info.items() if k != "final_obs"}
             for r in rows:
-                info["final_obs"][r] = self._obs[r].copy()
+                info["final_obs"][r] = batch.obs[r].copy()
             info["_final_obs"] = done.copy()
             info["_final_info"] = done.copy()
             self._reset_rows(rows)
         self._n_done = 0
-        return self._obs.copy(), reward, terminated, truncated, info
+        return batch.obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
@@ -183,13 +181,14 @@ class TendonArmVectorEnv(VectorEnv):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v
 
-    def _info(self, terminated: np.ndarray) -> dict[str, Any]:
-        cols = self._aux[:INFO_ROWS].copy()  # one copy; each info array is a fresh row of it
+    def _info(self, aux: np.ndarray) -> dict[str, Any]:
+        """``info`` of a step from its aux block (whose rows it hands out, not copies)."""
+        cols = aux
         info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
         for k, c in INFO_COLUMNS.items():
             info[k] = cols[c]
         info["slack"] = cols[SLACK_COLUMN] > 0.5
-        info["termination_code"] = self._aux[A_TERM].astype(np.int8)
+        info["termination_code"] = aux[A_TERM].astype(np.int8)
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
         return info

@@ -104,3 +104,22 @@ def test_partial_reset_after_an_autoreset_leaves_the_other_envs_running():
     venv.reset(options={"reset_mask": np.array([True, False])})
     venv.step(z)
     assert venv.state[:, S_STEP].tolist() == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_returned_arrays_are_never_written_again(mode, rng):
+    """step() hands out the kernel's output arrays without copying them; later steps,
+    autoresets and resets must write new ones."""
+    venv = TendonArmVectorEnv(num_envs=3, max_episode_steps=4, autoreset_mode=mode)
+    obs0, info0 = venv.reset(seed=0)
+    out = venv.step(rng.uniform(-1, 1, (3, 2)))
+    saved = [np.copy(x) for x in out[:4]]
+    saved_info = {k: np.copy(v) for k, v in out[4].items() if k != "final_obs"}
+    for _ in range(6):  # through the truncation and the autoreset
+        venv.step(rng.uniform(-1, 1, (3, 2)))
+    venv.reset(options={"reset_mask": np.array([True, False, False])})
+    for x, y in zip(out[:4], saved, strict=True):
+        assert np.array_equal(x, y)
+    for k, v in saved_info.items():
+        assert np.array_equal(out[4][k], v), k
+    assert np.array_equal(obs0, venv.reset(seed=0)[0])
