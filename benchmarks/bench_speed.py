@@ -56,7 +56,8 @@ def single_env(n: int) -> list[tuple[str, float, float]]:
     return rows
 
 
-def vector_rate(env_id: str, num_envs: int, steps: int, continuous: bool) -> float:
+def vector_stepper(env_id: str, num_envs: int, continuous: bool):
+    """A warmed-up native vector env and a function ``run(steps)`` -> env-steps/s."""
     venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -66,25 +67,31 @@ def vector_rate(env_id: str, num_envs: int, steps: int, continuous: bool) -> flo
         acts = rng.integers(0, 2, (8, num_envs))
     for k in range(5):
         venv.step(acts[k % 8])
-    t0 = time.perf_counter()
-    for k in range(steps):
-        venv.step(acts[k % 8])
-    dt = time.perf_counter() - t0
-    venv.close()
-    return steps * num_envs / dt
+
+    def run(steps: int) -> float:
+        t0 = time.perf_counter()
+        for k in range(steps):
+            venv.step(acts[k % 8])
+        return steps * num_envs / (time.perf_counter() - t0)
+
+    return venv, run
 
 
-def vector_envs(counts: list[int], budget: int, rounds: int) -> list[tuple[int, float, float]]:
-    """Best env-steps/s of ours and of CartPole's vector env over ``rounds`` alternating
-    runs each (alternating, so a slow spell of a shared machine hits both)."""
+def vector_envs(counts: list[int], budget: int, blocks: int) -> list[tuple[int, float, float,
+                                                                          float]]:
+    """(n, ours, CartPole, ratio) per env count: medians over ``blocks`` pairs of
+    back-to-back blocks of steps (ours, then CartPole's vector env), so a slow spell of a
+    shared machine hits both sides of a pair; the ratio is the median of the pairs'."""
     rows = []
     for n in counts:
-        steps = min(max(budget // n, 20), 20_000)
-        ours = cart = 0.0
-        for _ in range(rounds):
-            ours = max(ours, vector_rate("TendonArm-v0", n, steps, True))
-            cart = max(cart, vector_rate("CartPole-v1", n, steps, False))
-        rows.append((n, ours, cart))
+        steps = min(max(budget // n // blocks, 10), 5_000)
+        ours_env, ours = vector_stepper("TendonArm-v0", n, True)
+        cart_env, cart = vector_stepper("CartPole-v1", n, False)
+        pairs = np.array([(ours(steps), cart(steps)) for _ in range(blocks)])
+        ours_env.close()
+        cart_env.close()
+        rows.append((n, float(np.median(pairs[:, 0])), float(np.median(pairs[:, 1])),
+                     float(np.median(pairs[:, 0] / pairs[:, 1]))))
     return rows
 
 
@@ -151,7 +158,7 @@ def main() -> int:
     args = p.parse_args()
     n_single = 2_000 if args.quick else 50_000
     counts = [1, 16, 256] if args.quick else [1, 16, 256, 1024, 8192]
-    budget = 20_000 if args.quick else 2_000_000
+    budget = 20_000 if args.quick else 4_000_000
     ppo_steps = 2_048 if args.quick else 20_480
 
     print(f"machine: {platform.processor() or platform.machine()}, "
@@ -162,9 +169,9 @@ def main() -> int:
     for label, ours, pend in single_env(n_single):
         print(f"| single env, {label} (steps/s) | {ours:,.0f} | Pendulum-v1 | {pend:,.0f} "
               f"| {ours / pend:.2f}x |")
-    for n, ours, cart in vector_envs(counts, budget, 2 if args.quick else 4):
+    for n, ours, cart, ratio in vector_envs(counts, budget, 4 if args.quick else 16):
         print(f"| vector env, {n} envs (env-steps/s) | {ours:,.0f} | CartPoleVectorEnv "
-              f"| {cart:,.0f} | {ours / cart:.2f}x |")
+              f"| {cart:,.0f} | {ratio:.2f}x |")
     if not args.no_ppo:
         ours = pend = 0.0
         for _ in range(1 if args.quick else 2):  # alternating, best of each
