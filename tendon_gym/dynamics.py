@@ -22,7 +22,7 @@ condition |T| ≤ K_fm, whatever h is, and it never chatters: a slipping motor's
 speed cannot change sign within a substep.
 
 Layout: the physics functions read parameters as ``w[P_* * L + e]``, lane ``e`` of a lane
-work array (:mod:`tendon_gym.layout`: rows of ``L = W_LANES`` envs), so that
+block (:mod:`tendon_gym.layout`: rows of ``L = W_LANES`` envs), so that
 :func:`advance_lanes` runs every env of a chunk through the same instructions (the
 compiler turns its loops over envs into SIMD code: branches are written as selects, tanh
 as plain arithmetic, and per-plant constants such as h, 1/J and e^{−h/τ} are derived once
@@ -94,7 +94,7 @@ from tendon_gym.layout import (
     W_WMF,
 )
 
-L = W_LANES  # row length of the lane work array: entry [row * L + e] is lane e's value
+L = W_LANES  # row length of a lane block: entry [row * L + e] is lane e's value
 
 
 # Taylor coefficients 1/k! of e^u, k = 13 … 1, for |u| ≤ 0.3125
@@ -244,7 +244,7 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
 
 @njit(**JIT)
 def advance_lanes(w: np.ndarray, m: int) -> None:
-    """Advance lanes (envs) 0 … m−1 of a lane work array by one control period.
+    """Advance lanes (envs) 0 … m−1 of a lane block by one control period.
 
     ``w`` (N_WORK · W_LANES,), see :mod:`tendon_gym.layout`: parameter rows, state rows,
     current commands ``W_CF, W_CE`` (A) and the tip-load torque ``W_LOAD`` (N·m). Updates
@@ -339,13 +339,13 @@ def store_lanes(w: np.ndarray, state: np.ndarray, lo: int, m: int) -> None:
 
 @njit(**JIT)
 def lane_array() -> np.ndarray:
-    """A zeroed lane work array (N_WORK · W_LANES,)."""
+    """A zeroed lane block (N_WORK · W_LANES,)."""
     return np.zeros(N_WORK * L)
 
 
 @njit(**JIT)
 def lane_params(p: np.ndarray) -> np.ndarray:
-    """A lane work array whose lane 0 holds the parameter row ``p`` (for scalar calls)."""
+    """A lane block whose lane 0 holds the parameter row ``p`` (for scalar calls)."""
     w = lane_array()
     for k in range(N_PARAMS):
         w[k * L] = p[k]

@@ -1,10 +1,12 @@
 """Index layout of the flat arrays the compiled kernels work on, and the packing of an
 :class:`~tendon_gym.params.EnvConfig` into a parameter row.
 
-The kernels see one float64 parameter row per environment (so every env of a batch can
-have its own plant), one float64 state row, one uint64 random-number state, and write
-one float32 observation row and one float64 ``aux`` column (true quantities for ``info``;
-the aux block is (N_AUX, n) so that each ``info`` array is one contiguous row).
+The kernels keep every env's parameters (so every env of a batch can have its own plant)
+and state in lane blocks of W_LANES envs (below), one uint64 random-number state per env,
+and write one float32 observation row and one float64 ``aux`` column per env (true
+quantities for ``info``; the aux block is (N_AUX, n) so that each ``info`` array is one
+contiguous row). ``pack_params`` gives the parameter row of a config, the ``S_*`` indices
+the columns of ``KernelBatch.state``.
 """
 
 from __future__ import annotations
@@ -164,7 +166,7 @@ W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
 W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
 W_ZIG = W_ROW["ZREJ"]
 N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e
-#: the parameter rows the physics reads (copied into the work array)
+#: the parameter rows the physics reads (``dynamics.load_lanes`` copies them)
 PHYSICS_PARAMS = np.array([
     P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "AT", "BM", "FM", "RA", "RJ", "DELTA0",
                    "KT", "BT", "KFS", "INV_VFS", "INV_JM", "INV_JJ", "VR", "KER", "BJ", "KJ")
