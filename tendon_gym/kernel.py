@@ -196,11 +196,14 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
 
 
 @njit(**JIT)
-def _step_chunk(w: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
-                aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: float,
-                terminated: np.ndarray, truncated: np.ndarray, lo: int, m: int) -> int:
-    """One control period for envs lo … lo+m−1, lanes 0 … m−1 of their block ``w``;
+def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
+                obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
+                max_steps: float, terminated: np.ndarray, truncated: np.ndarray) -> int:
+    """One control period for the envs of lane block ``c`` (see :func:`step_batch`);
     returns how many of them are done."""
+    w = lanes[c]
+    lo = c * L
+    m = min(L, obs.shape[0] - lo)
     # each env's draws in this order: disturbance, reference, sensor noise, dropouts
     disturbance_lanes(w, rng, lo, m)
     _commands(w, action, lo, m)
@@ -251,12 +254,10 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
     ``terminated`` / ``truncated`` (n,) bool receive the flags (truncated: ``max_steps``
     steps reached without terminating).
     """
-    n = obs.shape[0]
     done = 0
     for c in range(lanes.shape[0]):
-        lo = c * L
-        done += _step_chunk(lanes[c], rng, action, obs, aux, reset, seeds, max_steps,
-                            terminated, truncated, lo, min(L, n - lo))
+        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, seeds, max_steps,
+                            terminated, truncated)
     return done
 
 
@@ -266,12 +267,10 @@ def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
                         max_steps: float, terminated: np.ndarray, truncated: np.ndarray) -> int:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
-    n = obs.shape[0]
     done = 0
     for c in prange(lanes.shape[0]):
-        lo = c * L
-        done += _step_chunk(lanes[c], rng, action, obs, aux, reset, seeds, max_steps,
-                            terminated, truncated, lo, min(L, n - lo))
+        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, seeds, max_steps,
+                            terminated, truncated)
     return done
 
 
