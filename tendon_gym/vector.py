@@ -124,7 +124,7 @@ class TendonArmVectorEnv(VectorEnv):
         self._reset_rows(rows)
         self._done[rows] = False
         self._n_done = int(np.count_nonzero(self._done))
-        return self._batch.obs.copy(), self._info(self._batch.aux.copy())
+        return self._batch.obs, self._info(self._batch.aux)  # arrays of this reset's own
 
     def step(
         self, actions: Any
