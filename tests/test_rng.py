@@ -50,3 +50,31 @@ def test_seed_from_is_numpys_integers_draw():
         for _ in range(20_000):
             assert seed_from(a) == int(b.integers(0, 2**63 - 1, dtype=np.int64))
         assert a.random() == b.random()
+
+
+def test_lane_normals_are_the_scalar_normals():
+    """normal_lanes (SIMD fast path + one-by-one rejections) draws exactly the numbers
+    and leaves exactly the generator states that normal() gives env by env, lanes with a
+    zero scale drawing nothing."""
+    from tendon_gym.layout import N_WORK, W_LANES, W_NPOT, W_ZIG, P
+    from tendon_gym.rng import normal_lanes
+
+    m, lo, scale_row = 50, 7, P["POT_NOISE"]
+    w = np.zeros(N_WORK * W_LANES)
+    scales = np.linspace(0.5, 2.0, m)
+    scales[::9] = 0.0
+    w[scale_row * W_LANES:scale_row * W_LANES + m] = scales
+    rng_lanes = np.arange(lo + m, dtype=np.uint64) * np.uint64(7919) + np.uint64(3)
+    rng_scalar = rng_lanes.copy()
+    expect = np.empty(m)
+    for _ in range(3000):
+        normal_lanes(w, rng_lanes, lo, m, W_NPOT, scale_row, W_ZIG)
+        expect[:] = [s * _one(rng_scalar, lo + e) if s > 0 else 0.0
+                     for e, s in enumerate(scales)]
+        assert np.array_equal(w[W_NPOT * W_LANES:W_NPOT * W_LANES + m], expect)
+    assert np.array_equal(rng_lanes, rng_scalar)
+
+
+@njit(cache=False)
+def _one(rng: np.ndarray, b: int) -> float:
+    return normal(rng, b)
