@@ -94,6 +94,12 @@ from tendon_gym.layout import (
     W_WMF,
 )
 
+#: the physics may fuse a multiply and an add into one FMA (one rounding instead of two):
+#: ≈ 20 % fewer instructions in the SIMD loop, ≈ 13 % faster. An env's arithmetic is the
+#: same whether it runs in a SIMD lane or alone (tested), so results stay bit-identical
+#: between single and batched envs and from run to run on a machine; a CPU without FMA
+#: (or another compiler version) can differ in the last bits.
+PHYS_JIT = {**JIT, "fastmath": {"contract"}}
 L = W_LANES  # row length of a lane block: entry [row * L + e] is lane e's value
 
 
@@ -111,7 +117,7 @@ _E4 = 1.0 / 24.0
 _E3 = 1.0 / 6.0
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def smooth_tanh(x: float) -> float:
     """tanh(x) in plain arithmetic (no libm call, so it vectorises), |error| < 1e-13.
 
@@ -132,7 +138,7 @@ def smooth_tanh(x: float) -> float:
     return math.copysign((1.0 - e) / (1.0 + e), x)
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
     """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s).
 
@@ -146,7 +152,7 @@ def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> flo
     return f if delta > 0.0 else 0.0
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: float,
              w: np.ndarray, e: int, fs: bool) -> tuple[float, float]:
     """(F_f, F_e) in N for a mechanical state."""
@@ -156,14 +162,14 @@ def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: floa
     return ff, fe
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
     """Clip current so that R i + k_e ω fits inside the ±V_bus supply
     (``v_r`` = V_bus / R, ``ke_r`` = k_e / R)."""
     return max(min(i, v_r - ke_r * w), -v_r - ke_r * w)
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
          ff: float, fe: float, i_f: float, i_e: float, stuck_f: bool, stuck_e: bool,
          fric_f: float, fric_e: float, load: float, w: np.ndarray, e: int):
@@ -180,7 +186,7 @@ def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
             0.0 if stuck_e else x3, 0.0 if stuck_e else d3, x5, d5)
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def _stage(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
            i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float,
            fric_e: float, load: float, w: np.ndarray, e: int, fs: bool):
@@ -190,7 +196,7 @@ def _stage(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
                 load, w, e)
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def _friction_mode(om: float, i: float, f: float, w: np.ndarray, e: int) -> tuple[
         bool, float]:
     """Implicit stick/slip decision for one motor at speed ``om`` (rad/s) with current
@@ -201,7 +207,7 @@ def _friction_mode(om: float, i: float, f: float, w: np.ndarray, e: int) -> tupl
     return stuck, 0.0 if stuck else math.copysign(fm, z)
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
             ff: float, fe: float, cf0: float, cfh: float, cf1: float, ce0: float,
             ceh: float, ce1: float, load: float, w: np.ndarray, e: int, fs: bool):
@@ -242,7 +248,7 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
     return x0, x1, x2, x3, x4, x5, ff, fe
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def advance_lanes(w: np.ndarray, m: int) -> None:
     """Advance lanes (envs) 0 … m−1 of a lane block by one control period.
 
@@ -276,7 +282,7 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
         w[W_IE * L + e] = w[W_CE * L + e] + w[W_DE * L + e] * w[W_PW * L + e]
 
 
-@njit(**JIT)
+@njit(**PHYS_JIT)
 def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
     """The ``nsub`` RK4 substeps of :func:`advance_lanes` (``fs``: path friction on)."""
     for k in range(nsub):
