@@ -95,16 +95,30 @@ def vector_envs(counts: list[int], budget: int, blocks: int) -> list[tuple[int, 
     return rows
 
 
-def ppo_rate(env_id: str, timesteps: int) -> float:
+def ppo_learner(env_id: str):
+    """A warmed-up SB3 PPO on one env and a function ``run(timesteps)`` -> timesteps/s."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
     venv = make_vec_env(env_id, n_envs=1, seed=0)
     model = PPO("MlpPolicy", venv, n_steps=1024, batch_size=64, seed=0, device="cpu", verbose=0)
     model.learn(1024)  # warm-up
-    t0 = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - t0)
+
+    def run(timesteps: int) -> float:
+        t0 = time.perf_counter()
+        model.learn(timesteps, reset_num_timesteps=False)
+        return timesteps / (time.perf_counter() - t0)
+
+    return run
+
+
+def ppo_pair(timesteps: int, blocks: int) -> tuple[float, float, float]:
+    """(ours, Pendulum, ratio): medians over ``blocks`` pairs of back-to-back learning
+    blocks of ``timesteps`` each (whole PPO rollouts + updates), as for the vector envs."""
+    ours, pend = ppo_learner("TendonArm-v0"), ppo_learner("Pendulum-v1")
+    pairs = np.array([(ours(timesteps), pend(timesteps)) for _ in range(blocks)])
+    return (float(np.median(pairs[:, 0])), float(np.median(pairs[:, 1])),
+            float(np.median(pairs[:, 0] / pairs[:, 1])))
 
 
 def native_ppo_rate(timesteps: int, n_envs: int) -> float:
@@ -159,7 +173,7 @@ def main() -> int:
     n_single = 2_000 if args.quick else 50_000
     counts = [1, 16, 256] if args.quick else [1, 16, 256, 1024, 8192]
     budget = 20_000 if args.quick else 4_000_000
-    ppo_steps = 2_048 if args.quick else 20_480
+    ppo_steps = 1_024 if args.quick else 4_096  # per block
 
     print(f"machine: {platform.processor() or platform.machine()}, "
           f"{platform.python_implementation()} {platform.python_version()}, "
@@ -173,13 +187,10 @@ def main() -> int:
         print(f"| vector env, {n} envs (env-steps/s) | {ours:,.0f} | CartPoleVectorEnv "
               f"| {cart:,.0f} | {ratio:.2f}x |")
     if not args.no_ppo:
-        ours = pend = 0.0
-        for _ in range(1 if args.quick else 2):  # alternating, best of each
-            ours = max(ours, ppo_rate("TendonArm-v0", ppo_steps))
-            pend = max(pend, ppo_rate("Pendulum-v1", ppo_steps))
+        ours, pend, ratio = ppo_pair(ppo_steps, 2 if args.quick else 8)
         print(f"| SB3 PPO, 1 env DummyVecEnv (timesteps/s) | {ours:,.0f} | Pendulum-v1 "
-              f"| {pend:,.0f} | {ours / pend:.2f}x |")
-        nat = native_ppo_rate(ppo_steps, 16)
+              f"| {pend:,.0f} | {ratio:.2f}x |")
+        nat = native_ppo_rate(4 * ppo_steps, 16)
         print(f"| SB3 PPO, 16 native envs (timesteps/s) | {nat:,.0f} | Pendulum-v1 1 env "
               f"| {pend:,.0f} | {nat / pend:.2f}x |")
     print(f"| state bytes per env (batched: parameters, state, scratch) | "
