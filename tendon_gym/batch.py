@@ -65,7 +65,7 @@ class KernelBatch:
     """
 
     def __init__(self, configs: list[EnvConfig], horizon: int,
-                 variation: EpisodeVariation) -> None:
+                 variation: EpisodeVariation, aux_rows: int = N_AUX) -> None:
         n = len(configs)
         self.n = n
         self.configs = list(configs)
@@ -82,7 +82,8 @@ class KernelBatch:
         self._blocks[:, :N_PARAMS, :] = rows.reshape(-1, W_LANES, N_PARAMS).transpose(0, 2, 1)
         self.rng = np.zeros(n, dtype=np.uint64)
         self.obs = np.zeros((n, N_OBS), dtype=np.float32)
-        self.aux = np.zeros((N_AUX, n), dtype=np.float64)  # a row per quantity
+        # a row per quantity, the first ``aux_rows`` of layout.AUX_NAMES
+        self.aux = np.zeros((aux_rows, n), dtype=np.float64)
         self.action = np.zeros((n, 2), dtype=np.float64)
         self.terminated = np.zeros(n, dtype=bool)  # flags of the last step
         self.truncated = np.zeros(n, dtype=bool)
@@ -121,7 +122,7 @@ class KernelBatch:
         else:
             n = self.n
             self.obs = np.empty((n, N_OBS), dtype=np.float32)
-            self.aux = np.empty((N_AUX, n), dtype=np.float64)
+            self.aux = np.empty((self.aux.shape[0], n), dtype=np.float64)
             self.terminated = np.empty(n, dtype=bool)
             self.truncated = np.empty(n, dtype=bool)
         self._bind()

@@ -185,8 +185,9 @@ def _finish_lanes(w: np.ndarray, m: int) -> None:
 
 @njit(**JIT)
 def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) -> None:
-    """Staged observation and aux values of lanes 0 … m−1 → rows lo … lo+m−1."""
-    for k in range(N_AUX):
+    """Staged observation and aux values of lanes 0 … m−1 → rows lo … lo+m−1 (the first
+    ``aux.shape[0]`` aux rows: a caller may take fewer than N_AUX)."""
+    for k in range(aux.shape[0]):
         r = (W_AUX + k) * L
         aux[k, lo:lo + m] = w[r:r + m]
     o = obs[lo:lo + m]
@@ -248,9 +249,10 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
 
     ``lanes`` from :func:`lane_blocks`; ``rng`` (n,) uint64; ``action`` (n, 2) finite
     normalised voltages (see :func:`finite_actions`), clipped to [-1, 1]; ``obs``
-    (n, N_OBS) float32; ``aux`` (N_AUX, n) float64, a row per quantity: true values,
-    reward terms, reward and termination code. Envs with ``reset[i]`` (bool) start a new
-    episode instead, seeded with ``seeds[i]`` (uint64; the next-step autoreset).
+    (n, N_OBS) float32; ``aux`` (≤ N_AUX, n) float64, a row per quantity
+    (``layout.A_*``): true values, reward and termination code, reward terms. Envs with
+    ``reset[i]`` (bool) start a new episode instead, seeded with ``seeds[i]`` (uint64; the
+    next-step autoreset).
     ``terminated`` / ``truncated`` (n,) bool receive the flags (truncated: ``max_steps``
     steps reached without terminating).
     """
@@ -316,5 +318,5 @@ def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.n
         _reset_lane(w, e, rng, b, seeds[j])
         for k in range(N_OBS):
             obs[b, k] = w[(W_OBS + k) * L + e]
-        for k in range(N_AUX):
+        for k in range(aux.shape[0]):
             aux[k, b] = w[(W_AUX + k) * L + e]

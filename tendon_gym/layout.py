@@ -123,15 +123,16 @@ O_POT, O_POT_RATE, O_ENCF, O_ENCE, O_ENCF_RATE, O_ENCE_RATE = range(6)
 O_FF, O_FE, O_REF, O_REF_RATE, O_AF, O_AE = range(6, 12)
 
 # ---------------------------------------------------------------- aux row (true values)
-AUX_NAMES = (  # the rows the vector env's ``info`` copies come first
+AUX_NAMES = (  # the rows every step hands out (the vector env's) come first
     "joint_angle", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
-    "voltage_extensor", "slack",
-    "track", "fluct", "slack_term", "effort", "reward", "termination", "step",
+    "voltage_extensor", "slack", "reward", "termination",
+    "track", "fluct", "slack_term", "effort", "step",
 )
 A = {name: i for i, name in enumerate(AUX_NAMES)}
 N_AUX = len(AUX_NAMES)
-(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_SLACK, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT,
- A_REWARD, A_TERM, A_STEP) = range(N_AUX)
+N_AUX_STEP = A["termination"] + 1  # info, reward and termination rows (the vector env's)
+(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_SLACK, A_REWARD, A_TERM, A_TRACK, A_FLUCT,
+ A_SLACKTERM, A_EFFORT, A_STEP) = range(N_AUX)
 
 # ---------------------------------------------------------------- lane blocks
 # The kernels keep a batch in chunks of W_LANES envs, each chunk one flat float64 block of

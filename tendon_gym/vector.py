@@ -28,10 +28,7 @@ from gymnasium.vector.utils import batch_space
 
 from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
-from tendon_gym.layout import (
-    A_REWARD,
-    A_TERM,
-)
+from tendon_gym.layout import A_REWARD, A_TERM, N_AUX_STEP
 from tendon_gym.params import EnvConfig
 
 
@@ -85,7 +82,8 @@ class TendonArmVectorEnv(VectorEnv):
 
         n = self.num_envs
         self.variation = template.variation
-        self._batch = KernelBatch(self.configs, self.horizon, self.variation)
+        # only the aux rows of info, reward and termination (not the reward terms)
+        self._batch = KernelBatch(self.configs, self.horizon, self.variation, N_AUX_STEP)
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]
