@@ -157,11 +157,11 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
 
 
 def state_bytes_per_env() -> int:
-    from tendon_gym.layout import N_AUX, N_OBS, N_WORK
+    from tendon_gym.layout import N_AUX_STEP, N_OBS, N_WORK
 
     # the lane block rows (parameters, state, per-step scratch; float64), obs (float32),
-    # aux (float64), rng (uint64), action (2 float64)
-    return 8 * N_WORK + 4 * N_OBS + 8 * N_AUX + 8 + 16
+    # the vector env's aux rows (float64), rng (uint64), action (2 float64)
+    return 8 * N_WORK + 4 * N_OBS + 8 * N_AUX_STEP + 8 + 16
 
 
 def main() -> int:
