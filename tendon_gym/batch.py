@@ -32,6 +32,8 @@ from tendon_gym.layout import (
     N_PARAMS,
     N_STATE,
     N_WORK,
+    S_AE,
+    S_AF,
     W_LANES,
     W_STATE,
     pack_params,
@@ -163,7 +165,7 @@ class KernelBatch:
         episode variation (plant, delays), then the kernel seed. Returns each row's extra
         reset info (drawn values and delays)."""
         rows = np.asarray(rows, dtype=np.int64)
-        if not self.variation.active:  # the common case: only the kernel seeds
+        if not self._varied:  # the common case: only the kernel seeds
             seeds = np.array([seed_from(g) for g in generators], dtype=np.uint64)
             reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux)
             return [{} for _ in range(len(rows))]
@@ -178,7 +180,9 @@ class KernelBatch:
             delays.append((da, do))
             seeds[j] = seed_from(gen)
         reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux)
-        self.delays.reset(rows, self.obs, self.state, delays)
+        c, e = np.divmod(rows, W_LANES)  # the actions the plants were reset with
+        held = self._blocks[c, W_STATE + S_AF:W_STATE + S_AE + 1, e]
+        self.delays.reset(rows, self.obs, held, delays)
         return extras
 
     def step(self, rows: np.ndarray | None = None,

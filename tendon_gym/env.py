@@ -44,11 +44,9 @@ def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
     return -high, high
 
 
-def build_info(aux: np.ndarray | list[float]) -> dict[str, Any]:
-    """The ``info`` dict of one env from its aux values (column of the aux block; a list
-    of Python floats is fastest)."""
-    if isinstance(aux, np.ndarray):
-        aux = aux.tolist()
+def build_info(aux: list[float]) -> dict[str, Any]:
+    """The ``info`` dict of one env from its aux values (a column of the aux block, as
+    Python floats)."""
     info: dict[str, Any] = {k: aux[c] for k, c in INFO_COLUMNS.items()}
     info["slack"] = aux[SLACK_COLUMN] > 0.5
     info["reward_terms"] = {"track": aux[A_TRACK], "fluct": aux[A_FLUCT],
@@ -175,7 +173,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         (extra,) = self._batch.reset_rows(self._rows, [self.np_random])
         if self.render_mode == "human":
             self.render()
-        info = build_info(self._aux[:, 0])
+        info = build_info(self._aux[:, 0].tolist())
         info.update(extra)
         return self._obs[0].copy(), info
 

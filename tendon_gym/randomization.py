@@ -202,17 +202,16 @@ class Delays:
         self.actions = DelayLine(n, 2, amax, np.float64) if amax > 0 else None
         self.obs = DelayLine(n, N_SENSOR_OBS, omax, np.float32) if omax > 0 else None
 
-    def reset(self, rows: np.ndarray, obs: np.ndarray, state: np.ndarray,
+    def reset(self, rows: np.ndarray, obs: np.ndarray, actions: np.ndarray,
               delays: list[tuple[int, int]]) -> None:
-        """Fill the histories of ``rows``: actions with the holding command the plant was
-        reset with, observations with the reset observation."""
+        """Fill the histories of ``rows``: actions with ``actions`` (len(rows), 2), the
+        holding command the plant was reset with, observations with the reset
+        observation."""
         if not self.active:
             return
-        from tendon_gym.layout import S_AE, S_AF
-
         d = np.asarray(delays, dtype=np.int64).reshape(len(rows), 2)
         if self.actions is not None:
-            self.actions.reset(rows, state[rows][:, [S_AF, S_AE]], d[:, 0])
+            self.actions.reset(rows, actions, d[:, 0])
         if self.obs is not None:
             self.obs.reset(rows, obs[rows, :N_SENSOR_OBS], d[:, 1])
 

@@ -149,22 +149,22 @@ class TendonArmVectorEnv(VectorEnv):
             return (batch.obs, batch.aux[A_REWARD], terminated, truncated,
                     self._info(batch.aux))
         # SAME_STEP: reset done envs now, keep their final observation and info.
-        self._n_done = batch.step()
-        terminated, truncated = batch.terminated.copy(), batch.truncated.copy()
-        reward = batch.aux[A_REWARD].copy()
-        info = self._info(batch.aux.copy())
-        if self._n_done:
-            done = terminated | truncated
-            rows = np.flatnonzero(done)
-            info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
-            info["final_info"] = {k: v.copy() for k, v in info.items() if k != "final_obs"}
-            for r in rows:
-                info["final_obs"][r] = batch.obs[r].copy()
-            info["_final_obs"] = done.copy()
-            info["_final_info"] = done.copy()
-            self._reset_rows(rows)
-        self._n_done = 0
-        return batch.obs, reward, terminated, truncated, info
+        n_done = batch.step()
+        terminated, truncated = batch.terminated, batch.truncated  # a reset leaves them
+        if not n_done:
+            return batch.obs, batch.aux[A_REWARD], terminated, truncated, self._info(batch.aux)
+        aux = batch.aux.copy()  # the resets below overwrite the done envs' aux values
+        info = self._info(aux)
+        done = terminated | truncated
+        rows = np.flatnonzero(done)
+        info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
+        info["final_info"] = {k: v.copy() for k, v in info.items() if k != "final_obs"}
+        for r in rows:
+            info["final_obs"][r] = batch.obs[r].copy()
+        info["_final_obs"] = done.copy()
+        info["_final_info"] = done.copy()
+        self._reset_rows(rows)
+        return batch.obs, aux[A_REWARD], terminated, truncated, info
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
@@ -181,11 +181,10 @@ class TendonArmVectorEnv(VectorEnv):
 
     def _info(self, aux: np.ndarray) -> dict[str, Any]:
         """``info`` of a step from its aux block (whose rows it hands out, not copies)."""
-        cols = aux
         info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
         for k, c in INFO_COLUMNS.items():
-            info[k] = cols[c]
-        info["slack"] = cols[SLACK_COLUMN] > 0.5
+            info[k] = aux[c]
+        info["slack"] = aux[SLACK_COLUMN] > 0.5
         info["termination_code"] = aux[A_TERM].astype(np.int8)
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
