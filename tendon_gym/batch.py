@@ -40,7 +40,7 @@ from tendon_gym.layout import (
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import Delays, EpisodeVariation
-from tendon_gym.rng import seed_from
+from tendon_gym.rng import bitgen_addresses, seed_from
 
 #: From this many envs on (two chunks of W_LANES), the kernel spreads its chunks over all
 #: cores (numba prange); a single chunk cannot be split.
@@ -89,45 +89,51 @@ class KernelBatch:
         self.action = np.zeros((n, 2), dtype=np.float64)
         self.terminated = np.zeros(n, dtype=bool)  # flags of the last step
         self.truncated = np.zeros(n, dtype=bool)
-        self._reset = np.zeros(n, dtype=bool)  # envs the next kernel call starts afresh
-        self._seeds = np.zeros(n, dtype=np.uint64)
+        # next-step autoreset in the kernel (see enable_autoreset): the envs its next call
+        # restarts, and their generators' addresses
+        self.pending = np.zeros(n, dtype=bool)
+        self._gens = np.zeros((n, 2), dtype=np.uint64)
+        self._gen_refs: list[np.random.Generator | None] = [None] * n
+        self._autoreset = False
         self.delays = Delays(n, variation)
         self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
-        self._max_steps = math.inf
-        self._bind()
+        self.max_steps = math.inf  # truncation after this many steps (vector env's limit)
 
-    def _bind(self) -> None:
-        self._kernel_args = (self.lanes, self.rng, self.action, self.obs, self.aux,
-                             self._reset, self._seeds, self._max_steps, self.terminated,
-                             self.truncated)
+    def enable_autoreset(self, generators: list[np.random.Generator]) -> None:
+        """Let the kernel restart each env in the step after it finished (Gymnasium's
+        next-step autoreset), seeding it from ``generators[i]`` (PCG64; the same draw as
+        :meth:`reset_rows`). Only without episode variation (which draws in Python)."""
+        if self._varied:
+            raise ValueError("in-kernel autoreset needs a batch without episode variation")
+        self.set_generators(np.arange(self.n), generators)
+        self._autoreset = True
 
-    @property
-    def max_steps(self) -> float:
-        """Truncation after this many steps (the vector env's ``max_episode_steps``)."""
-        return self._max_steps
+    def set_generators(self, rows: np.ndarray, generators: list[np.random.Generator]) -> None:
+        """The generators the kernel's autoreset draws from for ``rows`` (kept alive here)."""
+        for r, g in zip(rows, generators, strict=True):
+            self._gen_refs[r] = g
+            self._gens[r] = bitgen_addresses(g)
 
-    @max_steps.setter
-    def max_steps(self, value: float) -> None:
-        self._max_steps = float(value)
-        self._bind()
+    def __getstate__(self) -> dict[str, Any]:
+        d = self.__dict__.copy()
+        d["_gens"] = None  # addresses of this process's generators
+        return d
 
-    def new_outputs(self, keep: bool = False) -> None:
-        """Give the next step or reset new ``obs``, ``aux``, ``terminated`` and
-        ``truncated`` arrays (``keep``: holding the current values), so that arrays
-        already handed out are never written again and need no copy. The kernel writes
-        every entry of them in a step; a reset writes only the rows it resets."""
-        if keep:
-            self.obs, self.aux = self.obs.copy(), self.aux.copy()
-            self.terminated, self.truncated = self.terminated.copy(), self.truncated.copy()
-        else:
-            n = self.n
-            self.obs = np.empty((n, N_OBS), dtype=np.float32)
-            self.aux = np.empty((self.aux.shape[0], n), dtype=np.float64)
-            self.terminated = np.empty(n, dtype=bool)
-            self.truncated = np.empty(n, dtype=bool)
-        self._bind()
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        self.__dict__.update(d)
+        self._gens = np.zeros((self.n, 2), dtype=np.uint64)
+        for r, g in enumerate(self._gen_refs):
+            if g is not None:
+                self._gens[r] = bitgen_addresses(g)
+
+    def copy_outputs(self) -> None:
+        """Give ``obs``, ``aux``, ``terminated`` and ``truncated`` new arrays holding the
+        current values, so that arrays already handed out are never written again (a
+        reset writes only the rows it resets; a step gets new arrays of its own)."""
+        self.obs, self.aux = self.obs.copy(), self.aux.copy()
+        self.terminated, self.truncated = self.terminated.copy(), self.truncated.copy()
 
     @property
     def _blocks(self) -> np.ndarray:
@@ -186,33 +192,41 @@ class KernelBatch:
         return extras
 
     def step(self, rows: np.ndarray | None = None,
-             generators: list[np.random.Generator] | None = None, check: bool = True) -> int:
+             generators: list[np.random.Generator] | None = None,
+             fresh: bool = False) -> int:
         """One control period of every env for the actions the caller wrote into
         ``self.action`` (n, 2); returns how many envs are done (flags in ``terminated``,
-        ``truncated``). ``check`` raises ``ValueError`` for a non-finite action first.
+        ``truncated``). Raises ``ValueError`` for a non-finite action, changing nothing.
 
-        Envs ``rows`` start a new episode instead (the next-step autoreset), drawing their
-        kernel seeds from ``generators``: inside the kernel call when the episode variation
-        is off, else by :meth:`reset_rows` after it (its extras in ``reset_extras``).
+        ``fresh``: write the step's outputs into new arrays (the vector env hands them
+        out). Envs ``rows`` start a new episode after the step (the next-step autoreset
+        done in Python, for episode variation), drawing from ``generators``; their extra
+        reset info goes to ``reset_extras``. With :meth:`enable_autoreset` the kernel
+        restarts the envs in ``pending`` itself.
         """
-        if check and not finite_actions(self.action):
-            raise ValueError("actions must be finite (got NaN or inf)")
         self.reset_extras = _NO_EXTRAS
-        fused = rows is not None and len(rows) > 0 and not self._varied
-        if fused:
-            self._reset[rows] = True
-            self._seeds[rows] = [seed_from(g) for g in generators]
         delays = self.delays.active
         if delays:
+            if not finite_actions(self.action):  # checked before the delay line moves
+                raise ValueError("actions must be finite (got NaN or inf)")
             self.delays.delay_actions(self.action)
-        done = self._kernel(*self._kernel_args)
+        n = self.n
+        if fresh:
+            obs = np.empty((n, N_OBS), dtype=np.float32)
+            aux = np.empty((self.aux.shape[0], n), dtype=np.float64)
+            term, trunc = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        else:
+            obs, aux, term, trunc = self.obs, self.aux, self.terminated, self.truncated
+        done = self._kernel(self.lanes, self.rng, self.action, obs, aux, self.pending,
+                            self._gens, self.max_steps, self._autoreset, term, trunc)
+        if done < 0:
+            raise ValueError("actions must be finite (got NaN or inf)")
+        self.obs, self.aux, self.terminated, self.truncated = obs, aux, term, trunc
         if delays:
-            self.delays.delay_obs(self.obs)
-        if fused:
-            self._reset[rows] = False
-        elif rows is not None and len(rows) > 0:
+            self.delays.delay_obs(obs)
+        if rows is not None and len(rows) > 0:
             self.reset_extras = self.reset_rows(rows, generators)
-            self.terminated[rows] = False
-            self.truncated[rows] = False
-            done = int(np.count_nonzero(self.terminated) + np.count_nonzero(self.truncated))
+            term[rows] = False
+            trunc[rows] = False
+            done = int(np.count_nonzero(term) + np.count_nonzero(trunc))
         return done

@@ -186,7 +186,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must be finite, got {action!r}")
         self._action[0, 0] = a0
         self._action[0, 1] = a1
-        self._batch.step(check=False)
+        self._batch.step()
         aux = self._aux[:, 0].tolist()
         info = build_info(aux)
         terminated = "termination_reason" in info

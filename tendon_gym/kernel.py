@@ -94,6 +94,7 @@ from tendon_gym.layout import (
     W_STATE,
 )
 from tendon_gym.reward import reward_terms
+from tendon_gym.rng import seed_from_bitgen
 from tendon_gym.sensors import dropouts_lanes, sense, sensor_noise_lanes
 from tendon_gym.tasks import reference_lanes
 
@@ -198,8 +199,9 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
 
 @njit(**JIT)
 def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
-                obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
-                max_steps: float, terminated: np.ndarray, truncated: np.ndarray) -> int:
+                obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, gens: np.ndarray,
+                max_steps: float, autoreset: bool, terminated: np.ndarray,
+                truncated: np.ndarray) -> int:
     """One control period for the envs of lane block ``c`` (see :func:`step_batch`);
     returns how many of them are done."""
     w = lanes[c]
@@ -215,13 +217,14 @@ def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
     _finish_lanes(w, m)
     for e in range(m):
         if reset[lo + e]:  # stepped for nothing (SIMD), now started afresh
-            _reset_lane(w, e, rng, lo + e, seeds[lo + e])
+            _reset_lane(w, e, rng, lo + e, seed_from_bitgen(gens[lo + e, 0], gens[lo + e, 1]))
     _copy_out(w, lo, m, obs, aux)
     done = 0
     for e in range(m):
         term = w[(W_AUX + A_TERM) * L + e] != 0.0
         trunc = (w[(W_AUX + A_STEP) * L + e] >= max_steps) & ~term
         terminated[lo + e], truncated[lo + e] = term, trunc
+        reset[lo + e] = autoreset & (term | trunc)
         done += term | trunc
     return done
 
@@ -242,37 +245,44 @@ def finite_actions(action: np.ndarray) -> bool:
 
 @njit(**JIT)
 def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
-               aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: float,
-               terminated: np.ndarray, truncated: np.ndarray) -> int:
+               aux: np.ndarray, reset: np.ndarray, gens: np.ndarray, max_steps: float,
+               autoreset: bool, terminated: np.ndarray, truncated: np.ndarray) -> int:
     """One control period for every env of the batch (all arrays updated in place);
-    returns the number of envs done.
+    returns the number of envs done, or −1 (and changes nothing) if an action is not
+    finite.
 
-    ``lanes`` from :func:`lane_blocks`; ``rng`` (n,) uint64; ``action`` (n, 2) finite
-    normalised voltages (see :func:`finite_actions`), clipped to [-1, 1]; ``obs``
-    (n, N_OBS) float32; ``aux`` (≤ N_AUX, n) float64, a row per quantity
-    (``layout.A_*``): true values, reward and termination code, reward terms. Envs with
-    ``reset[i]`` (bool) start a new episode instead, seeded with ``seeds[i]`` (uint64; the
-    next-step autoreset).
-    ``terminated`` / ``truncated`` (n,) bool receive the flags (truncated: ``max_steps``
-    steps reached without terminating).
+    ``lanes`` from :func:`lane_blocks`; ``rng`` (n,) uint64; ``action`` (n, 2) normalised
+    voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32; ``aux`` (≤ N_AUX, n) float64,
+    a row per quantity (``layout.A_*``): true values, reward and termination code, reward
+    terms. ``terminated`` / ``truncated`` (n,) bool receive the flags (truncated:
+    ``max_steps`` steps reached without terminating).
+    Next-step autoreset: envs with ``reset[i]`` (bool) start a new episode instead, seeded
+    from the PCG64 generator at ``gens[i]`` (addresses from
+    :func:`tendon_gym.rng.bitgen_addresses`); with ``autoreset`` the step marks the envs
+    it finds done in ``reset`` (else it clears ``reset``).
     """
+    if not finite_actions(action):
+        return -1
     done = 0
     for c in range(lanes.shape[0]):
-        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, seeds, max_steps,
-                            terminated, truncated)
+        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, gens, max_steps,
+                            autoreset, terminated, truncated)
     return done
 
 
 @njit(**JIT, parallel=True)
 def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                        obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
-                        max_steps: float, terminated: np.ndarray, truncated: np.ndarray) -> int:
+                        obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, gens: np.ndarray,
+                        max_steps: float, autoreset: bool, terminated: np.ndarray,
+                        truncated: np.ndarray) -> int:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
+    if not finite_actions(action):
+        return -1
     done = 0
     for c in prange(lanes.shape[0]):
-        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, seeds, max_steps,
-                            terminated, truncated)
+        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, gens, max_steps,
+                            autoreset, terminated, truncated)
     return done
 
 

@@ -89,9 +89,13 @@ class TendonArmVectorEnv(VectorEnv):
         ]
         self.episode_values: dict[str, np.ndarray] = {
             r.key: np.full(n, np.nan) for r in self.variation.ranges}
-        self._done = np.zeros(n, dtype=bool)  # done at the last step (next-step autoreset)
-        self._n_done = 0
         self._batch.max_steps = float(self.max_episode_steps)
+        # next-step autoreset inside the kernel unless episode variation draws in Python
+        self._fused = self._next_step and not self.variation.active
+        if self._fused:
+            self._batch.enable_autoreset(self._np_randoms)
+        self._done = np.zeros(n, dtype=bool)  # done at the last step (Python autoreset)
+        self._n_done = 0
         self._all = np.arange(n, dtype=np.int64)
         self._mask = np.ones(n, dtype=bool)
         keys = [*INFO_COLUMNS, "slack", "termination_code"] + (
@@ -113,13 +117,16 @@ class TendonArmVectorEnv(VectorEnv):
                 raise ValueError(f"seed list must have {n} entries, got {len(seeds)}")
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
-        for i, s in enumerate(seeds):
-            if s is not None:
-                self._np_randoms[i] = seeding.np_random(s)[0]
+        reseeded = [i for i, s in enumerate(seeds) if s is not None]
+        for i in reseeded:
+            self._np_randoms[i] = seeding.np_random(seeds[i])[0]
+        if self._fused and reseeded:
+            self._batch.set_generators(reseeded, [self._np_randoms[i] for i in reseeded])
         mask = None if options is None else options.get("reset_mask")
         rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
-        self._batch.new_outputs(keep=True)  # the rows not reset keep their values
+        self._batch.copy_outputs()  # the rows not reset keep their values
         self._reset_rows(rows)
+        self._batch.pending[rows] = False
         self._done[rows] = False
         self._n_done = int(np.count_nonzero(self._done))
         return self._batch.obs, self._info(self._batch.aux)  # arrays of this reset's own
@@ -132,13 +139,18 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
-        batch.new_outputs()  # the arrays returned below are this step's own
+        # the arrays returned are this step's own (fresh=True)
+        if self._fused:  # the kernel restarts the envs done at the last step
+            batch.step(fresh=True)
+            aux = batch.aux
+            return batch.obs, aux[A_REWARD], batch.terminated, batch.truncated, self._info(aux)
         if self._next_step:
-            # envs done at the last step start afresh in this one (reward 0, flags False)
+            # envs done at the last step start afresh in this one (reward 0, flags False),
+            # reset after the kernel call: their episode variation draws in Python
             prev = self._n_done
             rows = self._done.nonzero()[0] if prev else None
             gens = None if rows is None else [self._np_randoms[r] for r in rows]
-            self._n_done = batch.step(rows, gens)
+            self._n_done = batch.step(rows, gens, fresh=True)
             if rows is not None:
                 self._record(rows, batch.reset_extras)
             terminated, truncated = batch.terminated, batch.truncated
@@ -149,7 +161,7 @@ class TendonArmVectorEnv(VectorEnv):
             return (batch.obs, batch.aux[A_REWARD], terminated, truncated,
                     self._info(batch.aux))
         # SAME_STEP: reset done envs now, keep their final observation and info.
-        n_done = batch.step()
+        n_done = batch.step(fresh=True)
         terminated, truncated = batch.terminated, batch.truncated  # a reset leaves them
         if not n_done:
             return batch.obs, batch.aux[A_REWARD], terminated, truncated, self._info(batch.aux)

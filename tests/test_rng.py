@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from numba import njit
 from scipy import stats
 
@@ -50,6 +51,26 @@ def test_seed_from_is_numpys_integers_draw():
         for _ in range(20_000):
             assert seed_from(a) == int(b.integers(0, 2**63 - 1, dtype=np.int64))
         assert a.random() == b.random()
+
+
+def test_compiled_seed_draw_is_seed_from():
+    """The kernel's autoreset seed (PCG64 drawn through its C function, Lemire in 64-bit
+    pieces) equals seed_from: the same values and generator state; the product's pieces
+    are exact, rejection cases (low half < 2) included."""
+    from tendon_gym.rng import bitgen_addresses, seed_from, seed_from_bitgen, span_product
+
+    for raw in (0, 1, 2, 3, 2**62, 2**63 - 1, 2**63, 2**63 + 1, 2**64 - 1, 0x9E3779B97F4A7C15):
+        p = raw * (2**63 - 1)
+        assert tuple(int(v) for v in span_product(np.uint64(raw))) == (p >> 64, p % 2**64)
+    assert int(span_product(np.uint64(2**63 - 1))[1]) < 2  # a value Lemire rejects
+    for s in (0, 7):
+        a, b = np.random.default_rng(s), np.random.default_rng(s)
+        fn, state = (np.uint64(v) for v in bitgen_addresses(b))
+        for _ in range(5_000):
+            assert seed_from(a) == int(seed_from_bitgen(fn, state))
+        assert a.bit_generator.state == b.bit_generator.state
+    with pytest.raises(TypeError, match="PCG64"):
+        bitgen_addresses(np.random.Generator(np.random.MT19937(0)))
 
 
 def test_lane_normals_are_the_scalar_normals():

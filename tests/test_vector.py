@@ -57,6 +57,45 @@ def test_bad_actions_raise():
         venv.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
 
 
+def test_non_finite_action_changes_nothing(rng):
+    """A NaN action raises before the kernel touches any env: the state, the arrays
+    already returned and the next step are as if the bad call never happened."""
+    a, b = TendonArmVectorEnv(num_envs=3), TendonArmVectorEnv(num_envs=3)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    act = rng.uniform(-1, 1, (2, 3, 2))
+    obs_a = a.step(act[0])[0]
+    b.step(act[0])
+    before = obs_a.copy()
+    bad = act[1].copy()
+    bad[2, 1] = np.inf
+    with pytest.raises(ValueError, match="finite"):
+        a.step(bad)
+    assert np.array_equal(obs_a, before) and np.array_equal(a.state, b.state)
+    assert np.array_equal(a.step(act[1])[0], b.step(act[1])[0])
+
+
+def test_a_deep_copy_draws_from_its_own_generators(rng):
+    """The kernel's autoreset draws seeds through the addresses of each env's generator;
+    a copied vector env must use its own copies (not the original's) and so run the same
+    episodes as the original, which must not be disturbed by it."""
+    import copy
+
+    a = TendonArmVectorEnv(num_envs=2, max_episode_steps=5)
+    ref = TendonArmVectorEnv(num_envs=2, max_episode_steps=5)
+    a.reset(seed=9)
+    ref.reset(seed=9)
+    acts = rng.uniform(-1, 1, (23, 2, 2))
+    for x in acts[:3]:
+        a.step(x)
+        ref.step(x)
+    b = copy.deepcopy(a)
+    for x in acts[3:]:  # four autoresets, each drawing a seed
+        ob = b.step(x)[0]
+        oa = a.step(x)[0]
+        assert np.array_equal(oa, ob) and np.array_equal(oa, ref.step(x)[0])
+
+
 def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     """70 envs: one full SIMD chunk of 64 plus a remainder, run by the parallel kernel,
     with per-env substeps (2/4/8), path friction on some and a disturbance on others;
