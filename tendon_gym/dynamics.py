@@ -44,35 +44,44 @@ from tendon_gym.layout import (
     N_MECH,
     N_PARAMS,
     N_WORK,
-    P_AT,
-    P_BJ,
-    P_BM,
+    P_AJ,
+    P_AKE,
+    P_AVR,
+    P_BJJ,
+    P_BMJ,
+    P_BRA,
+    P_BRJ,
     P_BT,
     P_DECAY,
-    P_DELTA0,
     P_FEXT,
-    P_FM,
+    P_FMJ,
     P_H,
     P_H6,
-    P_INV_JJ,
-    P_INV_JM,
+    P_HFMJ,
     P_INV_VFS,
-    P_KER,
+    P_KD0,
     P_KFS,
-    P_KJ,
+    P_KJJ,
+    P_KRA,
+    P_KRJ,
     P_KT,
-    P_LEN,
+    P_LENJ,
     P_NSUB,
     P_QLAG,
     P_RA,
+    P_RAJ,
     P_RJ,
-    P_VR,
+    P_RJJ,
     PHYSICS_PARAMS,
     S_IE,
     S_IF,
     S_SE,
     S_SF,
     S_TMF,
+    W_ACE,
+    W_ACF,
+    W_ADE,
+    W_ADF,
     W_CE,
     W_CF,
     W_DE,
@@ -139,103 +148,120 @@ def smooth_tanh(x: float) -> float:
 
 
 @njit(**PHYS_JIT)
-def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
-    """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s).
-
-    ``fs``: path friction may be on in this batch (False skips its term: a constant flag
-    lets the compiler drop that code from the loop over envs).
-    """
-    f = w[P_KT * L + e] * delta + w[P_BT * L + e] * ddelta
+def _unilateral(s: float, f: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
+    """The tendon law from its parts: ``s`` = K_t δ (N), ``f`` = K_t δ + B_t δ̇ (N),
+    ``ddelta`` = δ̇ (m/s, read only with path friction). ``fs``: path friction may be on
+    in this batch (False drops its term: a constant flag lets the compiler remove that
+    code from the loop over envs)."""
     if fs:
         f += w[P_KFS * L + e] * smooth_tanh(ddelta * w[P_INV_VFS * L + e])
     f = max(f, 0.0)
-    return f if delta > 0.0 else 0.0
+    return f if s > 0.0 else 0.0  # K_t > 0: s > 0 exactly when the tendon is stretched
+
+
+@njit(**PHYS_JIT)
+def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
+    """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s)."""
+    s = w[P_KT * L + e] * delta
+    return _unilateral(s, s + w[P_BT * L + e] * ddelta, ddelta, w, e, fs)
 
 
 @njit(**PHYS_JIT)
 def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: float,
              w: np.ndarray, e: int, fs: bool) -> tuple[float, float]:
-    """(F_f, F_e) in N for a mechanical state."""
-    ra, rj, d0 = w[P_RA * L + e], w[P_RJ * L + e], w[P_DELTA0 * L + e]
-    ff = tension(ra * tmf - rj * tj + d0, ra * wmf - rj * wj, w, e, fs)
-    fe = tension(ra * tme + rj * tj + d0, ra * wme + rj * wj, w, e, fs)
+    """(F_f, F_e) in N for a mechanical state: :func:`tension` of both stretches, with
+    the joint's terms K_t r_j θ_j and B_t r_j ω_j (shared, opposite signs) formed once."""
+    pj, vj = w[P_KRJ * L + e] * tj, w[P_BRJ * L + e] * wj
+    kra, kd0, bra = w[P_KRA * L + e], w[P_KD0 * L + e], w[P_BRA * L + e]
+    sf = kra * tmf + kd0 - pj  # K_t δ_f
+    se = kra * tme + kd0 + pj  # K_t δ_e
+    ddf, dde = 0.0, 0.0
+    if fs:
+        ra, rj = w[P_RA * L + e], w[P_RJ * L + e]
+        ddf, dde = ra * wmf - rj * wj, ra * wme + rj * wj
+    ff = _unilateral(sf, sf + bra * wmf - vj, ddf, w, e, fs)
+    fe = _unilateral(se, se + bra * wme + vj, dde, w, e, fs)
     return ff, fe
 
 
 @njit(**PHYS_JIT)
-def headroom_clip(i: float, w: float, v_r: float, ke_r: float) -> float:
-    """Clip current so that R i + k_e ω fits inside the ±V_bus supply
-    (``v_r`` = V_bus / R, ``ke_r`` = k_e / R)."""
-    return max(min(i, v_r - ke_r * w), -v_r - ke_r * w)
+def _motor_accel(a_i: float, om: float, f: float, w: np.ndarray, e: int) -> float:
+    """Motor acceleration (rad/s²) without Coulomb friction: (A_t i − B_m ω − r_a F) / J_eq
+    with ``a_i`` = A_t i / J_eq, the current clipped so that R i + k_e ω fits inside the
+    ±V_bus supply (back-EMF headroom)."""
+    ake_w = w[P_AKE * L + e] * om
+    avr = w[P_AVR * L + e]
+    a_i = max(min(a_i, avr - ake_w), -avr - ake_w)
+    return a_i - w[P_BMJ * L + e] * om - w[P_RAJ * L + e] * f
 
 
 @njit(**PHYS_JIT)
-def _rhs(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-         ff: float, fe: float, i_f: float, i_e: float, stuck_f: bool, stuck_e: bool,
-         fric_f: float, fric_e: float, load: float, w: np.ndarray, e: int):
-    """Time derivative of the mechanical state with its tensions ``ff, fe`` (N), amplifier
-    currents ``i_f, i_e`` (A, before the headroom clip), the friction modes fixed and the
-    tip-load torque ``load`` (N·m)."""
-    at, bm, ra, inv_jm = w[P_AT * L + e], w[P_BM * L + e], w[P_RA * L + e], w[P_INV_JM * L + e]
-    v_r, ke_r = w[P_VR * L + e], w[P_KER * L + e]
-    d1 = (at * headroom_clip(i_f, x1, v_r, ke_r) - bm * x1 - fric_f - ra * ff) * inv_jm
-    d3 = (at * headroom_clip(i_e, x3, v_r, ke_r) - bm * x3 - fric_e - ra * fe) * inv_jm
-    rj, bj, kj, inv_jj = w[P_RJ * L + e], w[P_BJ * L + e], w[P_KJ * L + e], w[P_INV_JJ * L + e]
-    d5 = (rj * (ff - fe) - bj * x5 - kj * x4 - load) * inv_jj
-    return (0.0 if stuck_f else x1, 0.0 if stuck_f else d1,
-            0.0 if stuck_e else x3, 0.0 if stuck_e else d3, x5, d5)
+def _joint_accel(tj: float, wj: float, ff: float, fe: float, load: float, w: np.ndarray,
+                 e: int) -> float:
+    """Joint acceleration (rad/s²): (r_j (F_f − F_e) − B_j ω_j − K_j θ_j) / J_j − ``load``
+    (the tip-load torque / J_j)."""
+    return (w[P_RJJ * L + e] * (ff - fe) - w[P_BJJ * L + e] * wj - w[P_KJJ * L + e] * tj
+            - load)
 
 
 @njit(**PHYS_JIT)
 def _stage(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-           i_f: float, i_e: float, stuck_f: bool, stuck_e: bool, fric_f: float,
+           a_f: float, a_e: float, stuck_f: bool, stuck_e: bool, fric_f: float,
            fric_e: float, load: float, w: np.ndarray, e: int, fs: bool):
-    """:func:`_rhs` at a state whose tensions are not known yet."""
+    """Time derivative of the mechanical state with the friction modes fixed: ``a_f, a_e``
+    amplifier currents × A_t / J_eq, ``fric_*`` slip friction / J_eq (rad/s²), ``load``
+    tip-load torque / J_j. A stuck motor's speed is 0 throughout (its state entry stays
+    0, its acceleration is 0)."""
     ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
-    return _rhs(x0, x1, x2, x3, x4, x5, ff, fe, i_f, i_e, stuck_f, stuck_e, fric_f, fric_e,
-                load, w, e)
+    d1 = _motor_accel(a_f, x1, ff, w, e) - fric_f
+    d3 = _motor_accel(a_e, x3, fe, w, e) - fric_e
+    return (x1, 0.0 if stuck_f else d1, x3, 0.0 if stuck_e else d3, x5,
+            _joint_accel(x4, x5, ff, fe, load, w, e))
 
 
 @njit(**PHYS_JIT)
-def _friction_mode(om: float, i: float, f: float, w: np.ndarray, e: int) -> tuple[
-        bool, float]:
-    """Implicit stick/slip decision for one motor at speed ``om`` (rad/s) with current
-    ``i`` (A) and tendon tension ``f`` (N): (stuck, slip friction torque)."""
-    fm, h, inv_jm = w[P_FM * L + e], w[P_H * L + e], w[P_INV_JM * L + e]
-    z = om + h * (w[P_AT * L + e] * i - w[P_BM * L + e] * om - w[P_RA * L + e] * f) * inv_jm
-    stuck = (fm > 0.0) & (abs(z) <= h * fm * inv_jm)
-    return stuck, 0.0 if stuck else math.copysign(fm, z)
+def _friction_mode(om: float, acc: float, w: np.ndarray, e: int) -> tuple[bool, float]:
+    """Implicit stick/slip decision for one motor at speed ``om`` (rad/s) with its
+    acceleration ``acc`` (rad/s², without friction): (stuck, slip friction / J_eq)."""
+    z = om + w[P_H * L + e] * acc
+    hfm = w[P_HFMJ * L + e]
+    stuck = (hfm > 0.0) & (abs(z) <= hfm)
+    return stuck, 0.0 if stuck else math.copysign(w[P_FMJ * L + e], z)
 
 
 @njit(**PHYS_JIT)
 def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
-            ff: float, fe: float, cf0: float, cfh: float, cf1: float, ce0: float,
-            ceh: float, ce1: float, load: float, w: np.ndarray, e: int, fs: bool):
+            ff: float, fe: float, af0: float, afh: float, af1: float, ae0: float,
+            aeh: float, ae1: float, load: float, w: np.ndarray, e: int, fs: bool):
     """One RK4 substep of length h = ``w[P_H * L + e]``.
 
-    ``ff, fe``: tensions at the start state; ``c?0, c?h, c?1``: amplifier currents at the
-    start, middle and end of the substep. Returns the new state and tensions.
+    ``ff, fe``: tensions at the start state; ``a?0, a?h, a?1``: amplifier currents
+    × A_t / J_eq at the start, middle and end of the substep; ``load``: tip-load torque
+    / J_j. Returns the new state and tensions.
     """
-    h, v_r, ke_r = w[P_H * L + e], w[P_VR * L + e], w[P_KER * L + e]
-    stuck_f, fric_f = _friction_mode(x1, headroom_clip(cf0, x1, v_r, ke_r), ff, w, e)
-    stuck_e, fric_e = _friction_mode(x3, headroom_clip(ce0, x3, v_r, ke_r), fe, w, e)
-    # a stuck motor's speed is zeroed, so its stretch rate and tension change
+    h = w[P_H * L + e]
+    acc_f = _motor_accel(af0, x1, ff, w, e)
+    acc_e = _motor_accel(ae0, x3, fe, w, e)
+    stuck_f, fric_f = _friction_mode(x1, acc_f, w, e)
+    stuck_e, fric_e = _friction_mode(x3, acc_e, w, e)
+    # a stuck motor's speed is zeroed, so its stretch rate and tension change; a slipping
+    # one keeps its speed and tension, so its first-stage acceleration is acc − friction
     x1 = 0.0 if stuck_f else x1
     x3 = 0.0 if stuck_e else x3
     ff_s, fe_s = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
     ff = ff_s if stuck_f else ff
     fe = fe_s if stuck_e else fe
-    a0, a1, a2, a3, a4, a5 = _rhs(x0, x1, x2, x3, x4, x5, ff, fe, cf0, ce0,
-                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e)
+    a0, a1, a2 = x1, 0.0 if stuck_f else acc_f - fric_f, x3
+    a3, a4, a5 = 0.0 if stuck_e else acc_e - fric_e, x5, _joint_accel(x4, x5, ff, fe, load, w, e)
     hh = 0.5 * h
     b0, b1, b2, b3, b4, b5 = _stage(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
-                                  x4 + hh * a4, x5 + hh * a5, cfh, ceh,
+                                  x4 + hh * a4, x5 + hh * a5, afh, aeh,
                                   stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
     c0, c1, c2, c3, c4, c5 = _stage(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
-                                  x4 + hh * b4, x5 + hh * b5, cfh, ceh,
+                                  x4 + hh * b4, x5 + hh * b5, afh, aeh,
                                   stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
     g0, g1, g2, g3, g4, g5 = _stage(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
-                                  x4 + h * c4, x5 + h * c5, cf1, ce1,
+                                  x4 + h * c4, x5 + h * c5, af1, ae1,
                                   stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
     s = w[P_H6 * L + e]
     x0 = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + g0)
@@ -253,9 +279,10 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
     """Advance lanes (envs) 0 … m−1 of a lane block by one control period.
 
     ``w`` (N_WORK · W_LANES,), see :mod:`tendon_gym.layout`: parameter rows, state rows,
-    current commands ``W_CF, W_CE`` (A) and the tip-load torque ``W_LOAD`` (N·m). Updates
-    the mechanics, amplifier currents and the 100 Hz tension filters (exact per substep,
-    zero-order hold on the tension) and leaves the true end tensions in ``W_FF, W_FE``.
+    current commands ``W_CF, W_CE`` (A) and the tip-load torque / J_j ``W_LOAD``
+    (rad/s²). Updates the mechanics, amplifier currents and the 100 Hz tension filters
+    (exact per substep, zero-order hold on the tension) and leaves the true end tensions
+    in ``W_FF, W_FE``.
     The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage; its
     stage times are multiples of h/2, so q = e^{−h/(2τ)} (a parameter) gives all of them.
     Envs may differ in ``substeps``: each keeps its state after its own last substep.
@@ -267,8 +294,12 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
         fs = fs | (w[P_KFS * L + e] > 0.0)
     for e in range(m):
         lag = w[P_QLAG * L + e] > 0.0  # ideal amplifier: the current is the command at once
-        w[W_DF * L + e] = w[W_IF * L + e] - w[W_CF * L + e] if lag else 0.0
-        w[W_DE * L + e] = w[W_IE * L + e] - w[W_CE * L + e] if lag else 0.0
+        aj = w[P_AJ * L + e]
+        df = w[W_IF * L + e] - w[W_CF * L + e] if lag else 0.0
+        de = w[W_IE * L + e] - w[W_CE * L + e] if lag else 0.0
+        w[W_DF * L + e], w[W_DE * L + e] = df, de
+        w[W_ACF * L + e], w[W_ACE * L + e] = aj * w[W_CF * L + e], aj * w[W_CE * L + e]
+        w[W_ADF * L + e], w[W_ADE * L + e] = aj * df, aj * de
         w[W_PW * L + e] = 1.0  # q**(2k) at the start of substep k
         w[W_FF * L + e], w[W_FE * L + e] = tensions(
             w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e],
@@ -287,8 +318,9 @@ def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
     """The ``nsub`` RK4 substeps of :func:`advance_lanes` (``fs``: path friction on)."""
     for k in range(nsub):
         for e in range(m):
-            q, pw, icf, ice = w[P_QLAG * L + e], w[W_PW * L + e], w[W_CF * L + e], w[W_CE * L + e]
-            df, de = w[W_DF * L + e], w[W_DE * L + e]
+            q, pw = w[P_QLAG * L + e], w[W_PW * L + e]
+            acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
+                W_ADE * L + e]
             ph = pw * q
             p1 = ph * q
             tmf, wmf, tme, wme = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[
@@ -297,8 +329,8 @@ def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
             sf, se = w[W_SF * L + e], w[W_SE * L + e]
             x0, x1, x2, x3, x4, x5, gf, ge = substep(
                 tmf, wmf, tme, wme, tj, wj, ff, fe,
-                icf + df * pw, icf + df * ph, icf + df * p1,
-                ice + de * pw, ice + de * ph, ice + de * p1, w[W_LOAD * L + e], w, e, fs)
+                acf + adf * pw, acf + adf * ph, acf + adf * p1,
+                ace + ade * pw, ace + ade * ph, ace + ade * p1, w[W_LOAD * L + e], w, e, fs)
             run = k < w[P_NSUB * L + e]  # an env with fewer substeps keeps its end state
             decay = w[P_DECAY * L + e]
             w[W_TMF * L + e] = x0 if run else tmf
@@ -372,7 +404,7 @@ def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> N
         for e in range(m):
             p = params[lo + e]
             w[W_CF * L + e], w[W_CE * L + e] = i_cmd[lo + e, 0], i_cmd[lo + e, 1]
-            w[W_LOAD * L + e] = p[P_LEN] * p[P_FEXT]
+            w[W_LOAD * L + e] = p[P_LENJ] * p[P_FEXT]
         load_lanes(w, state, params, lo, m)
         advance_lanes(w, m)
         store_lanes(w, state, lo, m)
@@ -382,10 +414,10 @@ def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> N
 def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.ndarray:
     """ẋ of the mechanical state x = [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j] with the
     actual motor currents ``current`` = [i_f, i_e] (A) and Coulomb friction as sgn(ω)."""
-    fric_f = p[P_FM] * np.sign(x[1])
-    fric_e = p[P_FM] * np.sign(x[3])
-    d = _stage(x[0], x[1], x[2], x[3], x[4], x[5], current[0], current[1], False, False,
-               fric_f, fric_e, p[P_LEN] * p[P_FEXT], lane_params(p), 0, p[P_KFS] > 0.0)
+    aj, fmj = p[P_AJ], p[P_FMJ]
+    d = _stage(x[0], x[1], x[2], x[3], x[4], x[5], aj * current[0], aj * current[1], False,
+               False, fmj * np.sign(x[1]), fmj * np.sign(x[3]), p[P_LENJ] * p[P_FEXT],
+               lane_params(p), 0, p[P_KFS] > 0.0)
     out = np.empty(N_MECH)
     for k in range(N_MECH):
         out[k] = d[k]

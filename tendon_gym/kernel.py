@@ -54,7 +54,7 @@ from tendon_gym.layout import (
     P_JLIM,
     P_KAMP,
     P_KT,
-    P_LEN,
+    P_LENJ,
     P_MTRAVEL,
     P_RA,
     P_TERM_COST,
@@ -125,14 +125,14 @@ def holding_action(w: np.ndarray, e: int) -> float:
 @njit(**JIT)
 def _commands(w: np.ndarray, action: np.ndarray, lo: int, m: int) -> None:
     """Lanes 0 … m−1 (envs lo …): clipped actions → current commands, tip-load torque
-    with this period's disturbance, step count + 1 (branch-free)."""
+    (over J_j) with this period's disturbance, step count + 1 (branch-free)."""
     a = action[lo:lo + m]
     for e in range(m):
         af, ae = _clip1(a[e, 0]), _clip1(a[e, 1])
         w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = af, ae
         w[W_CF * L + e] = _current_command(af, w, e)
         w[W_CE * L + e] = _current_command(ae, w, e)
-        w[W_LOAD * L + e] = w[P_LEN * L + e] * (w[P_FEXT * L + e] + w[(S0 + S_FDIST) * L + e])
+        w[W_LOAD * L + e] = w[P_LENJ * L + e] * (w[P_FEXT * L + e] + w[(S0 + S_FDIST) * L + e])
         w[(S0 + S_STEP) * L + e] += 1.0
 
 

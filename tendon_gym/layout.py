@@ -38,11 +38,17 @@ _P_NAMES = (
     # disturbance force and sensor faults
     "DIST_KIND", "DIST_MAG", "DIST_RATE", "DIST_DUR", "DIST_BW", "DROP_PROB", "DROP_STEPS",
     # derived once per plant, so a step needs no division or exp for them: substep h (s),
-    # h/6, e^{-h/(2 tau_a)} (0 for an ideal amplifier), filter decay e^{-h/tau_f}, 1/J_eq,
-    # 1/J_j, V_bus/R (A), k_e/R (A s/rad), 1/v_fs (s/m); 1/dt (1/s) and the reciprocal
-    # A/D steps of the sensors (0 for an exact channel)
-    "H", "H6", "QLAG", "DECAY", "INV_JM", "INV_JJ", "VR", "KER", "INV_VFS",
-    "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
+    # h/6, e^{-h/(2 tau_a)} (0 for an ideal amplifier), filter decay e^{-h/tau_f},
+    # 1/v_fs (s/m); 1/dt (1/s) and the reciprocal A/D steps of the sensors (0 for an
+    # exact channel)
+    "H", "H6", "QLAG", "DECAY", "INV_VFS", "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
+    # the physics' coefficients, products formed once per plant (dynamics.py):
+    # tendon K_t r_a, K_t r_j (N/rad), K_t δ0 (N), B_t r_a, B_t r_j (N s/rad);
+    # motor / J_eq: A_t (1/(A s²)), B_m (1/s), r_a (rad/(N s²)), K_fm (rad/s²), h K_fm (rad/s),
+    # A_t V_bus/R (rad/s²), A_t k_e/R (1/s); link / J_j: r_j (rad/(N s²)), B_j (1/s),
+    # K_j (1/s²), ℓ (rad/(N s²))
+    "KRA", "KRJ", "KD0", "BRA", "BRJ",
+    "AJ", "BMJ", "RAJ", "FMJ", "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ", "LENJ",
 )
 P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
@@ -68,9 +74,11 @@ P_DIST_KIND, P_DIST_MAG, P_DIST_RATE = P["DIST_KIND"], P["DIST_MAG"], P["DIST_RA
 P_DIST_DUR, P_DIST_BW, P_DROP_PROB, P_DROP_STEPS = (
     P["DIST_DUR"], P["DIST_BW"], P["DROP_PROB"], P["DROP_STEPS"]
 )
-P_H, P_H6, P_QLAG, P_DECAY = P["H"], P["H6"], P["QLAG"], P["DECAY"]
-P_INV_JM, P_INV_JJ, P_VR, P_KER, P_INV_VFS = (
-    P["INV_JM"], P["INV_JJ"], P["VR"], P["KER"], P["INV_VFS"]
+P_H, P_H6, P_QLAG, P_DECAY, P_INV_VFS = P["H"], P["H6"], P["QLAG"], P["DECAY"], P["INV_VFS"]
+P_KRA, P_KRJ, P_KD0, P_BRA, P_BRJ = P["KRA"], P["KRJ"], P["KD0"], P["BRA"], P["BRJ"]
+P_AJ, P_BMJ, P_RAJ, P_FMJ, P_HFMJ = P["AJ"], P["BMJ"], P["RAJ"], P["FMJ"], P["HFMJ"]
+P_AVR, P_AKE, P_RJJ, P_BJJ, P_KJJ, P_LENJ = (
+    P["AVR"], P["AKE"], P["RJJ"], P["BJJ"], P["KJJ"], P["LENJ"]
 )
 P_INV_DT, P_POT_INV_LSB, P_F_INV_LSB, P_INV_ENC_RES = (
     P["INV_DT"], P["POT_INV_LSB"], P["F_INV_LSB"], P["INV_ENC_RES"]
@@ -148,8 +156,9 @@ W_STATE = N_PARAMS
 _W_NAMES = (
     "FF", "FE",  # true tensions at the end of the physics (N)
     "CF", "CE",  # current commands (A)
-    "LOAD",  # tip-load torque ℓ (F_ext + f_dist) (N·m)
+    "LOAD",  # tip-load torque over the link inertia ℓ (F_ext + f_dist) / J_j (rad/s²)
     "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
+    "ACF", "ACE", "ADF", "ADE",  # commands and lag offsets × A_t / J_eq (rad/s² per …)
     "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
     "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
     "ZREJ", "ZLAYER", "ZU",  # ziggurat rejections of a lane pass (rng.normal_lanes)
@@ -164,13 +173,15 @@ W_IF, W_IE, W_SF, W_SE = W_STATE + S_IF, W_STATE + S_IE, W_STATE + S_SF, W_STATE
 W_FF, W_FE, W_CF, W_CE, W_LOAD = W_ROW["FF"], W_ROW["FE"], W_ROW["CF"], W_ROW["CE"], W_ROW[
     "LOAD"]
 W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
+W_ACF, W_ACE, W_ADF, W_ADE = W_ROW["ACF"], W_ROW["ACE"], W_ROW["ADF"], W_ROW["ADE"]
 W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
 W_ZIG = W_ROW["ZREJ"]
 N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e
 #: the parameter rows the physics reads (``dynamics.load_lanes`` copies them)
 PHYSICS_PARAMS = np.array([
-    P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "AT", "BM", "FM", "RA", "RJ", "DELTA0",
-                   "KT", "BT", "KFS", "INV_VFS", "INV_JM", "INV_JJ", "VR", "KER", "BJ", "KJ")
+    P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "RA", "RJ", "KT", "BT", "KFS",
+                   "INV_VFS", "KRA", "KRJ", "KD0", "BRA", "BRJ", "AJ", "BMJ", "RAJ", "FMJ",
+                   "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ")
 ], dtype=np.int64)
 
 TERM_NONE, TERM_TENSION, TERM_JOINT, TERM_MOTOR, TERM_NONFINITE = 0, 1, 2, 3, 4
@@ -237,10 +248,19 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     p[P_H], p[P_H6] = h, h / 6.0
     p[P_QLAG] = math.exp(-0.5 * h / m.current_lag) if m.current_lag > 0.0 else 0.0
     p[P_DECAY] = math.exp(-h / p[P_TAU_F])
-    p[P_INV_JM], p[P_INV_JJ] = 1.0 / m.inertia, 1.0 / l.inertia
-    inv_r = 1.0 / m.resistance
-    p[P_VR], p[P_KER] = m.bus_voltage * inv_r, m.back_emf * inv_r
     p[P_INV_VFS] = 1.0 / t.friction_velocity
+    p[P_KRA], p[P_KRJ], p[P_KD0] = t.stiffness * t.drive_radius, t.stiffness * t.joint_radius, (
+        t.pretension)
+    p[P_BRA], p[P_BRJ] = t.damping * t.drive_radius, t.damping * t.joint_radius
+    inv_jm, inv_jj, inv_r = 1.0 / m.inertia, 1.0 / l.inertia, 1.0 / m.resistance
+    p[P_AJ], p[P_BMJ], p[P_RAJ] = m.torque_constant * inv_jm, m.damping * inv_jm, (
+        t.drive_radius * inv_jm)
+    p[P_FMJ] = m.coulomb * inv_jm
+    p[P_HFMJ] = h * p[P_FMJ]
+    p[P_AVR], p[P_AKE] = p[P_AJ] * m.bus_voltage * inv_r, p[P_AJ] * m.back_emf * inv_r
+    p[P_RJJ], p[P_BJJ], p[P_KJJ] = t.joint_radius * inv_jj, l.damping * inv_jj, (
+        l.stiffness * inv_jj)
+    p[P_LENJ] = l.length * inv_jj
     p[P_INV_DT] = 1.0 / sim.dt
     for k, ki in ((P_POT_LSB, P_POT_INV_LSB), (P_F_LSB, P_F_INV_LSB), (P_ENC_RES, P_INV_ENC_RES)):
         p[ki] = 1.0 / p[k] if p[k] > 0.0 else 0.0
