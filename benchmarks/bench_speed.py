@@ -160,8 +160,9 @@ def state_bytes_per_env() -> int:
     from tendon_gym.layout import N_AUX_STEP, N_OBS, N_WORK
 
     # the lane block rows (parameters, state, per-step scratch; float64), obs (float32),
-    # the vector env's aux rows (float64), rng (uint64), action (2 float64)
-    return 8 * N_WORK + 4 * N_OBS + 8 * N_AUX_STEP + 8 + 16
+    # the vector env's aux rows (float64), flags (3 bool) and termination code (int8), rng
+    # (uint64), action (2 float64), autoreset flag (bool) and generator addresses (2 uint64)
+    return 8 * N_WORK + 4 * N_OBS + 8 * N_AUX_STEP + 4 + 8 + 16 + 1 + 16
 
 
 def main() -> int:

@@ -23,10 +23,12 @@ from tendon_gym.layout import (
     A_FE,
     A_FF,
     A_REF,
-    A_SLACK,
     A_THETA,
     A_VE,
     A_VF,
+    F_SLACK,
+    F_TERMINATED,
+    F_TRUNCATED,
     N_AUX,
     N_OBS,
     N_PARAMS,
@@ -51,7 +53,6 @@ INFO_COLUMNS = {
     "joint_angle": A_THETA, "reference": A_REF, "tension_flexor": A_FF,
     "tension_extensor": A_FE, "voltage_flexor": A_VF, "voltage_extensor": A_VE,
 }
-SLACK_COLUMN = A_SLACK
 
 
 _NO_EXTRAS: list[dict[str, Any]] = []
@@ -87,8 +88,9 @@ class KernelBatch:
         # a row per quantity, the first ``aux_rows`` of layout.AUX_NAMES
         self.aux = np.zeros((aux_rows, n), dtype=np.float64)
         self.action = np.zeros((n, 2), dtype=np.float64)
-        self.terminated = np.zeros(n, dtype=bool)  # flags of the last step
-        self.truncated = np.zeros(n, dtype=bool)
+        # the last step's terminated, truncated and slack flags (rows F_*), termination codes
+        self.flags = np.zeros((3, n), dtype=bool)
+        self.code = np.zeros(n, dtype=np.int8)
         # next-step autoreset in the kernel (see enable_autoreset): the envs its next call
         # restarts, and their generators' addresses
         self.pending = np.zeros(n, dtype=bool)
@@ -128,12 +130,20 @@ class KernelBatch:
             if g is not None:
                 self._gens[r] = bitgen_addresses(g)
 
+    @property
+    def terminated(self) -> np.ndarray:
+        return self.flags[F_TERMINATED]
+
+    @property
+    def truncated(self) -> np.ndarray:
+        return self.flags[F_TRUNCATED]
+
     def copy_outputs(self) -> None:
-        """Give ``obs``, ``aux``, ``terminated`` and ``truncated`` new arrays holding the
-        current values, so that arrays already handed out are never written again (a
-        reset writes only the rows it resets; a step gets new arrays of its own)."""
+        """Give ``obs``, ``aux``, ``flags`` and ``code`` new arrays holding the current
+        values, so that arrays already handed out are never written again (a reset
+        writes only the rows it resets; a step gets new arrays of its own)."""
         self.obs, self.aux = self.obs.copy(), self.aux.copy()
-        self.terminated, self.truncated = self.terminated.copy(), self.truncated.copy()
+        self.flags, self.code = self.flags.copy(), self.code.copy()
 
     @property
     def _blocks(self) -> np.ndarray:
@@ -173,7 +183,8 @@ class KernelBatch:
         rows = np.asarray(rows, dtype=np.int64)
         if not self._varied:  # the common case: only the kernel seeds
             seeds = np.array([seed_from(g) for g in generators], dtype=np.uint64)
-            reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux)
+            reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux, self.flags,
+                       self.code)
             return [{} for _ in range(len(rows))]
         extras: list[dict[str, Any]] = []
         delays: list[tuple[int, int]] = []
@@ -185,7 +196,7 @@ class KernelBatch:
             extras.append(extra)
             delays.append((da, do))
             seeds[j] = seed_from(gen)
-        reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux)
+        reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux, self.flags, self.code)
         c, e = np.divmod(rows, W_LANES)  # the actions the plants were reset with
         held = self._blocks[c, W_STATE + S_AF:W_STATE + S_AE + 1, e]
         self.delays.reset(rows, self.obs, held, delays)
@@ -195,8 +206,9 @@ class KernelBatch:
              generators: list[np.random.Generator] | None = None,
              fresh: bool = False) -> int:
         """One control period of every env for the actions the caller wrote into
-        ``self.action`` (n, 2); returns how many envs are done (flags in ``terminated``,
-        ``truncated``). Raises ``ValueError`` for a non-finite action, changing nothing.
+        ``self.action`` (n, 2); returns how many envs are done (``terminated``,
+        ``truncated``: rows of ``flags``). Raises ``ValueError`` for a non-finite action,
+        changing nothing.
 
         ``fresh``: write the step's outputs into new arrays (the vector env hands them
         out). Envs ``rows`` start a new episode after the step (the next-step autoreset
@@ -214,19 +226,19 @@ class KernelBatch:
         if fresh:
             obs = np.empty((n, N_OBS), dtype=np.float32)
             aux = np.empty((self.aux.shape[0], n), dtype=np.float64)
-            term, trunc = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+            flags, code = np.empty((3, n), dtype=bool), np.empty(n, dtype=np.int8)
         else:
-            obs, aux, term, trunc = self.obs, self.aux, self.terminated, self.truncated
+            obs, aux, flags, code = self.obs, self.aux, self.flags, self.code
         done = self._kernel(self.lanes, self.rng, self.action, obs, aux, self.pending,
-                            self._gens, self.max_steps, self._autoreset, term, trunc)
+                            self._gens, self.max_steps, self._autoreset, flags, code)
         if done < 0:
             raise ValueError("actions must be finite (got NaN or inf)")
-        self.obs, self.aux, self.terminated, self.truncated = obs, aux, term, trunc
+        self.obs, self.aux, self.flags, self.code = obs, aux, flags, code
         if delays:
             self.delays.delay_obs(obs)
         if rows is not None and len(rows) > 0:
             self.reset_extras = self.reset_rows(rows, generators)
-            term[rows] = False
-            trunc[rows] = False
-            done = int(np.count_nonzero(term) + np.count_nonzero(trunc))
+            flags[F_TERMINATED, rows] = False
+            flags[F_TRUNCATED, rows] = False
+            done = int(np.count_nonzero(flags[:F_SLACK]))
         return done

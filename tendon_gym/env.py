@@ -9,11 +9,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
+from tendon_gym.batch import INFO_COLUMNS, KernelBatch
 from tendon_gym.layout import (
     A_EFFORT,
     A_FLUCT,
     A_REWARD,
+    A_SLACK,
     A_SLACKTERM,
     A_TERM,
     A_TRACK,
@@ -48,7 +49,7 @@ def build_info(aux: list[float]) -> dict[str, Any]:
     """The ``info`` dict of one env from its aux values (a column of the aux block, as
     Python floats)."""
     info: dict[str, Any] = {k: aux[c] for k, c in INFO_COLUMNS.items()}
-    info["slack"] = aux[SLACK_COLUMN] > 0.5
+    info["slack"] = aux[A_SLACK] > 0.5
     info["reward_terms"] = {"track": aux[A_TRACK], "fluct": aux[A_FLUCT],
                             "slack": aux[A_SLACKTERM], "effort": aux[A_EFFORT]}
     code = int(aux[A_TERM])

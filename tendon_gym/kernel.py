@@ -40,6 +40,9 @@ from tendon_gym.layout import (
     A_TRACK,
     A_VE,
     A_VF,
+    F_SLACK,
+    F_TERMINATED,
+    F_TRUNCATED,
     N_AUX,
     N_CHANNELS,
     N_OBS,
@@ -200,8 +203,8 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
 @njit(**JIT)
 def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
                 obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, gens: np.ndarray,
-                max_steps: float, autoreset: bool, terminated: np.ndarray,
-                truncated: np.ndarray) -> int:
+                max_steps: float, autoreset: bool, flags: np.ndarray,
+                code: np.ndarray) -> int:
     """One control period for the envs of lane block ``c`` (see :func:`step_batch`);
     returns how many of them are done."""
     w = lanes[c]
@@ -221,9 +224,12 @@ def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
     _copy_out(w, lo, m, obs, aux)
     done = 0
     for e in range(m):
-        term = w[(W_AUX + A_TERM) * L + e] != 0.0
+        c_term = w[(W_AUX + A_TERM) * L + e]
+        term = c_term != 0.0
         trunc = (w[(W_AUX + A_STEP) * L + e] >= max_steps) & ~term
-        terminated[lo + e], truncated[lo + e] = term, trunc
+        flags[F_TERMINATED, lo + e], flags[F_TRUNCATED, lo + e] = term, trunc
+        flags[F_SLACK, lo + e] = w[(W_AUX + A_SLACK) * L + e] != 0.0
+        code[lo + e] = np.int8(c_term)
         reset[lo + e] = autoreset & (term | trunc)
         done += term | trunc
     return done
@@ -246,7 +252,7 @@ def finite_actions(action: np.ndarray) -> bool:
 @njit(**JIT)
 def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
                aux: np.ndarray, reset: np.ndarray, gens: np.ndarray, max_steps: float,
-               autoreset: bool, terminated: np.ndarray, truncated: np.ndarray) -> int:
+               autoreset: bool, flags: np.ndarray, code: np.ndarray) -> int:
     """One control period for every env of the batch (all arrays updated in place);
     returns the number of envs done, or −1 (and changes nothing) if an action is not
     finite.
@@ -254,8 +260,9 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
     ``lanes`` from :func:`lane_blocks`; ``rng`` (n,) uint64; ``action`` (n, 2) normalised
     voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32; ``aux`` (≤ N_AUX, n) float64,
     a row per quantity (``layout.A_*``): true values, reward and termination code, reward
-    terms. ``terminated`` / ``truncated`` (n,) bool receive the flags (truncated:
-    ``max_steps`` steps reached without terminating).
+    terms. ``flags`` (3, n) bool receive terminated, truncated (``max_steps`` steps
+    reached without terminating) and slack (rows ``layout.F_*``), ``code`` (n,) int8 the
+    termination code.
     Next-step autoreset: envs with ``reset[i]`` (bool) start a new episode instead, seeded
     from the PCG64 generator at ``gens[i]`` (addresses from
     :func:`tendon_gym.rng.bitgen_addresses`); with ``autoreset`` the step marks the envs
@@ -266,15 +273,15 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
     done = 0
     for c in range(lanes.shape[0]):
         done += _step_chunk(lanes, c, rng, action, obs, aux, reset, gens, max_steps,
-                            autoreset, terminated, truncated)
+                            autoreset, flags, code)
     return done
 
 
 @njit(**JIT, parallel=True)
 def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
                         obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, gens: np.ndarray,
-                        max_steps: float, autoreset: bool, terminated: np.ndarray,
-                        truncated: np.ndarray) -> int:
+                        max_steps: float, autoreset: bool, flags: np.ndarray,
+                        code: np.ndarray) -> int:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""
     if not finite_actions(action):
@@ -282,7 +289,7 @@ def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
     done = 0
     for c in prange(lanes.shape[0]):
         done += _step_chunk(lanes, c, rng, action, obs, aux, reset, gens, max_steps,
-                            autoreset, terminated, truncated)
+                            autoreset, flags, code)
     return done
 
 
@@ -317,8 +324,9 @@ def _reset_lane(w: np.ndarray, e: int, rng: np.ndarray, b: int, seed: np.uint64)
 
 @njit(**JIT)
 def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.ndarray,
-               obs: np.ndarray, aux: np.ndarray) -> None:
-    """Start a new episode in the chosen envs (see :func:`_reset_lane`) and observe them;
+               obs: np.ndarray, aux: np.ndarray, flags: np.ndarray, code: np.ndarray) -> None:
+    """Start a new episode in the chosen envs (see :func:`_reset_lane`) and observe them
+    (their slack flag and termination code cleared, the done flags left as they are);
     ``seeds`` (len(rows),) uint64 re-seed each env's generator."""
     for j in range(rows.shape[0]):
         b = rows[j]
@@ -330,3 +338,5 @@ def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.n
             obs[b, k] = w[(W_OBS + k) * L + e]
         for k in range(aux.shape[0]):
             aux[k, b] = w[(W_AUX + k) * L + e]
+        flags[F_SLACK, b] = False
+        code[b] = 0

@@ -133,14 +133,17 @@ O_FF, O_FE, O_REF, O_REF_RATE, O_AF, O_AE = range(6, 12)
 # ---------------------------------------------------------------- aux row (true values)
 AUX_NAMES = (  # the rows every step hands out (the vector env's) come first
     "joint_angle", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
-    "voltage_extensor", "slack", "reward", "termination",
+    "voltage_extensor", "reward", "slack", "termination",
     "track", "fluct", "slack_term", "effort", "step",
 )
 A = {name: i for i, name in enumerate(AUX_NAMES)}
 N_AUX = len(AUX_NAMES)
-N_AUX_STEP = A["termination"] + 1  # info, reward and termination rows (the vector env's)
-(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_SLACK, A_REWARD, A_TERM, A_TRACK, A_FLUCT,
+#: the float info rows and the reward (the vector env's aux; slack and termination reach
+#: it as the kernel's bool / int8 outputs)
+N_AUX_STEP = A["reward"] + 1
+(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_REWARD, A_SLACK, A_TERM, A_TRACK, A_FLUCT,
  A_SLACKTERM, A_EFFORT, A_STEP) = range(N_AUX)
+F_TERMINATED, F_TRUNCATED, F_SLACK = range(3)  # rows of the kernel's bool flags output
 
 # ---------------------------------------------------------------- lane blocks
 # The kernels keep a batch in chunks of W_LANES envs, each chunk one flat float64 block of

@@ -26,9 +26,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from tendon_gym.batch import INFO_COLUMNS, SLACK_COLUMN, KernelBatch
+from tendon_gym.batch import INFO_COLUMNS, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
-from tendon_gym.layout import A_REWARD, A_TERM, N_AUX_STEP
+from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP
 from tendon_gym.params import EnvConfig
 
 
@@ -82,7 +82,7 @@ class TendonArmVectorEnv(VectorEnv):
 
         n = self.num_envs
         self.variation = template.variation
-        # only the aux rows of info, reward and termination (not the reward terms)
+        # only the aux rows of the float info values and the reward (not the reward terms)
         self._batch = KernelBatch(self.configs, self.horizon, self.variation, N_AUX_STEP)
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
@@ -129,7 +129,7 @@ class TendonArmVectorEnv(VectorEnv):
         self._batch.pending[rows] = False
         self._done[rows] = False
         self._n_done = int(np.count_nonzero(self._done))
-        return self._batch.obs, self._info(self._batch.aux)  # arrays of this reset's own
+        return self._batch.obs, self._info(self._batch)  # arrays of this reset's own
 
     def step(
         self, actions: Any
@@ -143,7 +143,7 @@ class TendonArmVectorEnv(VectorEnv):
         if self._fused:  # the kernel restarts the envs done at the last step
             batch.step(fresh=True)
             aux = batch.aux
-            return batch.obs, aux[A_REWARD], batch.terminated, batch.truncated, self._info(aux)
+            return batch.obs, aux[A_REWARD], batch.terminated, batch.truncated, self._info(batch)
         if self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False),
             # reset after the kernel call: their episode variation draws in Python
@@ -159,14 +159,15 @@ class TendonArmVectorEnv(VectorEnv):
             elif prev:
                 self._done[:] = False
             return (batch.obs, batch.aux[A_REWARD], terminated, truncated,
-                    self._info(batch.aux))
+                    self._info(batch))
         # SAME_STEP: reset done envs now, keep their final observation and info.
         n_done = batch.step(fresh=True)
         terminated, truncated = batch.terminated, batch.truncated  # a reset leaves them
         if not n_done:
-            return batch.obs, batch.aux[A_REWARD], terminated, truncated, self._info(batch.aux)
-        aux = batch.aux.copy()  # the resets below overwrite the done envs' aux values
-        info = self._info(aux)
+            return batch.obs, batch.aux[A_REWARD], terminated, truncated, self._info(batch)
+        info = self._info(batch)  # this step's values: the resets below write into copies
+        reward = batch.aux[A_REWARD]
+        batch.copy_outputs()
         done = terminated | truncated
         rows = np.flatnonzero(done)
         info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
@@ -176,7 +177,7 @@ class TendonArmVectorEnv(VectorEnv):
         info["_final_obs"] = done.copy()
         info["_final_info"] = done.copy()
         self._reset_rows(rows)
-        return batch.obs, aux[A_REWARD], terminated, truncated, info
+        return batch.obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
@@ -191,13 +192,15 @@ class TendonArmVectorEnv(VectorEnv):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v
 
-    def _info(self, aux: np.ndarray) -> dict[str, Any]:
-        """``info`` of a step from its aux block (whose rows it hands out, not copies)."""
+    def _info(self, batch: KernelBatch) -> dict[str, Any]:
+        """``info`` of a step or reset from the batch's outputs (whose rows it hands out,
+        not copies)."""
         info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
+        aux = batch.aux
         for k, c in INFO_COLUMNS.items():
             info[k] = aux[c]
-        info["slack"] = aux[SLACK_COLUMN] > 0.5
-        info["termination_code"] = aux[A_TERM].astype(np.int8)
+        info["slack"] = batch.flags[F_SLACK]
+        info["termination_code"] = batch.code
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
         return info

@@ -38,19 +38,26 @@ def rollout(env: gym.Env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, n
 def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
     """Step ``venv`` and the single envs (resetting a single env the step after it ends,
     as NEXT_STEP autoreset does) with the same actions; assert bit-identical obs, rewards
-    and flags. Returns the number of episode ends seen."""
+    and flags, and the same ``info`` values. Returns the number of episode ends seen."""
+    from tendon_gym.batch import INFO_COLUMNS
+    from tendon_gym.layout import TERMINATION_REASONS
+
+    codes = {reason: code for code, reason in TERMINATION_REASONS.items()}
     done = np.zeros(len(singles), dtype=bool)
     n_done = 0
     for a in actions:
-        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(a)
         for i, e in enumerate(singles):
             if done[i]:
-                o, _ = e.reset()
+                o, info = e.reset()
                 r, te, tr = 0.0, False, False
             else:
-                o, r, te, tr, _ = e.step(a[i])
+                o, r, te, tr, info = e.step(a[i])
             assert np.array_equal(o, vobs[i])
             assert r == vrew[i] and te == vterm[i] and tr == vtrunc[i]
+            for k in (*INFO_COLUMNS, "slack"):
+                assert info[k] == vinfo[k][i], k
+            assert codes[info.get("termination_reason")] == vinfo["termination_code"][i]
             done[i] = te or tr
             n_done += int(done[i])
     return n_done
