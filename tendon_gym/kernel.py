@@ -193,7 +193,9 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
     ``aux.shape[0]`` aux rows: a caller may take fewer than N_AUX)."""
     for k in range(aux.shape[0]):
         r = (W_AUX + k) * L
-        aux[k, lo:lo + m] = w[r:r + m]
+        a, st = aux[k, lo:lo + m], w[r:r + m]
+        for e in range(m):  # (a loop: numba's slice assignment costs 1.5x as much)
+            a[e] = st[e]
     o = obs[lo:lo + m]
     for e in range(m):
         for k in range(N_OBS):

@@ -42,6 +42,7 @@ _P_NAMES = (
     # 1/v_fs (s/m); 1/dt (1/s) and the reciprocal A/D steps of the sensors (0 for an
     # exact channel)
     "H", "H6", "QLAG", "DECAY", "INV_VFS", "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
+    "INV_SLACK_BAND",  # 1 / slack_band (1/N)
     # the physics' coefficients, products formed once per plant (dynamics.py):
     # tendon K_t r_a, K_t r_j (N/rad), K_t δ0 (N), B_t r_a, B_t r_j (N s/rad);
     # motor / J_eq: A_t (1/(A s²)), B_m (1/s), r_a (rad/(N s²)), K_fm (rad/s²), h K_fm (rad/s),
@@ -83,6 +84,7 @@ P_AVR, P_AKE, P_RJJ, P_BJJ, P_KJJ, P_LENJ = (
 P_INV_DT, P_POT_INV_LSB, P_F_INV_LSB, P_INV_ENC_RES = (
     P["INV_DT"], P["POT_INV_LSB"], P["F_INV_LSB"], P["INV_ENC_RES"]
 )
+P_INV_SLACK_BAND = P["INV_SLACK_BAND"]
 DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
 
@@ -265,6 +267,7 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
         l.stiffness * inv_jj)
     p[P_LENJ] = l.length * inv_jj
     p[P_INV_DT] = 1.0 / sim.dt
+    p[P_INV_SLACK_BAND] = 1.0 / r.slack_band
     for k, ki in ((P_POT_LSB, P_POT_INV_LSB), (P_F_LSB, P_F_INV_LSB), (P_ENC_RES, P_INV_ENC_RES)):
         p[ki] = 1.0 / p[k] if p[k] > 0.0 else 0.0
     return p

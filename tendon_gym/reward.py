@@ -20,7 +20,7 @@ from numba import njit
 
 from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
-    P_SLACK_BAND,
+    P_INV_SLACK_BAND,
     P_W_EFFORT,
     P_W_FLUCT,
     P_W_SLACK,
@@ -32,8 +32,8 @@ L = W_LANES
 
 
 @njit(**JIT)
-def _slack_one(f: float, band: float) -> float:
-    s = 1.0 - f / band
+def _slack_one(f: float, inv_band: float) -> float:
+    s = 1.0 - f * inv_band
     r = 1.0 if s >= 1.0 else s * s
     return 0.0 if s <= 0.0 else r
 
@@ -44,8 +44,8 @@ def reward_terms(theta: float, ref: float, ff: float, fe: float, ff_prev: float,
     """(track, fluct, slack, effort, reward) of one step, weights from lane ``e`` of ``w``."""
     track = (theta - ref) ** 2
     fluct = (ff - ff_prev) ** 2 + (fe - fe_prev) ** 2
-    band = w[P_SLACK_BAND * L + e]
-    slack = _slack_one(ff, band) + _slack_one(fe, band)
+    inv_band = w[P_INV_SLACK_BAND * L + e]
+    slack = _slack_one(ff, inv_band) + _slack_one(fe, inv_band)
     effort = af * af + ae * ae
     reward = -(w[P_W_TRACK * L + e] * track + w[P_W_FLUCT * L + e] * fluct
                + w[P_W_SLACK * L + e] * slack + w[P_W_EFFORT * L + e] * effort)

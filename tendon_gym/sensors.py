@@ -23,8 +23,6 @@ kernel runs over all the envs of a chunk at once (SIMD), and the reset reuses it
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -101,7 +99,7 @@ def saturate(x: float, lim: float) -> float:
 @njit(**JIT)
 def quantize(x: float, lsb: float, inv_lsb: float) -> float:
     """Round to the nearest multiple of ``lsb`` (``inv_lsb`` = 1/lsb; exact when lsb = 0)."""
-    q = lsb * math.floor(x * inv_lsb + 0.5)
+    q = lsb * np.floor(x * inv_lsb + 0.5)  # (np.floor stays a float: NaN stays NaN)
     return q if lsb > 0.0 else x
 
 
@@ -153,7 +151,7 @@ def sense(w: np.ndarray, e: int, first: bool) -> None:
     res, inv_res = w[P_ENC_RES * L + e], w[P_INV_ENC_RES * L + e]
     enc_lim = ENCODER_SPAN * w[P_MTRAVEL * L + e]
     encf, ence = w[(S0 + S_TMF) * L + e], w[(S0 + S_TME) * L + e]
-    qf, qe = res * math.floor(encf * inv_res), res * math.floor(ence * inv_res)
+    qf, qe = res * np.floor(encf * inv_res), res * np.floor(ence * inv_res)
     encf = saturate(qf if res > 0.0 else encf, enc_lim)
     ence = saturate(qe if res > 0.0 else ence, enc_lim)
     f_lsb, f_inv, f_range = w[P_F_LSB * L + e], w[P_F_INV_LSB * L + e], w[P_F_RANGE * L + e]
