@@ -157,12 +157,13 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
 
 
 def state_bytes_per_env() -> int:
-    from tendon_gym.layout import N_AUX_STEP, N_OBS, N_WORK
+    from tendon_gym.layout import N_AUX_STEP, N_OBS, N_WORK, W_LANES, W_STRIDE
 
-    # the lane block rows (parameters, state, per-step scratch; float64), obs (float32),
+    # the lane block rows (parameters, state, per-step scratch; float64, rows padded to
+    # W_STRIDE), obs (float32),
     # the vector env's aux rows (float64), flags (3 bool) and termination code (int8), rng
     # (uint64), action (2 float64), autoreset flag (bool) and generator addresses (2 uint64)
-    return 8 * N_WORK + 4 * N_OBS + 8 * N_AUX_STEP + 4 + 8 + 16 + 1 + 16
+    return 8 * N_WORK * W_STRIDE // W_LANES + 4 * N_OBS + 8 * N_AUX_STEP + 4 + 8 + 16 + 1 + 16
 
 
 def main() -> int:

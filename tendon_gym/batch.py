@@ -38,6 +38,7 @@ from tendon_gym.layout import (
     S_AF,
     W_LANES,
     W_STATE,
+    W_STRIDE,
     pack_params,
 )
 from tendon_gym.params import EnvConfig
@@ -147,8 +148,8 @@ class KernelBatch:
 
     @property
     def _blocks(self) -> np.ndarray:
-        """``lanes`` viewed as (chunks, N_WORK, W_LANES)."""
-        return self.lanes.reshape(self.lanes.shape[0], N_WORK, W_LANES)
+        """``lanes`` viewed as (chunks, N_WORK, W_LANES) (the used part of each row)."""
+        return self.lanes.reshape(self.lanes.shape[0], N_WORK, W_STRIDE)[:, :, :W_LANES]
 
     def _rows(self, lo: int, count: int) -> np.ndarray:
         """A copy of lane-block rows lo … lo+count−1 as (n, count), a row per env."""

@@ -27,12 +27,12 @@ from tendon_gym.layout import (
     P_DT,
     S_DIST_LEFT,
     S_FDIST,
-    W_LANES,
     W_STATE,
+    W_STRIDE,
 )
 from tendon_gym.rng import normal, uniform
 
-L = W_LANES
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 S0 = W_STATE
 
 

@@ -22,7 +22,7 @@ condition |T| ≤ K_fm, whatever h is, and it never chatters: a slipping motor's
 speed cannot change sign within a substep.
 
 Layout: the physics functions read parameters as ``w[P_* * L + e]``, lane ``e`` of a lane
-block (:mod:`tendon_gym.layout`: rows of ``L = W_LANES`` envs), so that
+block (:mod:`tendon_gym.layout`: rows of ``W_LANES`` envs, ``L = W_STRIDE`` apart), so that
 :func:`advance_lanes` runs every env of a chunk through the same instructions (the
 compiler turns its loops over envs into SIMD code: branches are written as selects, tanh
 as plain arithmetic, and per-plant constants such as h, 1/J and e^{−h/τ} are derived once
@@ -95,6 +95,7 @@ from tendon_gym.layout import (
     W_PW,
     W_SE,
     W_SF,
+    W_STRIDE,
     W_TJ,
     W_TME,
     W_TMF,
@@ -109,7 +110,7 @@ from tendon_gym.layout import (
 #: between single and batched envs and from run to run on a machine; a CPU without FMA
 #: (or another compiler version) can differ in the last bits.
 PHYS_JIT = {**JIT, "fastmath": {"contract"}}
-L = W_LANES  # row length of a lane block: entry [row * L + e] is lane e's value
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 
 
 # Taylor coefficients 1/k! of e^u, k = 13 … 1, for |u| ≤ 0.3125
@@ -278,7 +279,7 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
 def advance_lanes(w: np.ndarray, m: int) -> None:
     """Advance lanes (envs) 0 … m−1 of a lane block by one control period.
 
-    ``w`` (N_WORK · W_LANES,), see :mod:`tendon_gym.layout`: parameter rows, state rows,
+    ``w`` (N_WORK · W_STRIDE,), see :mod:`tendon_gym.layout`: parameter rows, state rows,
     current commands ``W_CF, W_CE`` (A) and the tip-load torque / J_j ``W_LOAD``
     (rad/s²). Updates the mechanics, amplifier currents and the 100 Hz tension filters
     (exact per substep, zero-order hold on the tension) and leaves the true end tensions
@@ -331,19 +332,19 @@ def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
                 tmf, wmf, tme, wme, tj, wj, ff, fe,
                 acf + adf * pw, acf + adf * ph, acf + adf * p1,
                 ace + ade * pw, ace + ade * ph, ace + ade * p1, w[W_LOAD * L + e], w, e, fs)
-            run = k < w[P_NSUB * L + e]  # an env with fewer substeps keeps its end state
-            decay = w[P_DECAY * L + e]
-            w[W_TMF * L + e] = x0 if run else tmf
-            w[W_WMF * L + e] = x1 if run else wmf
-            w[W_TME * L + e] = x2 if run else tme
-            w[W_WME * L + e] = x3 if run else wme
-            w[W_TJ * L + e] = x4 if run else tj
-            w[W_WJ * L + e] = x5 if run else wj
-            w[W_FF * L + e] = gf if run else ff
-            w[W_FE * L + e] = ge if run else fe
-            w[W_PW * L + e] = p1 if run else pw
-            w[W_SF * L + e] = gf + (sf - gf) * decay if run else sf
-            w[W_SE * L + e] = ge + (se - ge) * decay if run else se
+            if k < w[P_NSUB * L + e]:  # an env with fewer substeps keeps its end state
+                decay = w[P_DECAY * L + e]
+                w[W_TMF * L + e] = x0
+                w[W_WMF * L + e] = x1
+                w[W_TME * L + e] = x2
+                w[W_WME * L + e] = x3
+                w[W_TJ * L + e] = x4
+                w[W_WJ * L + e] = x5
+                w[W_FF * L + e] = gf
+                w[W_FE * L + e] = ge
+                w[W_PW * L + e] = p1
+                w[W_SF * L + e] = gf + (sf - gf) * decay
+                w[W_SE * L + e] = ge + (se - ge) * decay
 
 
 @njit(**JIT)
@@ -377,7 +378,7 @@ def store_lanes(w: np.ndarray, state: np.ndarray, lo: int, m: int) -> None:
 
 @njit(**JIT)
 def lane_array() -> np.ndarray:
-    """A zeroed lane block (N_WORK · W_LANES,)."""
+    """A zeroed lane block (N_WORK · W_STRIDE,)."""
     return np.zeros(N_WORK * L)
 
 
@@ -399,8 +400,8 @@ def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> N
     """
     w = lane_array()
     n = state.shape[0]
-    for lo in range(0, n, L):
-        m = min(L, n - lo)
+    for lo in range(0, n, W_LANES):
+        m = min(W_LANES, n - lo)
         for e in range(m):
             p = params[lo + e]
             w[W_CF * L + e], w[W_CE * L + e] = i_cmd[lo + e, 0], i_cmd[lo + e, 1]

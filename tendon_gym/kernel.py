@@ -95,13 +95,14 @@ from tendon_gym.layout import (
     W_LOAD,
     W_OBS,
     W_STATE,
+    W_STRIDE,
 )
 from tendon_gym.reward import reward_terms
 from tendon_gym.rng import seed_from_bitgen
 from tendon_gym.sensors import dropouts_lanes, sense, sensor_noise_lanes
 from tendon_gym.tasks import reference_lanes
 
-L = W_LANES
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 S0 = W_STATE  # state row k of a lane block is row S0 + k
 
 
@@ -210,8 +211,8 @@ def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
     """One control period for the envs of lane block ``c`` (see :func:`step_batch`);
     returns how many of them are done."""
     w = lanes[c]
-    lo = c * L
-    m = min(L, obs.shape[0] - lo)
+    lo = c * W_LANES
+    m = min(W_LANES, obs.shape[0] - lo)
     # each env's draws in this order: disturbance, reference, sensor noise, dropouts
     disturbance_lanes(w, rng, lo, m)
     _commands(w, action, lo, m)
@@ -238,8 +239,8 @@ def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
 
 
 def lane_blocks(n: int) -> np.ndarray:
-    """Zeroed lane blocks (chunks, N_WORK · W_LANES) for a batch of ``n`` envs."""
-    return np.zeros(((n + L - 1) // L, N_WORK * L))
+    """Zeroed lane blocks (chunks, N_WORK · W_STRIDE) for a batch of ``n`` envs."""
+    return np.zeros(((n + W_LANES - 1) // W_LANES, N_WORK * L))
 
 
 @njit(**JIT)
@@ -332,8 +333,8 @@ def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.n
     ``seeds`` (len(rows),) uint64 re-seed each env's generator."""
     for j in range(rows.shape[0]):
         b = rows[j]
-        c = b // L
-        e = b - c * L
+        c = b // W_LANES
+        e = b - c * W_LANES
         w = lanes[c]
         _reset_lane(w, e, rng, b, seeds[j])
         for k in range(N_OBS):

@@ -25,10 +25,10 @@ from tendon_gym.layout import (
     P_W_FLUCT,
     P_W_SLACK,
     P_W_TRACK,
-    W_LANES,
+    W_STRIDE,
 )
 
-L = W_LANES
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 
 
 @njit(**JIT)

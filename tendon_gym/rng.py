@@ -25,9 +25,9 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from tendon_gym._jit_cache import JIT
-from tendon_gym.layout import W_LANES
+from tendon_gym.layout import W_STRIDE
 
-L = W_LANES
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -73,18 +73,18 @@ from tendon_gym.layout import (
     S_TME,
     S_TMF,
     W_HOLD0,
-    W_LANES,
     W_NFE,
     W_NFF,
     W_NPOT,
     W_OBS,
     W_STATE,
+    W_STRIDE,
     W_ZIG,
 )
 from tendon_gym.rng import normal_lanes, uniform
 
 ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
-L = W_LANES
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 S0 = W_STATE  # state row k of a lane block is row S0 + k
 
 

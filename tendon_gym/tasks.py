@@ -39,13 +39,13 @@ from tendon_gym.layout import (
     TASK_RANDOM_STEPS,
     TASK_SINE,
     TASK_STEP,
-    W_LANES,
     W_STATE,
+    W_STRIDE,
 )
 from tendon_gym.rng import uniform
 
 TWO_PI = 2.0 * math.pi
-L = W_LANES
+L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 S0 = W_STATE
 
 

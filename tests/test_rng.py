@@ -77,14 +77,14 @@ def test_lane_normals_are_the_scalar_normals():
     """normal_lanes (SIMD fast path + one-by-one rejections) draws exactly the numbers
     and leaves exactly the generator states that normal() gives env by env, lanes with a
     zero scale drawing nothing."""
-    from tendon_gym.layout import N_WORK, W_LANES, W_NPOT, W_ZIG, P
+    from tendon_gym.layout import N_WORK, W_NPOT, W_STRIDE, W_ZIG, P
     from tendon_gym.rng import normal_lanes
 
     m, lo, scale_row = 50, 7, P["POT_NOISE"]
-    w = np.zeros(N_WORK * W_LANES)
+    w = np.zeros(N_WORK * W_STRIDE)
     scales = np.linspace(0.5, 2.0, m)
     scales[::9] = 0.0
-    w[scale_row * W_LANES:scale_row * W_LANES + m] = scales
+    w[scale_row * W_STRIDE:scale_row * W_STRIDE + m] = scales
     rng_lanes = np.arange(lo + m, dtype=np.uint64) * np.uint64(7919) + np.uint64(3)
     rng_scalar = rng_lanes.copy()
     expect = np.empty(m)
@@ -92,7 +92,7 @@ def test_lane_normals_are_the_scalar_normals():
         normal_lanes(w, rng_lanes, lo, m, W_NPOT, scale_row, W_ZIG)
         expect[:] = [s * _one(rng_scalar, lo + e) if s > 0 else 0.0
                      for e, s in enumerate(scales)]
-        assert np.array_equal(w[W_NPOT * W_LANES:W_NPOT * W_LANES + m], expect)
+        assert np.array_equal(w[W_NPOT * W_STRIDE:W_NPOT * W_STRIDE + m], expect)
     assert np.array_equal(rng_lanes, rng_scalar)
 
 
