@@ -246,10 +246,11 @@ def lane_blocks(n: int) -> np.ndarray:
 @njit(**JIT)
 def finite_actions(action: np.ndarray) -> bool:
     """Whether every entry of ``action`` (n, 2) is finite."""
-    bad = 0.0
-    for i in range(action.shape[0]):
-        bad += action[i, 0] * 0.0 + action[i, 1] * 0.0  # NaN for inf or NaN
-    return bad == 0.0
+    a = action.reshape(-1)
+    bad = 0
+    for i in range(a.shape[0]):  # x − x is NaN for inf or NaN (an integer sum: SIMD)
+        bad += not (a[i] - a[i] == 0.0)
+    return bad == 0
 
 
 @njit(**JIT)
