@@ -130,9 +130,9 @@ def holding_action(w: np.ndarray, e: int) -> float:
 def _commands(w: np.ndarray, action: np.ndarray, lo: int, m: int) -> None:
     """Lanes 0 … m−1 (envs lo …): clipped actions → current commands, tip-load torque
     (over J_j) with this period's disturbance, step count + 1 (branch-free)."""
-    a = action[lo:lo + m]
+    a = action.reshape(-1)[2 * lo:2 * (lo + m)]  # (flat: stride-2 loads vectorise)
     for e in range(m):
-        af, ae = _clip1(a[e, 0]), _clip1(a[e, 1])
+        af, ae = _clip1(a[2 * e]), _clip1(a[2 * e + 1])
         w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = af, ae
         w[W_CF * L + e] = _current_command(af, w, e)
         w[W_CE * L + e] = _current_command(ae, w, e)
