@@ -142,9 +142,7 @@ class TendonArmVectorEnv(VectorEnv):
         # the arrays returned are this step's own (fresh=True)
         if self._fused:  # the kernel restarts the envs done at the last step
             batch.step(fresh=True)
-            aux = batch.aux
-            return batch.obs, aux[A_REWARD], batch.terminated, batch.truncated, self._info(batch)
-        if self._next_step:
+        elif self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False),
             # reset after the kernel call: their episode variation draws in Python
             prev = self._n_done
@@ -153,18 +151,21 @@ class TendonArmVectorEnv(VectorEnv):
             self._n_done = batch.step(rows, gens, fresh=True)
             if rows is not None:
                 self._record(rows, batch.reset_extras)
-            terminated, truncated = batch.terminated, batch.truncated
             if self._n_done:
-                self._done = terminated | truncated
+                self._done = batch.terminated | batch.truncated
             elif prev:
                 self._done[:] = False
-            return (batch.obs, batch.aux[A_REWARD], terminated, truncated,
-                    self._info(batch))
-        # SAME_STEP: reset done envs now, keep their final observation and info.
-        n_done = batch.step(fresh=True)
+        elif batch.step(fresh=True):
+            return self._same_step_resets()
+        return (batch.obs, batch.aux[A_REWARD], batch.terminated, batch.truncated,
+                self._info(batch))
+
+    def _same_step_resets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                         dict[str, Any]]:
+        """SAME_STEP after a step in which envs finished: reset them now, their final
+        observation and info in ``info``."""
+        batch = self._batch
         terminated, truncated = batch.terminated, batch.truncated  # a reset leaves them
-        if not n_done:
-            return batch.obs, batch.aux[A_REWARD], terminated, truncated, self._info(batch)
         info = self._info(batch)  # this step's values: the resets below write into copies
         reward = batch.aux[A_REWARD]
         batch.copy_outputs()
