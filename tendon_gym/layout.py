@@ -172,7 +172,7 @@ _W_NAMES = (
     "ACF", "ACE", "ADF", "ADE",  # commands and lag offsets × A_t / J_eq (rad/s² per …)
     "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
     "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
-    "ZREJ", "ZLAYER", "ZU",  # ziggurat rejections of a lane pass (rng.normal_lanes)
+    "ZREJ",  # 1 where a lane pass's ziggurat draw was rejected (rng.normal_lanes)
 )
 W_ROW = {name: W_STATE + N_STATE + i for i, name in enumerate(_W_NAMES)}
 W_OBS = W_STATE + N_STATE + len(_W_NAMES)  # staged observation rows (O_ index)

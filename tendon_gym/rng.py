@@ -124,24 +124,22 @@ def normal_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int, out: int, scal
     """Row ``out`` of lane block ``w`` ← row ``scale`` × N(0, 1) for lanes 0 … m−1 with
     generators lo … lo+m−1 (0 and no draw where the scale is 0): the same numbers as
     :func:`normal` env by env, its fast path run over all lanes at once (SIMD) and the
-    ≈ 1 % rejections redone one by one. Rows ``scratch`` … +2 hold the rejected lanes'
-    layer and abscissa."""
+    ≈ 1 % rejections redone one by one (their layer and abscissa recomputed from the
+    advanced state). Row ``scratch`` marks the rejected lanes."""
     g = rng[lo:lo + m]  # a view: its index is provably ≥ 0, so the loop vectorises
     for e in range(m):
         sc = w[scale * L + e]
         s0 = g[e]
         s = s0 + _GOLDEN
-        x, i, u, ok = _zig_fast(_mix(s))
+        x, _, _, ok = _zig_fast(_mix(s))
         draw = sc > 0.0
         g[e] = s if draw else s0
         w[out * L + e] = sc * x if draw else 0.0
         w[scratch * L + e] = 0.0 if (ok | ~draw) else 1.0
-        w[(scratch + 1) * L + e] = float(i)
-        w[(scratch + 2) * L + e] = u
     for e in range(m):
         if w[scratch * L + e] != 0.0:
-            w[out * L + e] = w[scale * L + e] * _normal_slow(
-                g, e, int(w[(scratch + 1) * L + e]), w[(scratch + 2) * L + e])
+            _, i, u, _ = _zig_fast(_mix(g[e]))
+            w[out * L + e] = w[scale * L + e] * _normal_slow(g, e, i, u)
 
 
 _SEED_SPAN = 2**63 - 1
