@@ -288,11 +288,23 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
     stage times are multiples of h/2, so q = e^{−h/(2τ)} (a parameter) gives all of them.
     Envs may differ in ``substeps``: each keeps its state after its own last substep.
     """
-    nsub = 0
+    nmin, nmax = 1 << 30, 0
     fs = False
     for e in range(m):
-        nsub = max(nsub, int(w[P_NSUB * L + e]))
+        nsub = int(w[P_NSUB * L + e])
+        nmin, nmax = min(nmin, nsub), max(nmax, nsub)
         fs = fs | (w[P_KFS * L + e] > 0.0)
+    if fs:  # two copies of the loops: the common one without the path-friction code
+        _advance(w, m, nmin, nmax, True)
+    else:
+        _advance(w, m, nmin, nmax, False)
+
+
+@njit(**PHYS_JIT)
+def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
+    """:func:`advance_lanes` for lanes taking ``nmin`` … ``nmax`` substeps; ``fs`` (a
+    compile-time constant: a run-time flag would leave the path-friction code in every
+    loop, computed and discarded) says whether path friction may be on."""
     for e in range(m):
         lag = w[P_QLAG * L + e] > 0.0  # ideal amplifier: the current is the command at once
         aj = w[P_AJ * L + e]
@@ -305,18 +317,58 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
         w[W_FF * L + e], w[W_FE * L + e] = tensions(
             w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e],
             w[W_TJ * L + e], w[W_WJ * L + e], w, e, fs)
-    if fs:  # two copies of the loop: the common one without the path-friction code
-        _substeps(w, m, nsub, True)
-    else:
-        _substeps(w, m, nsub, False)
+    _substeps(w, m, nmin, nmax, fs)
     for e in range(m):
         w[W_IF * L + e] = w[W_CF * L + e] + w[W_DF * L + e] * w[W_PW * L + e]
         w[W_IE * L + e] = w[W_CE * L + e] + w[W_DE * L + e] * w[W_PW * L + e]
 
 
 @njit(**PHYS_JIT)
-def _substeps(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
-    """The ``nsub`` RK4 substeps of :func:`advance_lanes` (``fs``: path friction on)."""
+def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
+    """The RK4 substeps of :func:`advance_lanes` (``fs``: path friction on) when the lanes
+    take ``nmin`` … ``nmax`` of them: runs of four (then one) substeps with the state in
+    registers when all lanes take the same number, else substep by substep with each
+    lane stopping after its own number. Each lane does the same arithmetic either way."""
+    if nmin == nmax:
+        for _ in range(nmax // 4):
+            _substep_run(w, m, fs, True)
+        for _ in range(nmax % 4):
+            _substep_run(w, m, fs, False)
+    else:
+        _substeps_mixed(w, m, nmax, fs)
+
+
+@njit(**PHYS_JIT)
+def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool) -> None:
+    """Four (``four``, a compile-time constant) or one RK4 substep(s) of every lane: the
+    loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
+    state and parameters stay in registers between its substeps (≈ 20 % faster than a
+    pass over the lanes per substep)."""
+    for e in range(m):
+        q, decay, load = w[P_QLAG * L + e], w[P_DECAY * L + e], w[W_LOAD * L + e]
+        acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
+            W_ADE * L + e]
+        x0, x1, x2, x3 = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e]
+        x4, x5, ff, fe = w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e]
+        sf, se, pw = w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e]
+        for _ in range(4 if four else 1):
+            ph = pw * q
+            p1 = ph * q
+            x0, x1, x2, x3, x4, x5, ff, fe = substep(
+                x0, x1, x2, x3, x4, x5, ff, fe,
+                acf + adf * pw, acf + adf * ph, acf + adf * p1,
+                ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, fs)
+            sf = ff + (sf - ff) * decay
+            se = fe + (se - fe) * decay
+            pw = p1
+        w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e] = x0, x1, x2, x3
+        w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e] = x4, x5, ff, fe
+        w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e] = sf, se, pw
+
+
+@njit(**PHYS_JIT)
+def _substeps_mixed(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
+    """``nsub`` substeps, a pass over the lanes each; lane e stops after its own number."""
     for k in range(nsub):
         for e in range(m):
             q, pw = w[P_QLAG * L + e], w[W_PW * L + e]
