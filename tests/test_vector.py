@@ -98,7 +98,8 @@ def test_a_deep_copy_draws_from_its_own_generators(rng):
 
 def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     """70 envs: one full SIMD chunk of 64 plus a remainder, run by the parallel kernel,
-    with per-env substeps (2/4/8), path friction on some and a disturbance on others;
+    with per-env substeps (2/4/5/8: substep by substep in the mixed blocks, in runs of
+    four and one in the single envs), path friction on some and a disturbance on others;
     each env must match its own single env bit for bit."""
     from dataclasses import replace
 
@@ -109,10 +110,8 @@ def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     configs = []
     for i in range(n):
         cfg = base
-        if i % 3 == 1:
-            cfg = replace(cfg, sim=SimParams(substeps=8))
-        elif i % 3 == 2:
-            cfg = replace(cfg, sim=SimParams(substeps=2))
+        if i % 4:
+            cfg = replace(cfg, sim=SimParams(substeps=(8, 2, 5)[i % 4 - 1]))
         if i % 5 == 0:
             cfg = replace(cfg, tendon=TendonParams(path_friction=2.0, friction_velocity=0.05))
         if i % 7 == 0:
