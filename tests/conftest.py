@@ -38,7 +38,9 @@ def rollout(env: gym.Env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, n
 def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
     """Step ``venv`` and the single envs (resetting a single env the step after it ends,
     as NEXT_STEP autoreset does) with the same actions; assert bit-identical obs, rewards
-    and flags, and the same ``info`` values. Returns the number of episode ends seen."""
+    and flags, the same ``info`` values and the same full simulator state (filters and
+    all, which the quantised observations may hide). Returns the number of episode ends
+    seen."""
     from tendon_gym.batch import INFO_COLUMNS
     from tendon_gym.layout import TERMINATION_REASONS
 
@@ -47,6 +49,7 @@ def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
     n_done = 0
     for a in actions:
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(a)
+        vstate = venv.state
         for i, e in enumerate(singles):
             if done[i]:
                 o, info = e.reset()
@@ -58,6 +61,7 @@ def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
             for k in (*INFO_COLUMNS, "slack"):
                 assert info[k] == vinfo[k][i], k
             assert codes[info.get("termination_reason")] == vinfo["termination_code"][i]
+            assert np.array_equal(e.unwrapped.state, vstate[i])
             done[i] = te or tr
             n_done += int(done[i])
     return n_done
