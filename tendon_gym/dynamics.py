@@ -25,8 +25,10 @@ Layout: the physics functions read parameters as ``w[P_* * L + e]``, lane ``e`` 
 block (:mod:`tendon_gym.layout`: rows of ``W_LANES`` envs, ``L = W_STRIDE`` apart), so that
 :func:`advance_lanes` runs every env of a chunk through the same instructions (the
 compiler turns its loops over envs into SIMD code: branches are written as selects, tanh
-as plain arithmetic, and per-plant constants such as h, 1/J and e^{−h/τ} are derived once
-in the parameter row). A single parameter row ``p`` is lane 0 of ``lane_params(p)``.
+as plain arithmetic, and per-plant constants and coefficient products such as h,
+e^{−h/τ}, K_t r_a, A_t / J_eq and r_j / J_j are formed once in the parameter row, so the
+equations above appear divided through by their inertias). A single parameter row ``p``
+is lane 0 of ``lane_params(p)``.
 Every function is one source for the single env, the vector env and the tests: each env's
 arithmetic is the same instructions in the same order whether it runs alone or in a SIMD
 lane, so the results are bit-identical.
