@@ -329,23 +329,25 @@ def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
 def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
     """The RK4 substeps of :func:`advance_lanes` (``fs``: path friction on) when the lanes
     take ``nmin`` … ``nmax`` of them: runs of four (then one) substeps with the state in
-    registers when all lanes take the same number, else substep by substep with each
+    registers when all lanes take the same number, else one substep at a time with each
     lane stopping after its own number. Each lane does the same arithmetic either way."""
     if nmin == nmax:
         for _ in range(nmax // 4):
-            _substep_run(w, m, fs, True)
+            _substep_run(w, m, fs, True, 0)
         for _ in range(nmax % 4):
-            _substep_run(w, m, fs, False)
+            _substep_run(w, m, fs, False, 0)
     else:
-        _substeps_mixed(w, m, nmax, fs)
+        for k in range(nmax):
+            _substep_run(w, m, fs, False, k)
 
 
 @njit(**PHYS_JIT)
-def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool) -> None:
+def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
     """Four (``four``, a compile-time constant) or one RK4 substep(s) of every lane: the
     loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
     state and parameters stay in registers between its substeps (≈ 20 % faster than a
-    pass over the lanes per substep)."""
+    pass over the lanes per substep). ``k``: index of the (first) substep; a lane that
+    takes only k substeps keeps its state (blocks of envs with different counts)."""
     for e in range(m):
         q, decay, load = w[P_QLAG * L + e], w[P_DECAY * L + e], w[W_LOAD * L + e]
         acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
@@ -363,42 +365,12 @@ def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool) -> None:
             sf = ff + (sf - ff) * decay
             se = fe + (se - fe) * decay
             pw = p1
-        w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e] = x0, x1, x2, x3
-        w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e] = x4, x5, ff, fe
-        w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e] = sf, se, pw
-
-
-@njit(**PHYS_JIT)
-def _substeps_mixed(w: np.ndarray, m: int, nsub: int, fs: bool) -> None:
-    """``nsub`` substeps, a pass over the lanes each; lane e stops after its own number."""
-    for k in range(nsub):
-        for e in range(m):
-            q, pw = w[P_QLAG * L + e], w[W_PW * L + e]
-            acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
-                W_ADE * L + e]
-            ph = pw * q
-            p1 = ph * q
-            tmf, wmf, tme, wme = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[
-                W_WME * L + e]
-            tj, wj, ff, fe = w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e]
-            sf, se = w[W_SF * L + e], w[W_SE * L + e]
-            x0, x1, x2, x3, x4, x5, gf, ge = substep(
-                tmf, wmf, tme, wme, tj, wj, ff, fe,
-                acf + adf * pw, acf + adf * ph, acf + adf * p1,
-                ace + ade * pw, ace + ade * ph, ace + ade * p1, w[W_LOAD * L + e], w, e, fs)
-            if k < w[P_NSUB * L + e]:  # an env with fewer substeps keeps its end state
-                decay = w[P_DECAY * L + e]
-                w[W_TMF * L + e] = x0
-                w[W_WMF * L + e] = x1
-                w[W_TME * L + e] = x2
-                w[W_WME * L + e] = x3
-                w[W_TJ * L + e] = x4
-                w[W_WJ * L + e] = x5
-                w[W_FF * L + e] = gf
-                w[W_FE * L + e] = ge
-                w[W_PW * L + e] = p1
-                w[W_SF * L + e] = gf + (sf - gf) * decay
-                w[W_SE * L + e] = ge + (se - ge) * decay
+        if k < w[P_NSUB * L + e]:  # (masked stores in the SIMD loop)
+            w[W_TMF * L + e], w[W_WMF * L + e] = x0, x1
+            w[W_TME * L + e], w[W_WME * L + e] = x2, x3
+            w[W_TJ * L + e], w[W_WJ * L + e] = x4, x5
+            w[W_FF * L + e], w[W_FE * L + e] = ff, fe
+            w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e] = sf, se, pw
 
 
 @njit(**JIT)
