@@ -6,10 +6,13 @@
     python evaluate.py reproduce-paper --out runs/paper
 
 A policy is a trained run folder or model .zip, or one of baseline-colocated,
-baseline-noncolocated, zero, random. Every policy runs on the same seeds and references.
-Writes results.json, results.csv, results.md (mean ± std tables) and one PNG per task
-(joint angle vs reference, tensions, voltages). ``reproduce-paper`` writes Figs 7-12 as
-PNG plus metrics.json/.csv and prints the table.
+baseline-noncolocated, zero, random. Every policy runs the same episodes (seeds
+SEED..SEED+EPISODES-1, held out from training and model selection by default), batched in
+one vector env per task. Writes results.json/.csv (per policy and task: mean, IQM and 95 %
+bootstrap CI of the env's cost, the paired cost ratio to baseline-colocated with its CI,
+the cost per reward term, tracking, tension and action-rate metrics), episodes.csv (every
+episode), results.md (tables), one PNG per task (small multiples per policy family) and
+cost_ratios.png. ``reproduce-paper`` writes Figs 7-12 as PNG plus metrics.json/.csv.
 """
 
 from __future__ import annotations
@@ -29,8 +32,11 @@ def compare_parser() -> argparse.ArgumentParser:
                         "zero, random (repeat the flag for several)")
     p.add_argument("--task", action="append", choices=TASKS, default=None,
                    help="task(s) to run (repeatable; default: step, sine, random_steps)")
-    p.add_argument("--episodes", type=int, default=5, help="episodes (seeds) per task")
-    p.add_argument("--seed", type=int, default=0, help="first seed; episode i uses seed+i")
+    p.add_argument("--episodes", type=int, default=50,
+                   help="episodes (seeds) per task and policy (default 50)")
+    p.add_argument("--seed", type=int, default=1000,
+                   help="first seed; episode i uses seed+i (default 1000: held out from "
+                        "training, seeds 0+, and model selection, 10000+)")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
     p.add_argument("--best", action="store_true", help="use best_model.zip of run folders")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -65,14 +71,27 @@ def main(argv: list[str] | None = None) -> int:
     for spec in args.policy:
         if spec not in NAMED and not Path(spec).exists():
             parser.error(f"--policy {spec!r}: not a file/folder nor one of {NAMED}")
-    from agents.compare import compare
+    import gymnasium as gym
 
+    import tendon_gym  # noqa: F401
+    from agents.compare import check_policies, compare, markdown_table
+    from agents.policies import find_model
+
+    for spec in args.policy:
+        if spec not in NAMED:
+            try:
+                find_model(Path(spec), args.best)
+            except FileNotFoundError as e:
+                parser.error(f"--policy {spec}: {e}")
+    problem = check_policies(args.policy, gym.make("TendonArmStep-v1"))
+    if problem:
+        parser.error(problem)
     results = compare(args.policy, args.task or ["step", "sine", "random_steps"],
                       args.episodes, args.seed, args.out, best=args.best,
                       progress=not args.no_progress)
-    from agents.compare import markdown_table
+    import pandas as pd
 
-    print(markdown_table(results))
+    print(markdown_table(pd.DataFrame(results["summary"]), args.episodes, args.seed))
     print(f"wrote {args.out}")
     return 0
 

@@ -1,39 +1,82 @@
-"""Scoring several policies on the same tasks, seeds and metrics (``evaluate.py``)."""
+"""Scoring several policies on the same tasks, seeds and metrics (``evaluate.py``).
+
+Every policy runs the same episodes: one native vector env per task, env i reset with
+seed ``seed + i``. Per episode: the env's own cost (``info["cost"]`` summed, in total and
+per term), tracking, tension and action-rate metrics (:func:`episode_metrics`). Per
+policy and task: mean, interquartile mean (IQM) and a 95 % bootstrap CI of the cost, and
+the paired ratio of its mean cost to the reference policy's (``baseline-colocated``) with
+a paired bootstrap CI (``scipy.stats.bootstrap``, BCa, over the shared seeds). Run
+folders named ``NAME_sK`` (one per training seed) are also pooled into a family row.
+"""
 
 from __future__ import annotations
 
-import csv
 import math
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
-from agents.io import atomic_write_json  # noqa: E402
+from agents.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from agents.policies import load_policy  # noqa: E402
-from agents.rollout import Episode, run_episode  # noqa: E402
+from agents.rollout import TERMS, Episode, run_episodes  # noqa: E402
 from tendon_gym.env import DEFAULT_HORIZON  # noqa: E402
 from tendon_gym.metrics import tension_metrics, tracking_metrics  # noqa: E402
+from tendon_gym.params import RewardParams  # noqa: E402
 
-METRICS = ("cost", "rms_error_deg", "max_error_deg", "tension_flexor_mean_N",
-           "tension_flexor_std_N", "tension_extensor_mean_N", "tension_extensor_std_N",
-           "tension_fluctuation_N", "slack_steps", "tension_min_N", "terminated")
+REFERENCE = "baseline-colocated"
+#: per-episode metrics, in the order of the CSV columns, with readable headers + units
+METRICS = {
+    "cost": "cost",
+    **{f"cost_{t}": f"cost: {t}" for t in TERMS},
+    "cost_terminal": "cost: steps lost to termination",
+    "rms_error_deg": "RMS error (°)",
+    "max_error_deg": "max error (°)",
+    "tension_flexor_mean_N": "flexor tension mean (N)",
+    "tension_flexor_std_N": "flexor tension std (N)",
+    "tension_extensor_mean_N": "extensor tension mean (N)",
+    "tension_extensor_std_N": "extensor tension std (N)",
+    "tension_fluctuation_N": "tension change per step (N)",
+    "tension_p95_N": "tension p95 (N)",
+    "tension_max_N": "tension max (N)",
+    "tension_min_N": "tension min (N)",
+    "action_rate": "action rate |Δa| per step",
+    "slack_steps": "slack steps",
+    "terminated": "terminated (fraction)",
+}
+_WEIGHTS = {"track": "w_track", "fluct": "w_fluct", "slack": "w_slack",
+            "effort": "w_effort", "rate": "w_rate"}
 
 
-def episode_metrics(ep: Episode) -> dict[str, float]:
-    """The comparison metrics of one episode (cost = −return)."""
-    m: dict[str, float] = {"cost": -ep.ret}
+def episode_metrics(ep: Episode, reward: RewardParams, horizon: int,
+                    vmax: float) -> dict[str, float]:
+    """The comparison metrics of one episode. ``cost`` is the env's (summed
+    ``info["cost"]``); ``cost_<term>`` its weighted terms before the per-step cap
+    (they add up to ``cost`` unless a step reached the cap), ``cost_terminal`` the steps
+    a termination left out × ``terminal_step_cost``; ``action_rate`` the mean over steps
+    of |a_t − a_{t−1}|, averaged over both motors (a normalised to ±1)."""
+    m: dict[str, float] = {"cost": ep.total_cost}
+    for t in TERMS:
+        m[f"cost_{t}"] = float(getattr(reward, _WEIGHTS[t]) * np.sum(ep.terms[t]))
+    left = max(horizon - len(ep.reward), 0) if ep.terminated else 0
+    m["cost_terminal"] = float(reward.terminal_step_cost * left)
     m.update(tracking_metrics(ep.theta, ep.reference))
     m.update(tension_metrics(ep.tension_flexor, ep.tension_extensor))
+    both = np.concatenate([ep.tension_flexor, ep.tension_extensor])
+    m["tension_p95_N"] = float(np.percentile(both, 95))
+    m["tension_max_N"] = float(np.max(both))
+    a = np.stack([ep.voltage_flexor, ep.voltage_extensor]) / vmax
+    m["action_rate"] = float(np.mean(np.abs(np.diff(a, axis=1)))) if a.shape[1] > 1 else 0.0
     m["slack_steps"] = float(np.sum(ep.slack))
     m["terminated"] = float(ep.terminated)
-    return m
+    return {k: m[k] for k in METRICS}
 
 
 def policy_name(spec: str) -> str:
@@ -41,122 +84,233 @@ def policy_name(spec: str) -> str:
     return spec if not p.exists() else (p.name if p.is_dir() else f"{p.parent.name}/{p.stem}")
 
 
-def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
-            out: Path, best: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Run every policy on every task for ``episodes`` seeds; write files to ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    results: dict[str, Any] = {"seed": seed, "episodes": episodes, "tasks": {}}
-    bar = _bar(len(policies) * len(tasks) * episodes, progress)
+def family_of(name: str) -> str:
+    """``ppo_s2`` -> ``ppo``; any other name is its own family."""
+    m = re.fullmatch(r"(.+)_s\d+", name)
+    return m.group(1) if m else name
+
+
+def check_policies(specs: list[str], env: Any) -> str | None:
+    """Load every policy once; the first failure as a one-line message, else None."""
+    for spec in specs:
+        try:
+            load_policy(spec, env)
+        except Exception as e:  # noqa: BLE001 - any failure to load is the user's message
+            return f"--policy {spec}: {type(e).__name__}: {e}"
+    return None
+
+
+def _vector_env(task: str, episodes: int) -> Any:
+    from tendon_gym.vector import TendonArmVectorEnv
+
+    return TendonArmVectorEnv(num_envs=episodes, task=task,
+                              max_episode_steps=DEFAULT_HORIZON[task])
+
+
+def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
+            best: bool = False, progress: bool = True) -> tuple[pd.DataFrame,
+                                                              dict[str, dict[str, Episode]]]:
+    """Per-episode metrics of every policy on every task (a DataFrame), and the first
+    episode of each (for the plots)."""
+    rows: list[dict[str, Any]] = []
+    first: dict[str, dict[str, Episode]] = {}
+    bar = _bar(len(policies) * len(tasks), progress)
+    seeds = [seed + i for i in range(episodes)]
     for task in tasks:
-        env = gym.make("TendonArm-v0", task=task, max_episode_steps=DEFAULT_HORIZON[task])
-        first: dict[str, Episode] = {}
-        per_task: dict[str, Any] = {}
+        venv = _vector_env(task, episodes)
+        cfg = venv.configs[0]
+        first[task] = {}
         for spec in policies:
             name = policy_name(spec)
-            policy = load_policy(spec, env, seed=seed, best=best)
-            rows = []
-            for i in range(episodes):
-                ep = run_episode(env, policy, seed=seed + i)
-                if i == 0:
-                    first[name] = ep
-                rows.append(episode_metrics(ep))
-                bar.update(1)
-            per_task[name] = {
-                "mean": {k: float(np.mean([r[k] for r in rows])) for k in METRICS},
-                "std": {k: float(np.std([r[k] for r in rows])) for k in METRICS},
-                "episodes": rows,
-            }
-        results["tasks"][task] = per_task
-        groups = seed_groups(per_task)
-        if groups:
-            results.setdefault("seed_groups", {})[task] = groups
-        plot_task(first, task, out / f"{task}.png")
-        env.close()
+            eps = run_episodes(venv, load_policy(spec, venv, seed=seed, best=best), seeds)
+            first[task][name] = eps[0]
+            for s, ep in zip(seeds, eps, strict=True):
+                rows.append({"task": task, "policy": name, "family": family_of(name),
+                             "seed": s, **episode_metrics(ep, cfg.reward, venv.horizon,
+                                                          cfg.motor.voltage_max)})
+            bar.update(1)
+        venv.close()
     bar.close()
+    return pd.DataFrame(rows), first
+
+
+def _ci(x: np.ndarray, stat: Any, paired_with: np.ndarray | None = None,
+        seed: int = 0) -> tuple[float, float]:
+    """95 % BCa bootstrap CI of ``stat`` (paired with a second sample if given)."""
+    from scipy.stats import bootstrap
+
+    data = (x,) if paired_with is None else (x, paired_with)
+    if len(x) < 2 or np.ptp(x) == 0 and (paired_with is None or np.ptp(paired_with) == 0):
+        v = float(stat(*data))
+        return v, v
+    with warnings.catch_warnings():  # BCa of a (near-)degenerate sample: handled below
+        warnings.simplefilter("ignore")
+        res = bootstrap(data, stat, paired=paired_with is not None, vectorized=False,
+                        n_resamples=2000, confidence_level=0.95, method="BCa",
+                        rng=np.random.default_rng(seed))
+    lo, hi = res.confidence_interval
+    if not (math.isfinite(lo) and math.isfinite(hi)):  # degenerate BCa: percentile
+        res = bootstrap(data, stat, paired=paired_with is not None, vectorized=False,
+                        n_resamples=2000, method="percentile", rng=np.random.default_rng(seed))
+        lo, hi = res.confidence_interval
+    return float(lo), float(hi)
+
+
+def _iqm(x: np.ndarray) -> float:
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(x, 0.25))
+
+
+def _ratio(x: np.ndarray, y: np.ndarray) -> float:
+    return float(np.mean(x) / np.mean(y))
+
+
+def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
+    """One row per (task, policy) and per (task, family of ≥ 2 seeds): the mean of every
+    metric, and the cost's IQM, 95 % CI and paired ratio to ``reference`` with its CI."""
+    out = []
+    for task, tdf in df.groupby("task", sort=False):
+        ref = tdf[tdf.policy == reference].sort_values("seed")
+        groups = [(name, g, False) for name, g in tdf.groupby("policy", sort=False)]
+        groups += [(fam, g, True) for fam, g in tdf.groupby("family", sort=False)
+                   if g.policy.nunique() >= 2]
+        for name, g, pooled in groups:
+            cost = g.cost.to_numpy()
+            row: dict[str, Any] = {"task": task, "policy": name, "pooled_seeds":
+                                   int(g.policy.nunique()) if pooled else 0,
+                                   "episodes": len(g)}
+            row.update(g[list(METRICS)].mean().to_dict())
+            row["cost_iqm"] = _iqm(cost)
+            row["cost_ci_low"], row["cost_ci_high"] = _ci(cost, np.mean)
+            row["cost_std"] = float(np.std(cost))
+            if len(ref):
+                # pair each episode with the reference's episode on the same seed
+                rc = ref.set_index("seed").cost.reindex(g.seed).to_numpy()
+                row["ratio_to_reference"] = _ratio(cost, rc)
+                row["ratio_ci_low"], row["ratio_ci_high"] = _ci(cost, _ratio, rc)
+            out.append(row)
+    return pd.DataFrame(out)
+
+
+def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
+            out: Path, best: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Run every policy on every task for ``episodes`` seeds; write files to ``out``:
+    results.json/.csv (summary), episodes.csv (every episode), results.md, PNGs."""
+    df, first = run_all(policies, tasks, episodes, seed, best, progress)
+    summary = summarize(df)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {"seed": seed, "episodes": episodes, "reference": REFERENCE,
+               "summary": summary.to_dict(orient="records")}
     atomic_write_json(out / "results.json", results)
-    write_csv(results, out / "results.csv")
-    (out / "results.md").write_text(markdown_table(results))
+    atomic_write_bytes(out / "results.csv", summary.to_csv(index=False).encode())
+    atomic_write_bytes(out / "episodes.csv", df.to_csv(index=False).encode())
+    atomic_write_bytes(out / "results.md", markdown_table(summary, episodes, seed).encode())
+    for task in tasks:
+        plot_task(first[task], task, out / f"{task}.png")
+    plot_ratios(summary, out / "cost_ratios.png")
     return results
 
 
-def seed_groups(per_task: dict[str, Any]) -> dict[str, Any]:
-    """Policies named ``<name>_s<k>`` (one run per training seed) pooled: mean ± std over
-    seeds of each seed's mean, for groups of two or more seeds."""
-    by: dict[str, list[str]] = {}
-    for name in per_task:
-        m = re.fullmatch(r"(.+)_s(\d+)", name)
-        if m:
-            by.setdefault(m.group(1), []).append(name)
-    out = {}
-    for group, names in by.items():
-        if len(names) < 2:
-            continue
-        means = [per_task[n]["mean"] for n in names]
-        out[group] = {"seeds": len(names), "members": names,
-                      "mean": {k: float(np.mean([m[k] for m in means])) for k in METRICS},
-                      "std": {k: float(np.std([m[k] for m in means])) for k in METRICS}}
-    return out
-
-
-def write_csv(results: dict[str, Any], path: Path) -> None:
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["task", "policy", *[f"{k}_mean" for k in METRICS],
-                    *[f"{k}_std" for k in METRICS]])
-        for task, per in results["tasks"].items():
-            for name, r in per.items():
-                w.writerow([task, name, *[r["mean"][k] for k in METRICS],
-                            *[r["std"][k] for k in METRICS]])
-
-
-def _fmt(mean: float, std: float, digits: int) -> str:
+def _fmt_ci(mean: float, lo: float, hi: float, digits: int) -> str:
     if not math.isfinite(mean):
         return str(mean)
-    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+    return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def markdown_table(results: dict[str, Any]) -> str:
-    """One table per task: mean ± std over episodes."""
-    cols = [("cost", 1), ("rms_error_deg", 2), ("max_error_deg", 1),
-            ("tension_flexor_mean_N", 1), ("tension_fluctuation_N", 3), ("tension_min_N", 1),
-            ("slack_steps", 0), ("terminated", 2)]
+#: the Markdown table's columns: (summary column, header, digits)
+TABLE = [("cost_mean", "cost, mean [95 % CI]", 1), ("cost_iqm", "cost IQM", 1),
+         ("ratio", f"ratio to {REFERENCE} [95 % CI]", 3),
+         ("rms_error_deg", "RMS error (°)", 2), ("cost_fluct", "cost: fluct", 1),
+         ("cost_slack", "cost: slack", 1), ("cost_rate", "cost: rate", 1),
+         ("action_rate", "action rate |Δa|", 4), ("tension_p95_N", "tension p95 (N)", 1),
+         ("tension_max_N", "tension max (N)", 1), ("slack_steps", "slack steps", 1),
+         ("terminated", "terminated", 2)]
+
+
+def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
+    """One table per task (readable headers with units); pooled families in bold."""
     lines = []
-    for task, per in results["tasks"].items():
-        lines += [f"### {task} ({results['episodes']} episodes, seeds {results['seed']}+i)", "",
-                  "| policy | " + " | ".join(c for c, _ in cols) + " |",
-                  "|---" * (len(cols) + 1) + "|"]
-        for name, r in per.items():
-            lines.append(f"| {name} | " + " | ".join(
-                _fmt(r["mean"][c], r["std"][c], d) for c, d in cols) + " |")
-        for group, r in results.get("seed_groups", {}).get(task, {}).items():
-            lines.append(f"| **{group}** ({r['seeds']} seeds, ± over seeds) | " + " | ".join(
-                _fmt(r["mean"][c], r["std"][c], d) for c, d in cols) + " |")
-        lines.append("")
+    for task, t in summary.groupby("task", sort=False):
+        rows = []
+        for _, r in t.iterrows():
+            name = (f"**{r.policy}** ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds
+                    else r.policy)
+            row = {"policy": name}
+            for col, head, d in TABLE:
+                if col == "cost_mean":
+                    row[head] = _fmt_ci(r.cost, r.cost_ci_low, r.cost_ci_high, d)
+                elif col == "ratio":
+                    row[head] = (_fmt_ci(r.ratio_to_reference, r.ratio_ci_low,
+                                         r.ratio_ci_high, d)
+                                 if "ratio_to_reference" in r and pd.notna(
+                                     r.ratio_to_reference) else "")
+                else:
+                    row[head] = f"{r[col]:.{d}f}"
+            rows.append(row)
+        lines += [f"#### {task} ({episodes} episodes per policy, seeds {seed}-"
+                  f"{seed + episodes - 1})", "", pd.DataFrame(rows).to_markdown(index=False),
+                  ""]
     return "\n".join(lines)
 
 
 def plot_task(first: dict[str, Episode], task: str, path: Path) -> None:
-    """Joint angle vs reference, both tensions, both voltages of each policy's first episode."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
-    ref_drawn = False
+    """Small multiples of each policy family's first episode: a column per family (its
+    seeds as separate lines), rows joint angle vs reference, tensions, voltages."""
+    fams: dict[str, list[tuple[str, Episode]]] = {}
     for name, ep in first.items():
-        if not ref_drawn:
-            axes[0].plot(ep.t, np.degrees(ep.reference), "k--", lw=1, label="reference")
-            ref_drawn = True
-        (line,) = axes[0].plot(ep.t, np.degrees(ep.theta), lw=1.2, label=name)
-        c = line.get_color()
-        axes[1].plot(ep.t, ep.tension_flexor, color=c, lw=1, label=f"{name} flexor")
-        axes[1].plot(ep.t, ep.tension_extensor, color=c, lw=1, ls=":")
-        axes[2].plot(ep.t, ep.voltage_flexor, color=c, lw=0.8)
-        axes[2].plot(ep.t, ep.voltage_extensor, color=c, lw=0.8, ls=":")
-    axes[0].set_ylabel("joint angle (deg)")
-    axes[1].set_ylabel("tension (N)\n— flexor, ··· extensor")
-    axes[2].set_ylabel("voltage (V)\n— flexor, ··· extensor")
-    axes[2].set_xlabel("time (s)")
-    axes[0].set_title(f"task: {task}")
-    axes[0].legend(fontsize=7, loc="best")
-    for ax in axes:
+        fams.setdefault(family_of(name), []).append((name, ep))
+    ncol = len(fams)
+    fig, axes = plt.subplots(3, ncol, figsize=(3.2 * ncol + 0.8, 7.5), sharex=True,
+                             sharey="row", squeeze=False)
+    for j, (fam, members) in enumerate(fams.items()):
+        ax = axes[:, j]
+        ref = members[0][1]
+        ax[0].plot(ref.t, np.degrees(ref.reference), "k--", lw=1, label="reference")
+        for name, ep in members:
+            (line,) = ax[0].plot(ep.t, np.degrees(ep.theta), lw=1.1, label=name)
+            c = line.get_color()
+            ax[1].plot(ep.t, ep.tension_flexor, color=c, lw=0.9)
+            ax[1].plot(ep.t, ep.tension_extensor, color=c, lw=0.9, ls=":")
+            ax[2].plot(ep.t, ep.voltage_flexor, color=c, lw=0.7)
+            ax[2].plot(ep.t, ep.voltage_extensor, color=c, lw=0.7, ls=":")
+        ax[0].set_title(fam, fontsize=10)
+        ax[0].legend(fontsize=6, loc="lower right")
+        ax[2].set_xlabel("time (s)")
+        for a in ax:
+            a.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("joint angle (°)")
+    axes[1, 0].set_ylabel("tension (N)\n— flexor, ··· extensor")
+    axes[2, 0].set_ylabel("voltage (V)\n— flexor, ··· extensor")
+    fig.suptitle(f"task: {task} (first evaluation episode of each policy)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_ratios(summary: pd.DataFrame, path: Path) -> None:
+    """Cost ratio to the reference with its 95 % CI, a panel per task (log scale)."""
+    if "ratio_to_reference" not in summary:
+        return
+    tasks = list(dict.fromkeys(summary.task))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 0.3 * (
+        summary.policy.nunique()) + 1.8), squeeze=False, sharey=True)
+    names = list(dict.fromkeys(summary.policy))
+    for ax, task in zip(axes[0], tasks, strict=True):
+        t = summary[summary.task == task].set_index("policy").reindex(names)
+        y = np.arange(len(names))
+        r = t.ratio_to_reference.to_numpy(float)
+        lo, hi = t.ratio_ci_low.to_numpy(float), t.ratio_ci_high.to_numpy(float)
+        ok = np.isfinite(r)
+        ax.errorbar(r[ok], y[ok], xerr=[r[ok] - lo[ok], hi[ok] - r[ok]], fmt="o", ms=4,
+                    capsize=2)
+        ax.axvline(1.0, color="k", lw=1, ls="--")
+        ax.set_xscale("log")
+        ax.set_title(task)
+        ax.set_xlabel(f"cost / cost of {REFERENCE}")
         ax.grid(alpha=0.3)
+    axes[0, 0].set_yticks(np.arange(len(names)), names, fontsize=8)
+    axes[0, 0].invert_yaxis()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -177,4 +331,4 @@ def _bar(total: int, progress: bool) -> Any:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover
         return _NoBar()
-    return tqdm(total=total, desc="episodes", unit="ep")
+    return tqdm(total=total, desc="policy x task", unit="run")

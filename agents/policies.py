@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.baseline import BaselineController
+from agents.baseline import BaselineController, _config_of
 from agents.rollout import ConstantPolicy, RandomPolicy
 
 NAMED = ("baseline-colocated", "baseline-noncolocated", "zero", "random")
@@ -38,7 +38,7 @@ class SB3Policy:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        action, _ = self.model.predict(self.normalize(np.asarray(observation)),
+        action, _ = self.model.predict(self.normalize(np.asarray(observation, np.float32)),
                                        deterministic=deterministic)
         return action, None
 
@@ -98,14 +98,23 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
     else:
         model = _algo_class(algo).load(zip_path, device="cpu")
     residual = (meta["sensing"], meta["residual_scale"]) if meta.get("residual") else None
-    return as_policy(model, load_obs_norm(run_dir, zip_path), env, residual)
+    filt = (meta.get("config") or {}).get("action_filter")
+    cutoff = float(filt["cutoff_hz"]) if filt else None
+    return as_policy(model, load_obs_norm(run_dir, zip_path), env, residual, cutoff)
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
-              residual: tuple[str, float] | None = None) -> Any:
-    """An SB3 model with its observation normalisation as a policy; with ``residual`` =
+              residual: tuple[str, float] | None = None,
+              cutoff_hz: float | None = None) -> Any:
+    """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
+    its output passes the action low-pass (:mod:`agents.lowpass`); with ``residual`` =
     (sensing, scale) it is added to the baseline controller's action."""
     policy: Any = SB3Policy(model, obs_norm)
+    if cutoff_hz is not None:
+        from agents.lowpass import LowPassPolicy, lowpass_alpha
+
+        dt = _config_of(env).sim.dt
+        policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, dt), residual is not None)
     if residual is not None:
         from agents.residual import ResidualPolicy
 

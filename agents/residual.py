@@ -63,10 +63,13 @@ class ResidualPolicy:
 
     def reset(self) -> None:
         self.controller.reset()
+        if hasattr(self.model, "reset"):
+            self.model.reset()
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
         base, cstate = self.controller.predict(observation, state=state,
                                                episode_start=episode_start)
-        res, _ = self.model.predict(observation, deterministic=deterministic)
+        res, _ = self.model.predict(observation, episode_start=episode_start,
+                                    deterministic=deterministic)
         return combine(base, res, self.scale), cstate

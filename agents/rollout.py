@@ -8,9 +8,19 @@ from typing import Any
 import numpy as np
 
 
+#: per-step ``info`` values an Episode records (true quantities; see the env docstring)
+RECORDED = ("joint_angle", "reference", "tension_flexor", "tension_extensor",
+            "voltage_flexor", "voltage_extensor", "cost", "slack")
+TERMS = ("track", "fluct", "slack", "effort", "rate")
+
+
 @dataclass
 class Episode:
-    """One recorded episode; arrays have one entry per control step (after the step)."""
+    """One recorded episode; arrays have one entry per control step (after the step).
+
+    ``cost`` is the env's ``info["cost"]`` (summed: the episode's comparison cost, the
+    steps a termination left out included), ``terms`` the unweighted reward terms.
+    """
 
     t: np.ndarray
     theta: np.ndarray
@@ -23,11 +33,29 @@ class Episode:
     slack: np.ndarray
     terminated: bool
     termination_reason: str | None
+    cost: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    terms: dict[str, np.ndarray] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ret(self) -> float:
         return float(np.sum(self.reward))
+
+    @property
+    def total_cost(self) -> float:
+        return float(np.sum(self.cost))
+
+
+def _episode(rec: dict[str, np.ndarray], reward: np.ndarray, terms: dict[str, np.ndarray],
+             dt: float, terminated: bool, reason: str | None) -> Episode:
+    n = len(reward)
+    return Episode(t=dt * np.arange(1, n + 1), theta=rec["joint_angle"],
+                   reference=rec["reference"], tension_flexor=rec["tension_flexor"],
+                   tension_extensor=rec["tension_extensor"],
+                   voltage_flexor=rec["voltage_flexor"],
+                   voltage_extensor=rec["voltage_extensor"], reward=reward,
+                   slack=rec["slack"].astype(bool), terminated=terminated,
+                   termination_reason=reason, cost=rec["cost"], terms=terms)
 
 
 def run_episode(env: Any, policy: Any, seed: int, max_steps: int | None = None,
@@ -38,10 +66,9 @@ def run_episode(env: Any, policy: Any, seed: int, max_steps: int | None = None,
         policy.reset()
     state = None
     start = np.ones(1, dtype=bool)
-    rec: dict[str, list[float]] = {k: [] for k in (
-        "theta", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
-        "voltage_extensor", "reward", "slack")}
-    dt = env.unwrapped.dt
+    rec: dict[str, list[float]] = {k: [] for k in RECORDED}
+    terms: dict[str, list[float]] = {k: [] for k in TERMS}
+    rewards: list[float] = []
     terminated, reason, n = False, None, 0
     while True:
         action, state = policy.predict(obs, state=state, episode_start=start,
@@ -49,21 +76,60 @@ def run_episode(env: Any, policy: Any, seed: int, max_steps: int | None = None,
         start = np.zeros(1, dtype=bool)
         obs, r, terminated, truncated, info = env.step(action)
         n += 1
-        rec["theta"].append(info["joint_angle"])
-        rec["reference"].append(info["reference"])
-        rec["tension_flexor"].append(info["tension_flexor"])
-        rec["tension_extensor"].append(info["tension_extensor"])
-        rec["voltage_flexor"].append(info["voltage_flexor"])
-        rec["voltage_extensor"].append(info["voltage_extensor"])
-        rec["reward"].append(r)
-        rec["slack"].append(info["slack"])
+        for k in RECORDED:
+            rec[k].append(info[k])
+        for k in TERMS:
+            terms[k].append(info["reward_terms"][k])
+        rewards.append(r)
         if terminated:
             reason = info.get("termination_reason")
         if terminated or truncated or (max_steps is not None and n >= max_steps):
             break
-    arrays = {k: np.asarray(v) for k, v in rec.items()}
-    return Episode(t=dt * np.arange(1, n + 1), terminated=bool(terminated),
-                   termination_reason=reason, **arrays)
+    return _episode({k: np.asarray(v) for k, v in rec.items()}, np.asarray(rewards),
+                    {k: np.asarray(v) for k, v in terms.items()}, env.unwrapped.dt,
+                    bool(terminated), reason)
+
+
+def run_episodes(venv: Any, policy: Any, seeds: list[int], deterministic: bool = True
+                 ) -> list[Episode]:
+    """One episode per env of a native TendonArm vector env (``len(seeds)`` envs, env i
+    reset with ``seeds[i]``), all stepped together with batched ``predict`` calls: the
+    same episodes as :func:`run_episode` on single envs with those seeds, far faster."""
+    from tendon_gym.layout import TERMINATION_REASONS
+
+    n = venv.num_envs
+    if len(seeds) != n:
+        raise ValueError(f"{len(seeds)} seeds for {n} envs")
+    obs, _ = venv.reset(seed=list(seeds))
+    if hasattr(policy, "reset"):
+        policy.reset()
+    state = None
+    start = np.ones(n, dtype=bool)
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in (*RECORDED, *TERMS, "reward")}
+    length = np.zeros(n, dtype=np.int64)
+    alive = np.ones(n, dtype=bool)
+    code = np.zeros(n, dtype=np.int64)
+    while alive.any():
+        action, state = policy.predict(obs, state=state, episode_start=start,
+                                       deterministic=deterministic)
+        start = np.zeros(n, dtype=bool)
+        obs, r, term, trunc, info = venv.step(np.asarray(action, dtype=np.float32))
+        for k in RECORDED:
+            rec[k].append(np.array(info[k], dtype=np.float64))
+        for k in TERMS:
+            rec[k].append(np.array(info["reward_terms"][k], dtype=np.float64))
+        rec["reward"].append(np.array(r, dtype=np.float64))
+        length += alive
+        code = np.where(alive & term, info["termination_code"], code)
+        alive &= ~(term | trunc)
+    cols = {k: np.stack(v, axis=1) for k, v in rec.items()}  # (n, steps)
+    out = []
+    for i in range(n):
+        m = int(length[i])
+        row = {k: v[i, :m] for k, v in cols.items()}
+        out.append(_episode(row, row["reward"], {k: row[k] for k in TERMS}, venv.dt,
+                            bool(code[i]), TERMINATION_REASONS[int(code[i])]))
+    return out
 
 
 class ConstantPolicy:

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import copy
 import csv
+import difflib
+import inspect
 import json
+import signal
 import time
 from dataclasses import dataclass, field
 from importlib import resources
@@ -20,21 +23,45 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
+from agents.lowpass import LowPassVecEnv
 from agents.policies import _algo_class, as_policy
 from agents.residual import ResidualVecEnv
-from agents.rollout import run_episode
-from tendon_gym.metrics import tracking_metrics
+from agents.rollout import run_episodes
 
 ALGOS = ("ppo", "sac")
+#: the recipes shipped in agents/configs/ (``--config NAME`` finds them by name)
+RECIPES = ("ppo", "sac", "ppo_residual")
+#: model selection seeds: EVAL_SEED + i. Training envs use seed + i (i < n_envs, then
+#: each env's own generator); the README's held-out evaluation uses 1000 + i.
 EVAL_SEED = 10_000
+#: keys a config file may have (besides ``hyperparameters``), with what they mean
+CONFIG_KEYS = {
+    "algo": "ppo or sac",
+    "timesteps": "total timesteps",
+    "n_envs": "parallel envs",
+    "normalize": "VecNormalize on observations and rewards",
+    "eval_freq": "timesteps between evaluations (learning curve, best model)",
+    "eval_episodes": "episodes per evaluation (batched in one vector env)",
+    "checkpoint_freq": "timesteps between checkpoints",
+    "checkpoint_minutes": "wall-clock minutes between checkpoints",
+    "action_filter": "{cutoff_hz: F}: first-order low-pass on the policy's output, or null",
+    "residual": "learn a correction to the paper's controller",
+    "residual_scale": "scale of the residual action (fraction of full voltage)",
+    "sensing": "sensing of the baseline under a residual policy",
+    "hyperparameters": "keyword arguments of the SB3 algorithm",
+}
+
+
+def config_path(name: str) -> Path:
+    """The shipped recipe ``name`` (agents/configs/NAME.yaml)."""
+    return Path(str(resources.files("agents").joinpath("configs", f"{name}.yaml")))
 
 
 def default_config(algo: str) -> dict[str, Any]:
     """The versioned default configuration of ``algo`` (agents/configs/ALGO.yaml)."""
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; choose from {ALGOS}")
-    text = resources.files("agents").joinpath("configs", f"{algo}.yaml").read_text()
-    return yaml.safe_load(text)
+    return yaml.safe_load(config_path(algo).read_text())
 
 
 def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
@@ -45,12 +72,59 @@ def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _suggest(key: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(key, known, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def validate_config(config: dict[str, Any], algo: str) -> None:
+    """Raise ``ValueError`` naming the first unknown or ill-typed key of ``config``
+    (top-level keys, and hyperparameters against the SB3 class's constructor)."""
+    if not isinstance(config, dict):
+        raise ValueError("a config must be a mapping of keys to values")
+    for key in config:
+        if key not in CONFIG_KEYS:
+            raise ValueError(f"unknown config key {key!r}{_suggest(key, list(CONFIG_KEYS))}; "
+                             f"known: {sorted(CONFIG_KEYS)}")
+    hp = config.get("hyperparameters", {})
+    if not isinstance(hp, dict):
+        raise ValueError("config key 'hyperparameters' must be a mapping")
+    params = inspect.signature(_algo_class(algo).__init__).parameters
+    known = [k for k in params if k not in ("self", "policy", "env")]
+    for key in hp:
+        if key not in known:
+            raise ValueError(f"unknown {algo.upper()} hyperparameter {key!r}"
+                             f"{_suggest(key, known)}")
+    for key, v in hp.items():
+        if isinstance(v, str) and v.startswith("lin_"):
+            try:
+                float(v[4:])
+            except ValueError:
+                raise ValueError(f"hyperparameter {key!r}: {v!r} is not lin_<number>") from None
+    for key in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
+        v = config.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v <= 0):
+            raise ValueError(f"config key {key!r} must be a positive integer, got {v!r}")
+    filt = config.get("action_filter")
+    if filt is not None:
+        if not isinstance(filt, dict) or set(filt) != {"cutoff_hz"}:
+            raise ValueError("config key 'action_filter' must be null or {cutoff_hz: F}")
+        c = filt["cutoff_hz"]
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0:
+            raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
+    if config.get("sensing", "colocated") not in ("colocated", "noncolocated"):
+        raise ValueError("config key 'sensing' must be colocated or noncolocated")
+    scale = config.get("residual_scale", 0.3)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale > 0:
+        raise ValueError(f"config key 'residual_scale' must be positive, got {scale!r}")
+
+
 @dataclass
 class RunSpec:
     """Everything that defines one training run."""
 
     algo: str
-    env_id: str = "TendonArm-v0"
+    env_id: str = "TendonArm-v1"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     timesteps: int = 100_000
     n_envs: int = 1
@@ -62,12 +136,19 @@ class RunSpec:
     sensing: str = "colocated"
     vec: str = "auto"
     progress: bool = True
+    threads: int = 1
 
     def meta(self) -> dict[str, Any]:
         return {"algo": self.algo, "env_id": self.env_id, "env_kwargs": self.env_kwargs,
                 "timesteps": self.timesteps, "n_envs": self.n_envs, "seed": self.seed,
                 "residual": self.residual, "residual_scale": self.residual_scale,
-                "sensing": self.sensing, "vec": self.vec, "config": self.config}
+                "sensing": self.sensing, "vec": self.vec, "threads": self.threads,
+                "config": self.config}
+
+    @property
+    def cutoff_hz(self) -> float | None:
+        filt = self.config.get("action_filter")
+        return None if not filt else float(filt["cutoff_hz"])
 
 
 def is_tendon_env(env_id: str) -> bool:
@@ -77,7 +158,8 @@ def is_tendon_env(env_id: str) -> bool:
 
 def make_train_env(spec: RunSpec) -> VecEnv:
     """Vectorised training env: native batched env where possible, else DummyVecEnv;
-    then VecMonitor, the residual wrapper, and VecNormalize as configured."""
+    then VecMonitor, the residual wrapper, the action low-pass and VecNormalize as
+    configured."""
     use_native = spec.vec == "native" or (spec.vec == "auto" and is_tendon_env(spec.env_id))
     if use_native:
         from agents.sb3_vec import TendonArmSB3VecEnv
@@ -92,6 +174,9 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     venv = VecMonitor(venv)
     if spec.residual:
         venv = ResidualVecEnv(venv, sensing=spec.sensing, scale=spec.residual_scale)
+    if spec.cutoff_hz is not None:
+        dt = venv.get_attr("config")[0].sim.dt if use_native else 0.002
+        venv = LowPassVecEnv(venv, spec.cutoff_hz, dt, residual=spec.residual)
     if spec.config.get("normalize", True):
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                             gamma=spec.config["hyperparameters"].get("gamma", 0.99))
@@ -104,7 +189,7 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
     if isinstance(venv, VecNormalize):
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
     residual = (spec.sensing, spec.residual_scale) if spec.residual else None
-    return as_policy(model, norm, env, residual)
+    return as_policy(model, norm, env, residual, spec.cutoff_hz)
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:
@@ -115,29 +200,58 @@ def save_run(model: Any, venv: VecEnv, path: Path) -> None:
         atomic_save_pickle(venv, path.with_name(path.stem + "_vecnormalize.pkl"))
 
 
+CURVE_COLUMNS = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem",
+                 "eval_cost_iqm", "eval_slack_steps", "eval_terminated", "train_return_mean"]
+
+
+def make_eval_env(spec: RunSpec, episodes: int) -> Any:
+    """A native vector env of ``episodes`` envs of the training env id and kwargs."""
+    from tendon_gym.vector import TendonArmVectorEnv
+
+    gspec = gym.spec(spec.env_id)
+    return TendonArmVectorEnv(num_envs=episodes, max_episode_steps=gspec.max_episode_steps,
+                              **{**gspec.kwargs, **spec.env_kwargs})
+
+
+def iqm(x: np.ndarray) -> float:
+    """Interquartile mean: the mean of the middle 50 % (scipy's trim_mean at 25 %)."""
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(np.asarray(x, dtype=float), 0.25))
+
+
 class EvalCheckpointCallback(BaseCallback):
-    """Periodic deterministic evaluation (learning curve, best model) and checkpoints."""
+    """Periodic deterministic evaluation on ``eval_episodes`` held-out seeds (the learning
+    curve and the best model, by lowest mean cost) and checkpoints by timesteps and by
+    wall time. ``on_eval(timesteps, cost)`` (if given) may raise to stop training (Optuna
+    pruning)."""
 
     def __init__(self, spec: RunSpec, eval_freq: int, eval_episodes: int,
-                 checkpoint_freq: int) -> None:
+                 checkpoint_freq: int, checkpoint_minutes: float = 5.0,
+                 on_eval: Any = None) -> None:
         super().__init__()
         self.spec = spec
         self.eval_freq = max(int(eval_freq), 1)
         self.eval_episodes = int(eval_episodes)
         self.checkpoint_freq = max(int(checkpoint_freq), 1)
-        self.eval_env = gym.make(spec.env_id, **spec.env_kwargs)
+        self.checkpoint_seconds = 60.0 * float(checkpoint_minutes)
+        self.on_eval = on_eval
+        self.eval_env = make_eval_env(spec, self.eval_episodes)
         self.curve_path = spec.out / "learning_curve.csv"
-        self.best = -np.inf
+        self.best = np.inf
         self.t0 = time.time()
+        self._last_ckpt_time = time.time()
         self._next_eval = 0
         self._next_ckpt = 0
         self.last_eval_at = -1
+        self.wall_offset = 0.0
         if self.curve_path.exists():  # resuming: carry on the curve and the best score
             with open(self.curve_path) as fh:
                 rows = list(csv.DictReader(fh))
             if rows:
-                self.best = max(float(r["eval_return_mean"]) for r in rows)
+                self.best = min(float(r["eval_cost_mean"]) for r in rows)
                 self.last_eval_at = int(float(rows[-1]["timesteps"]))
+                self.wall_offset = float(rows[-1]["wall_s"])
 
     def _on_training_start(self) -> None:
         n = self.num_timesteps
@@ -146,19 +260,21 @@ class EvalCheckpointCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         policy = current_policy(self.model, self.training_env, self.spec, self.eval_env)
-        eps = [run_episode(self.eval_env, policy, seed=EVAL_SEED + i)
-               for i in range(self.eval_episodes)]
-        rets = np.array([e.ret for e in eps])
-        rms = np.mean([tracking_metrics(e.theta, e.reference)["rms_error_deg"] for e in eps])
-        return {"mean": float(rets.mean()), "std": float(rets.std()), "rms": float(rms)}
+        eps = run_episodes(self.eval_env, policy,
+                           [EVAL_SEED + i for i in range(self.eval_episodes)])
+        cost = np.array([e.total_cost for e in eps])
+        return {"mean": float(cost.mean()),
+                "sem": float(cost.std(ddof=1) / np.sqrt(len(cost))) if len(cost) > 1 else 0.0,
+                "iqm": iqm(cost), "slack": float(np.mean([e.slack.sum() for e in eps])),
+                "terminated": float(np.mean([e.terminated for e in eps]))}
 
     def _on_step(self) -> bool:
         n = self.num_timesteps
         if n >= self._next_eval:
             self._next_eval += self.eval_freq
             self.record_eval()
-        if n >= self._next_ckpt:
-            self._next_ckpt += self.checkpoint_freq
+        if n >= self._next_ckpt or time.time() - self._last_ckpt_time > self.checkpoint_seconds:
+            self._next_ckpt = (n // self.checkpoint_freq + 1) * self.checkpoint_freq
             self.checkpoint()
         return True
 
@@ -169,49 +285,112 @@ class EvalCheckpointCallback(BaseCallback):
         train = float(np.mean([e["r"] for e in buf])) if buf else float("nan")
         if not self.curve_path.exists():
             with open(self.curve_path, "w", newline="") as fh:
-                csv.writer(fh).writerow(["timesteps", "wall_s", "eval_return_mean",
-                                         "eval_return_std", "eval_rms_error_deg",
-                                         "train_return_mean"])
+                csv.writer(fh).writerow(CURVE_COLUMNS)
         with open(self.curve_path, "a", newline="") as fh:
-            csv.writer(fh).writerow([self.num_timesteps, round(time.time() - self.t0, 2),
-                                     r["mean"], r["std"], r["rms"], train])
-        if r["mean"] > self.best:
+            csv.writer(fh).writerow([self.num_timesteps,
+                                     round(self.wall_offset + time.time() - self.t0, 2),
+                                     r["mean"], r["sem"], r["iqm"], r["slack"],
+                                     r["terminated"], train])
+        if r["mean"] < self.best:
             self.best = r["mean"]
             save_run(self.model, self.training_env, self.spec.out / "best_model.zip")
+        if self.on_eval is not None:
+            self.on_eval(self.num_timesteps, r["mean"])
         return r["mean"]
 
-    def checkpoint(self) -> None:
+    def checkpoint(self) -> Path:
         ckpt = self.spec.out / "checkpoints"
         save_run(self.model, self.training_env, ckpt / "latest.zip")
         atomic_write_json(ckpt / "latest.json", {"timesteps": int(self.num_timesteps)})
+        self._last_ckpt_time = time.time()
+        return ckpt / "latest.zip"
 
 
-def train(spec: RunSpec, resume: bool = False) -> Path:
-    """Train (or resume) the run; returns the final model path."""
-    spec.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(spec.out / "run.json", spec.meta())
-    venv = make_train_env(spec)
+class Interrupted(Exception):
+    """Training stopped by SIGINT/SIGTERM after a checkpoint was saved."""
+
+    def __init__(self, checkpoint: Path, timesteps: int) -> None:
+        super().__init__(f"interrupted at {timesteps} timesteps; checkpoint {checkpoint}")
+        self.checkpoint = checkpoint
+        self.timesteps = timesteps
+
+
+def set_threads(n: int) -> None:
+    """Torch's intra-op threads (the default, 1, measured fastest here: docs/experiments)."""
+    import torch
+
+    torch.set_num_threads(int(n))
+
+
+def checkpoint_timesteps(out: Path) -> int | None:
+    """Timesteps of the run's last checkpoint, or None if it has none."""
+    p = Path(out) / "checkpoints" / "latest.json"
+    return int(json.loads(p.read_text())["timesteps"]) if p.exists() else None
+
+
+def schedules(hp: dict[str, Any]) -> dict[str, Any]:
+    """rl-zoo3's notation: a value ``"lin_X"`` is a schedule falling linearly from X at the
+    start of training to 0 at the end (SB3 calls it with the remaining progress 1 → 0)."""
+    out = dict(hp)
+    for k, v in hp.items():
+        if isinstance(v, str) and v.startswith("lin_"):
+            x = float(v[4:])
+            out[k] = lambda progress, x=x: progress * x
+    return out
+
+
+def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int]:
+    """A new model, or the run's checkpoint with its normalisation (resume)."""
     cls = _algo_class(spec.algo)
     ckpt = spec.out / "checkpoints" / "latest.zip"
-    done = 0
     if resume:
         if not ckpt.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
-        norm = ckpt.with_name("latest_vecnormalize.pkl")
+        model = cls.load(ckpt, env=venv, device="cpu")
+        return model, int(checkpoint_timesteps(spec.out) or 0)
+    model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
+                tensorboard_log=str(spec.out / "tb"), **schedules(spec.config["hyperparameters"]))
+    return model, 0
+
+
+def train(spec: RunSpec, resume: bool = False, on_eval: Any = None) -> Path:
+    """Train (or resume) the run; returns the final model path. On SIGINT/SIGTERM a
+    checkpoint is saved and :class:`Interrupted` raised."""
+    set_threads(spec.threads)
+    spec.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(spec.out / "run.json", spec.meta())
+    venv = make_train_env(spec)
+    if resume:
+        norm = spec.out / "checkpoints" / "latest_vecnormalize.pkl"
         if isinstance(venv, VecNormalize) and norm.exists():
             venv = VecNormalize.load(str(norm), venv.venv)
-        model = cls.load(ckpt, env=venv, device="cpu")
-        done = int(json.loads((ckpt.with_name("latest.json")).read_text())["timesteps"])
-    else:
-        model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
-                    tensorboard_log=str(spec.out / "tb"), **spec.config["hyperparameters"])
-    cb = EvalCheckpointCallback(spec, spec.config.get("eval_freq", 50_000),
-                                spec.config.get("eval_episodes", 2),
-                                spec.config.get("checkpoint_freq", 100_000))
+    model, done = build_model(spec, venv, resume)
+    cfg = spec.config
+    cb = EvalCheckpointCallback(spec, cfg.get("eval_freq", 50_000), cfg.get("eval_episodes", 32),
+                                cfg.get("checkpoint_freq", 100_000),
+                                cfg.get("checkpoint_minutes", 5.0), on_eval=on_eval)
     remaining = max(spec.timesteps - done, 0)
-    if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=cb, progress_bar=spec.progress,
-                    reset_num_timesteps=not resume, tb_log_name=spec.algo)
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread (e.g. an Optuna worker): no handler
+        old.pop(signal.SIGTERM)
+    try:
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=cb, progress_bar=spec.progress,
+                        reset_num_timesteps=not resume, tb_log_name=spec.algo)
+    except KeyboardInterrupt:
+        cb.num_timesteps = model.num_timesteps
+        path = cb.checkpoint()
+        venv.close()
+        raise Interrupted(path, int(model.num_timesteps)) from None
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
     if remaining == 0:
         cb.init_callback(model)
     cb.num_timesteps = model.num_timesteps
@@ -224,7 +403,14 @@ def train(spec: RunSpec, resume: bool = False) -> Path:
                         title=f"{spec.algo.upper()}{' residual' if spec.residual else ''} on "
                         f"{spec.env_id}")
     venv.close()
+    cb.eval_env.close()
     return final
+
+
+def _read_curve(csv_path: Path) -> dict[str, np.ndarray]:
+    with open(csv_path) as fh:
+        rows = list(csv.DictReader(fh))
+    return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
 
 
 def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None:
@@ -233,21 +419,20 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    with open(csv_path) as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows:
+    c = _read_curve(csv_path)
+    if not c:
         return
-    x = np.array([float(r["timesteps"]) for r in rows])
-    y = np.array([float(r["eval_return_mean"]) for r in rows])
-    s = np.array([float(r["eval_return_std"]) for r in rows])
+    x, y, s = c["timesteps"], c["eval_cost_mean"], c["eval_cost_sem"]
     fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(x, y, "o-", label="deterministic eval return")
-    ax.fill_between(x, y - s, y + s, alpha=0.2)
+    ax.plot(x, y, "o-", label="deterministic evaluation: mean cost")
+    ax.fill_between(x, y - 1.96 * s, y + 1.96 * s, alpha=0.2,
+                    label="± 1.96 standard errors over the episodes")
     ax.set_xlabel("timesteps")
-    ax.set_ylabel("return")
+    ax.set_ylabel("episode cost (lower is better)")
+    ax.set_yscale("log")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
@@ -255,27 +440,36 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
 
 def plot_learning_curves(runs: list[Path], png_path: Path, baselines: dict[str, float]
                          | None = None) -> None:
-    """Deterministic-evaluation return vs timesteps of several run folders on one plot,
-    with optional horizontal lines (e.g. the baselines' returns on the same seeds)."""
+    """Small multiples: one panel per run family (``NAME_sK`` folders grouped by NAME),
+    each training seed a line, optional horizontal lines for baselines' costs on the same
+    evaluation seeds."""
+    import re
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    families: dict[str, list[Path]] = {}
     for run in runs:
-        with open(Path(run) / "learning_curve.csv") as fh:
-            rows = list(csv.DictReader(fh))
-        ax.plot([float(r["timesteps"]) for r in rows],
-                [float(r["eval_return_mean"]) for r in rows], "-", lw=1.2, label=Path(run).name)
-    for name, value in (baselines or {}).items():
-        ax.axhline(value, ls="--", lw=1, color="k", alpha=0.6)
-        ax.text(ax.get_xlim()[0], value, f" {name}", va="bottom", fontsize=7)
-    ax.set_xlabel("timesteps")
-    ax.set_ylabel("eval return (2 episodes, seeds 10000+)")
-    ax.set_ylim(bottom=max(ax.get_ylim()[0], -12000))
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+        m = re.fullmatch(r"(.+)_s\d+", Path(run).name)
+        families.setdefault(m.group(1) if m else Path(run).name, []).append(Path(run))
+    fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.6),
+                             squeeze=False, sharey=True)
+    for ax, (name, members) in zip(axes[0], families.items(), strict=True):
+        for run in members:
+            c = _read_curve(run / "learning_curve.csv")
+            if c:
+                ax.plot(c["timesteps"], c["eval_cost_mean"], "-", lw=1.2, label=run.name)
+        for bname, value in (baselines or {}).items():
+            ax.axhline(value, ls="--", lw=1, color="k", alpha=0.6)
+            ax.text(ax.get_xlim()[0], value, f" {bname}", va="bottom", fontsize=7)
+        ax.set_title(name)
+        ax.set_xlabel("timesteps")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[0][0].set_ylabel(f"mean evaluation cost (seeds {EVAL_SEED}+)")
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)

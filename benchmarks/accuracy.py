@@ -23,7 +23,7 @@ from tendon_gym.params import SensorParams
 def main() -> int:
     eps = {}
     for ns in (1, 2, 4, 32):
-        env = gym.make("TendonArmStep-v0", sim={"substeps": ns}, sensors=SensorParams.ideal())
+        env = gym.make("TendonArmStep-v1", sim={"substeps": ns}, sensors=SensorParams.ideal())
         eps[ns] = run_episode(env, BaselineController(env), seed=0)
     print("| substeps | h (ms) | max joint-angle error (deg) | max tension error (N) |")
     print("|---|---|---|---|")

@@ -4,7 +4,7 @@ Importing the package registers the environments::
 
     import gymnasium as gym
     import tendon_gym  # noqa: F401
-    env = gym.make("TendonArm-v0")
+    env = gym.make("TendonArm-v1")
 """
 
 from tendon_gym._jit_cache import configure_compiler, invalidate_if_sources_changed

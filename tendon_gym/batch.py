@@ -20,10 +20,16 @@ from tendon_gym.kernel import (
     step_batch_parallel,
 )
 from tendon_gym.layout import (
+    A_COST,
+    A_EFFORT,
     A_FE,
     A_FF,
+    A_FLUCT,
+    A_RATE,
     A_REF,
+    A_SLACKTERM,
     A_THETA,
+    A_TRACK,
     A_VE,
     A_VF,
     F_SLACK,
@@ -53,7 +59,11 @@ PARALLEL_MIN_ENVS = W_LANES + 1
 INFO_COLUMNS = {
     "joint_angle": A_THETA, "reference": A_REF, "tension_flexor": A_FF,
     "tension_extensor": A_FE, "voltage_flexor": A_VF, "voltage_extensor": A_VE,
+    "cost": A_COST,
 }
+#: ``info["reward_terms"]``: the unweighted terms of the cost (tendon_gym.reward)
+REWARD_TERM_COLUMNS = {"track": A_TRACK, "fluct": A_FLUCT, "slack": A_SLACKTERM,
+                       "effort": A_EFFORT, "rate": A_RATE}
 
 
 _NO_EXTRAS: list[dict[str, Any]] = []

@@ -9,15 +9,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tendon_gym.batch import INFO_COLUMNS, KernelBatch
+from tendon_gym.batch import INFO_COLUMNS, REWARD_TERM_COLUMNS, KernelBatch
 from tendon_gym.layout import (
-    A_EFFORT,
-    A_FLUCT,
     A_REWARD,
     A_SLACK,
-    A_SLACKTERM,
     A_TERM,
-    A_TRACK,
     N_OBS,
     OBS_NAMES,
     TERMINATION_REASONS,
@@ -50,8 +46,7 @@ def build_info(aux: list[float]) -> dict[str, Any]:
     Python floats)."""
     info: dict[str, Any] = {k: aux[c] for k, c in INFO_COLUMNS.items()}
     info["slack"] = aux[A_SLACK] > 0.5
-    info["reward_terms"] = {"track": aux[A_TRACK], "fluct": aux[A_FLUCT],
-                            "slack": aux[A_SLACKTERM], "effort": aux[A_EFFORT]}
+    info["reward_terms"] = {k: aux[c] for k, c in REWARD_TERM_COLUMNS.items()}
     code = int(aux[A_TERM])
     if code:
         info["termination_reason"] = TERMINATION_REASONS[code]
@@ -63,7 +58,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Two DC servo motors with 50:1 harmonic drives and PWM torque amplifiers pull a flexor
     and an extensor tendon that turn one joint. The plant is the paper's model with the
-    corrections of MODEL_NOTES.md (see :mod:`tendon_gym.dynamics`), stepped at 500 Hz.
+    corrections described in docs and :mod:`tendon_gym.dynamics`, stepped at 500 Hz.
 
     ## Action space
     ``Box(-1, 1, (2,), float32)``: normalised amplifier command voltages
@@ -82,10 +77,16 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     | 9 | reference rate | rad/s | ±velocity_limit |
     | 10, 11 | last applied action (clipped) | - | ±1 |
 
-    ## Reward
-    ``r = −(w_track·(θ−θ_ref)² + w_fluct·ΣΔF² + w_slack·Σ slack_k + w_effort·Σa²) ≤ 0``
-    (see :mod:`tendon_gym.reward`), minus ``terminal_step_cost`` per remaining step of the
-    ``horizon`` on termination.
+    ## Reward (v1; all weights in :class:`~tendon_gym.params.RewardParams`)
+    Per-step cost from the true state, ``c = w_track·(θ−θ_ref)² [10 /rad²]
+    + w_fluct·ΣΔF² [0.01 /N², tension change per step] + w_slack·Σ slack_k [2; 1 per fully
+    slack tendon, rising below slack_band = 2 N] + w_effort·Σa² [1e-3] + w_rate·ΣΔa² [0.5,
+    action change per step]``. The reward is ``r = C − min(c, C)`` with C =
+    ``terminal_step_cost`` = 25: in [0, 25], no spike on any step, and a terminated episode
+    forgoes its remaining non-negative rewards, so ending early never pays.
+    ``info["cost"]`` is min(c, C) plus, on a terminating step, C × the steps left of the
+    ``horizon``: an episode's summed cost is the number to compare policies by
+    (``RewardParams(termination="lump")`` gives v0's r = −cost instead).
 
     ## Episode end
     Terminated when a tension exceeds ``tendon.safe_tension``, |θ_j| > ``link.joint_limit``,
@@ -101,7 +102,11 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     default per task); ``render_mode`` ("rgb_array" or "human").
 
     ## Version history
-    * v0: initial release.
+    * v1: reward redesigned (action-rate term, w_fluct 1e-3 → 1e-2, w_slack 1 → 2, the
+      termination cost spread as a per-step survival reward instead of one lump);
+      ``info["cost"]`` and ``info["reward_terms"]["rate"]`` added. Plant, sensors, tasks
+      and observations unchanged.
+    * v0: initial release (reward ``RewardParams.v0()``; ids no longer registered).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}

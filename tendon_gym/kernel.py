@@ -26,10 +26,12 @@ from tendon_gym._jit_cache import JIT
 from tendon_gym.disturbance import disturbance_lanes
 from tendon_gym.dynamics import advance_lanes
 from tendon_gym.layout import (
+    A_COST,
     A_EFFORT,
     A_FE,
     A_FF,
     A_FLUCT,
+    A_RATE,
     A_REF,
     A_REWARD,
     A_SLACK,
@@ -60,6 +62,7 @@ from tendon_gym.layout import (
     P_LENJ,
     P_MTRAVEL,
     P_RA,
+    P_SURVIVAL,
     P_TERM_COST,
     P_VMAX,
     S_AE,
@@ -128,11 +131,14 @@ def holding_action(w: np.ndarray, e: int) -> float:
 
 @njit(**JIT)
 def _commands(w: np.ndarray, action: np.ndarray, lo: int, m: int) -> None:
-    """Lanes 0 … m−1 (envs lo …): clipped actions → current commands, tip-load torque
-    (over J_j) with this period's disturbance, step count + 1 (branch-free)."""
+    """Lanes 0 … m−1 (envs lo …): clipped actions → current commands, the action-rate
+    term Σ Δa² (staged in its aux row), tip-load torque (over J_j) with this period's
+    disturbance, step count + 1 (branch-free)."""
     a = action.reshape(-1)[2 * lo:2 * (lo + m)]  # (flat: stride-2 loads vectorise)
     for e in range(m):
         af, ae = _clip1(a[2 * e]), _clip1(a[2 * e + 1])
+        df, de = af - w[(S0 + S_AF) * L + e], ae - w[(S0 + S_AE) * L + e]
+        w[(W_AUX + A_RATE) * L + e] = df * df + de * de
         w[(S0 + S_AF) * L + e], w[(S0 + S_AE) * L + e] = af, ae
         w[W_CF * L + e] = _current_command(af, w, e)
         w[W_CE * L + e] = _current_command(ae, w, e)
@@ -164,13 +170,18 @@ def _finish(w: np.ndarray, e: int) -> None:
     w[(S0 + S_FF) * L + e], w[(S0 + S_FE) * L + e] = ff, fe
     sense(w, e, False)
     tj, ref = w[(S0 + S_TJ) * L + e], w[(S0 + S_REF) * L + e]
-    track, fluct, slack, effort, reward = reward_terms(
-        tj, ref, ff, fe, ff_prev, fe_prev, af, ae, w, e)
+    rate = w[(W_AUX + A_RATE) * L + e]
+    track, fluct, slack, effort, c = reward_terms(
+        tj, ref, ff, fe, ff_prev, fe_prev, af, ae, rate, w, e)
     code = _termination(w, e, ff, fe)
-    step, horizon, cost = w[(S0 + S_STEP) * L + e], w[P_HORIZON * L + e], w[P_TERM_COST * L + e]
+    step, horizon, cap = w[(S0 + S_STEP) * L + e], w[P_HORIZON * L + e], w[P_TERM_COST * L + e]
+    survival = w[P_SURVIVAL * L + e] != 0.0
+    c = c if c < math.inf else cap  # NaN/inf (a non-finite state): the worst step
+    c = min(c, cap) if survival else c
     left = horizon - step
-    reward = reward - cost * left if (code != 0.0) & (left > 0.0) else reward
-    reward = reward if abs(reward) < math.inf else -cost * max(horizon, 1.0)
+    lump = cap * left if (code != 0.0) & (left > 0.0) else 0.0
+    cost = c + lump
+    reward = cap - c if survival else -cost
     vmax = w[P_VMAX * L + e]
     w[(W_AUX + A_THETA) * L + e], w[(W_AUX + A_REF) * L + e] = tj, ref
     w[(W_AUX + A_FF) * L + e], w[(W_AUX + A_FE) * L + e] = ff, fe
@@ -178,6 +189,7 @@ def _finish(w: np.ndarray, e: int) -> None:
     w[(W_AUX + A_SLACK) * L + e] = 1.0 if (ff <= 0.0) | (fe <= 0.0) else 0.0
     w[(W_AUX + A_TRACK) * L + e], w[(W_AUX + A_FLUCT) * L + e] = track, fluct
     w[(W_AUX + A_SLACKTERM) * L + e], w[(W_AUX + A_EFFORT) * L + e] = slack, effort
+    w[(W_AUX + A_COST) * L + e] = cost
     w[(W_AUX + A_REWARD) * L + e], w[(W_AUX + A_TERM) * L + e] = reward, code
     w[(W_AUX + A_STEP) * L + e] = step
 

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from tendon_gym.params import DISTURBANCE_KINDS, TASK_KINDS, EnvConfig
+from tendon_gym.params import DISTURBANCE_KINDS, TASK_KINDS, TERMINATION_FORMS, EnvConfig
 
 # ---------------------------------------------------------------- parameter row
 _P_NAMES = (
@@ -29,7 +29,8 @@ _P_NAMES = (
     # sensors
     "POT_HALF", "POT_LSB", "POT_NOISE", "ENC_RES", "TAU_F", "F_RANGE", "F_LSB", "F_NOISE", "VLIM",
     # reward
-    "W_TRACK", "W_FLUCT", "W_SLACK", "SLACK_BAND", "W_EFFORT", "TERM_COST",
+    "W_TRACK", "W_FLUCT", "W_SLACK", "SLACK_BAND", "W_EFFORT", "W_RATE", "TERM_COST",
+    "SURVIVAL",  # 1 for RewardParams.termination == "survival", 0 for "lump"
     # task
     "TASK", "STEP_SIZE", "STEP_TIME", "AMP", "FREQ", "CF0", "CF1", "CDUR", "TRANGE",
     "HOLD_MIN", "HOLD_MAX",
@@ -68,6 +69,7 @@ P_ENC_RES, P_TAU_F, P_F_RANGE, P_F_LSB = P["ENC_RES"], P["TAU_F"], P["F_RANGE"],
 P_F_NOISE, P_VLIM = P["F_NOISE"], P["VLIM"]
 P_W_TRACK, P_W_FLUCT, P_W_SLACK = P["W_TRACK"], P["W_FLUCT"], P["W_SLACK"]
 P_SLACK_BAND, P_W_EFFORT, P_TERM_COST = P["SLACK_BAND"], P["W_EFFORT"], P["TERM_COST"]
+P_W_RATE, P_SURVIVAL = P["W_RATE"], P["SURVIVAL"]
 P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIME"], P["AMP"]
 P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
 P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
@@ -88,6 +90,7 @@ P_INV_SLACK_BAND = P["INV_SLACK_BAND"]
 DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
 
+assert TERMINATION_FORMS == ("survival", "lump")
 TASK_STEP, TASK_SINE, TASK_RANDOM_STEPS, TASK_CHIRP = 0, 1, 2, 3
 assert TASK_KINDS == ("step", "sine", "random_steps", "chirp")
 
@@ -135,16 +138,16 @@ O_FF, O_FE, O_REF, O_REF_RATE, O_AF, O_AE = range(6, 12)
 # ---------------------------------------------------------------- aux row (true values)
 AUX_NAMES = (  # the rows every step hands out (the vector env's) come first
     "joint_angle", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
-    "voltage_extensor", "reward", "slack", "termination",
-    "track", "fluct", "slack_term", "effort", "step",
+    "voltage_extensor", "cost", "track", "fluct", "slack_term", "effort", "rate", "reward",
+    "slack", "termination", "step",
 )
 A = {name: i for i, name in enumerate(AUX_NAMES)}
 N_AUX = len(AUX_NAMES)
-#: the float info rows and the reward (the vector env's aux; slack and termination reach
-#: it as the kernel's bool / int8 outputs)
+#: the float info rows (values, cost, reward terms) and the reward (the vector env's aux;
+#: slack and termination reach it as the kernel's bool / int8 outputs)
 N_AUX_STEP = A["reward"] + 1
-(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_REWARD, A_SLACK, A_TERM, A_TRACK, A_FLUCT,
- A_SLACKTERM, A_EFFORT, A_STEP) = range(N_AUX)
+(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_COST, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT,
+ A_RATE, A_REWARD, A_SLACK, A_TERM, A_STEP) = range(N_AUX)
 F_TERMINATED, F_TRUNCATED, F_SLACK = range(3)  # rows of the kernel's bool flags output
 
 # ---------------------------------------------------------------- lane blocks
@@ -240,6 +243,7 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     p[P_F_NOISE], p[P_VLIM] = s.tension_noise, s.velocity_limit
     p[P_W_TRACK], p[P_W_FLUCT], p[P_W_SLACK] = r.w_track, r.w_fluct, r.w_slack
     p[P_SLACK_BAND], p[P_W_EFFORT], p[P_TERM_COST] = r.slack_band, r.w_effort, r.terminal_step_cost
+    p[P_W_RATE], p[P_SURVIVAL] = r.w_rate, float(r.termination == "survival")
     p[P_TASK] = TASK_KINDS.index(k.kind)
     p[P_STEP_SIZE], p[P_STEP_TIME], p[P_AMP], p[P_FREQ] = (
         k.step_size, k.step_time, k.amplitude, k.frequency

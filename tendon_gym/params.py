@@ -183,17 +183,51 @@ class SimParams(_Validated):
 
 @dataclass(frozen=True)
 class RewardParams(_Validated):
-    """Weights of the reward r = −(w_track·e² + w_fluct·ΣΔF² + w_slack·Σs + w_effort·Σa²)."""
+    """Weights of the per-step cost and how termination is charged (v1 defaults).
 
-    w_track: float = _f(10.0, "1/rad²", "design: 5.7° error costs 0.1 a step", NONNEG)
-    w_fluct: float = _f(1e-3, "1/N²", "design: a 10 N jump in one step costs 0.1", NONNEG)
-    w_slack: float = _f(1.0, "-", "design: a fully slack tendon costs 1 a step", NONNEG)
+    Per-step cost (true quantities, see :mod:`tendon_gym.reward`)::
+
+        c = w_track·(θ−θ_ref)² + w_fluct·ΣΔF² + w_slack·Σ slack_k + w_effort·Σa² + w_rate·ΣΔa²
+
+    ``termination="survival"`` (v1): r = C − min(c, C) ∈ [0, C] with C =
+    ``terminal_step_cost``; an episode that ends early forgoes the (non-negative) rewards
+    of the steps it does not live, so ending early never pays and no single reward is
+    larger than C. ``termination="lump"`` (v0): r = −c, and a terminating step also
+    subtracts C × (steps left in the horizon). Either way the comparison cost of an
+    episode is Σ min(c, C) (``lump``: Σ c) + C × steps left (``info["cost"]`` summed).
+    """
+
+    w_track: float = _f(10.0, "1/rad²", "design: 5.7° error costs 0.1 a step; "
+                        "98 % of the paper's controller's cost on random steps (measured)", NONNEG)
+    w_fluct: float = _f(1e-2, "1/N²", "design: a 3 N tension jump in a step costs 0.09, "
+                        "≈ a 5.4° error (v0: 1e-3, too small to discourage bang-bang)", NONNEG)
+    w_slack: float = _f(2.0, "-", "design: a fully slack tendon costs 2 a step (≈ a 25° "
+                        "error; v0: 1)", NONNEG)
     slack_band: float = _f(2.0, "N", "design: slack term rises as tension falls below this")
     w_effort: float = _f(1e-3, "-", "design: full voltage on both motors costs 0.002", NONNEG)
+    w_rate: float = _f(0.5, "-", "design: a full reversal (Δa = 2) of one motor in one step "
+                       "costs 2; the paper's controller pays ≈ 1e-3 a step (measured; v0: 0)", NONNEG)
     terminal_step_cost: float = _f(
-        25.0, "-", "design: on termination, this cost for every remaining step "
-        "(≈ w_track × joint_limit²), so ending early never pays", NONNEG,
+        25.0, "-", "design: cost of a step not lived after termination, and the cap C of a "
+        "step's cost (≈ w_track × joint_limit²), so ending early never pays", NONNEG,
     )
+    termination: str = field(default="survival", metadata={
+        "unit": "-", "source": "design: 'survival' (v1) r = C − min(c, C) ≥ 0; 'lump' (v0) "
+        "r = −c and −C × steps left on the terminating step"})
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.termination not in TERMINATION_FORMS:
+            raise ValueError(f"RewardParams.termination must be one of {TERMINATION_FORMS}, "
+                             f"got {self.termination!r}")
+
+    @classmethod
+    def v0(cls) -> RewardParams:
+        """The reward of the v0 env ids (before the v1 redesign)."""
+        return cls(w_fluct=1e-3, w_slack=1.0, w_rate=0.0, termination="lump")
+
+
+TERMINATION_FORMS = ("survival", "lump")
 
 
 DISTURBANCE_KINDS = ("none", "impulses", "steps", "noise")

@@ -7,11 +7,13 @@ import gymnasium as gym
 from tendon_gym.env import DEFAULT_HORIZON
 
 #: id -> task of each registered variant; episode length from DEFAULT_HORIZON.
+#: v1 (the reward redesign) replaced v0: Gymnasium answers ``gym.make("TendonArm-v0")``
+#: with ``DeprecatedEnv`` naming v1; v0's reward is ``reward=RewardParams.v0()``.
 VARIANTS = {
-    "TendonArm-v0": "random_steps",
-    "TendonArmStep-v0": "step",
-    "TendonArmSine-v0": "sine",
-    "TendonArmChirp-v0": "chirp",
+    "TendonArm-v1": "random_steps",
+    "TendonArmStep-v1": "step",
+    "TendonArmSine-v1": "sine",
+    "TendonArmChirp-v1": "chirp",
 }
 
 

@@ -1,6 +1,6 @@
 """``TendonArmVectorEnv``: a native batched Gymnasium ``VectorEnv`` over the same kernel.
 
-``gym.make_vec("TendonArm-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+``gym.make_vec("TendonArm-v1", num_envs=N, vectorization_mode="vector_entry_point")``
 returns one of these. Every env is a row of the same arrays the single env uses, stepped
 by the same compiled :func:`tendon_gym.kernel.step_batch`, so env ``i`` seeded with
 ``seed + i`` reproduces a single ``TendonArmEnv`` reset with ``seed + i`` bit for bit.
@@ -26,7 +26,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from tendon_gym.batch import INFO_COLUMNS, KernelBatch
+from tendon_gym.batch import INFO_COLUMNS, REWARD_TERM_COLUMNS, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
 from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP
 from tendon_gym.params import EnvConfig
@@ -82,7 +82,7 @@ class TendonArmVectorEnv(VectorEnv):
 
         n = self.num_envs
         self.variation = template.variation
-        # only the aux rows of the float info values and the reward (not the reward terms)
+        # only the aux rows of the float info values, reward terms and the reward
         self._batch = KernelBatch(self.configs, self.horizon, self.variation, N_AUX_STEP)
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
@@ -98,7 +98,7 @@ class TendonArmVectorEnv(VectorEnv):
         self._n_done = 0
         self._all = np.arange(n, dtype=np.int64)
         self._mask = np.ones(n, dtype=bool)
-        keys = [*INFO_COLUMNS, "slack", "termination_code"] + (
+        keys = [*INFO_COLUMNS, "reward_terms", "slack", "termination_code"] + (
             ["randomized"] if self.episode_values else [])
         self._info_masks = {"_" + k: self._mask for k in keys}
 
@@ -200,6 +200,9 @@ class TendonArmVectorEnv(VectorEnv):
         aux = batch.aux
         for k, c in INFO_COLUMNS.items():
             info[k] = aux[c]
+        terms: dict[str, Any] = {k: aux[c] for k, c in REWARD_TERM_COLUMNS.items()}
+        terms.update({"_" + k: self._mask for k in REWARD_TERM_COLUMNS})  # Gymnasium's layout
+        info["reward_terms"] = terms
         info["slack"] = batch.flags[F_SLACK]
         info["termination_code"] = batch.code
         if self.episode_values:

@@ -58,7 +58,7 @@ def test_2hz_sine_lags_visibly_without_slack(sine_runs, mode):
 
 
 def test_colocated_estimate_matches_joint_angle_in_steady_state():
-    env = gym.make("TendonArmStep-v0")
+    env = gym.make("TendonArmStep-v1")
     ctrl = BaselineController(env, sensing="colocated")
     obs, _ = env.reset(seed=3)
     errs = []
@@ -74,7 +74,7 @@ def test_colocated_estimate_matches_joint_angle_in_steady_state():
 
 
 def test_predict_single_and_batched_agree(rng):
-    env = gym.make("TendonArm-v0")
+    env = gym.make("TendonArm-v1")
     obs_seq = []
     obs, _ = env.reset(seed=0)
     for _ in range(50):
@@ -91,7 +91,7 @@ def test_predict_single_and_batched_agree(rng):
 
 
 def test_episode_start_resets_the_internal_state():
-    env = gym.make("TendonArmStep-v0")
+    env = gym.make("TendonArmStep-v1")
     ctrl = BaselineController(env)
     obs, _ = env.reset(seed=0)
     first, _ = ctrl.predict(obs, episode_start=np.array([True]))
@@ -104,15 +104,15 @@ def test_episode_start_resets_the_internal_state():
 
 
 def test_sb3_evaluate_policy_scores_it_like_our_rollout():
-    venv = make_vec_env("TendonArmStep-v0", n_envs=1, seed=5)
+    venv = make_vec_env("TendonArmStep-v1", n_envs=1, seed=5)
     ctrl = BaselineController(venv)
     mean, _ = evaluate_policy(ctrl, venv, n_eval_episodes=1, deterministic=True)
-    ours = run_episode(gym.make("TendonArmStep-v0"), BaselineController(venv), seed=5).ret
+    ours = run_episode(gym.make("TendonArmStep-v1"), BaselineController(venv), seed=5).ret
     assert mean == pytest.approx(ours, rel=1e-4)
 
 
 def test_gains_are_validated_and_sensing_checked():
-    env = gym.make("TendonArm-v0")
+    env = gym.make("TendonArm-v1")
     with pytest.raises(ValueError, match="BaselineGains.stiffness"):
         BaselineGains(stiffness=-1.0)
     with pytest.raises(ValueError, match="sensing"):

@@ -40,7 +40,7 @@ def tiny(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="module")
 def ppo_run(tiny) -> Path:
     out = tiny["dir"] / "ppo"
-    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v0", "--timesteps", "512",
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "512",
         "--n-envs", "2", "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress")
     return out
 
@@ -48,7 +48,8 @@ def ppo_run(tiny) -> Path:
 def test_help_documents_every_flag():
     t = run("train.py", "--help").stdout
     for flag in ("--algo", "--env", "--env-kwargs", "--timesteps", "--n-envs", "--seed",
-                 "--out", "--config", "--resume", "--residual"):
+                 "--out", "--config", "--resume", "--residual", "--threads", "--overwrite",
+                 "--optimize", "--n-trials", "--n-jobs", "--storage", "--study-name"):
         assert flag in t
     e = run("evaluate.py", "--help").stdout
     for flag in ("--policy", "--task", "--episodes", "--seed", "--out"):
@@ -92,11 +93,11 @@ def test_resume_continues_from_the_checkpoint(ppo_run, tiny):
 
 def test_sac_and_residual_train(tiny):
     sac = tiny["dir"] / "sac"
-    run("train.py", "--algo", "sac", "--env", "TendonArmStep-v0", "--timesteps", "300",
+    run("train.py", "--algo", "sac", "--env", "TendonArmStep-v1", "--timesteps", "300",
         "--config", str(tiny["sac"]), "--out", str(sac), "--no-progress")
     assert (sac / "model.zip").exists()
     res = tiny["dir"] / "residual"
-    run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v0",
+    run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v1",
         "--timesteps", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--out",
         str(res), "--no-progress")
     meta = json.loads((res / "run.json").read_text())
@@ -105,22 +106,36 @@ def test_sac_and_residual_train(tiny):
 
 def test_evaluate_writes_results_and_is_deterministic(ppo_run, tmp_path):
     args = ["--policy", str(ppo_run), "--policy", "baseline-colocated", "--policy", "zero",
-            "--task", "step", "--episodes", "2", "--no-progress"]
+            "--task", "step", "--episodes", "3", "--no-progress"]
     run("evaluate.py", *args, "--out", str(tmp_path / "a"))
     run("evaluate.py", *args, "--out", str(tmp_path / "b"))
     ra = json.loads((tmp_path / "a" / "results.json").read_text())
     rb = json.loads((tmp_path / "b" / "results.json").read_text())
     assert ra == rb
-    per = ra["tasks"]["step"]
+    per = {r["policy"]: r for r in ra["summary"] if r["task"] == "step"}
     assert set(per) == {"ppo", "baseline-colocated", "zero"}
     for name in per:
-        for key in ("cost", "rms_error_deg", "max_error_deg", "tension_flexor_mean_N",
-                    "tension_extensor_std_N", "tension_fluctuation_N", "slack_steps",
-                    "tension_min_N", "terminated"):
-            assert key in per[name]["mean"] and key in per[name]["std"]
-    assert per["baseline-colocated"]["mean"]["cost"] < per["zero"]["mean"]["cost"]
-    for f in ("results.csv", "results.md", "step.png"):
+        for key in ("cost", "cost_iqm", "cost_ci_low", "cost_ci_high", "ratio_to_reference",
+                    "ratio_ci_low", "ratio_ci_high", "cost_track", "cost_rate",
+                    "cost_terminal", "rms_error_deg", "action_rate", "slack_steps",
+                    "tension_p95_N", "tension_max_N", "terminated"):
+            assert key in per[name], key
+    assert per["baseline-colocated"]["cost"] < per["zero"]["cost"]
+    assert per["baseline-colocated"]["ratio_to_reference"] == 1.0
+    assert per["zero"]["ratio_to_reference"] > 10.0
+    episodes = (tmp_path / "a" / "episodes.csv").read_text().strip().splitlines()
+    assert len(episodes) == 1 + 3 * 3
+    for f in ("results.csv", "results.md", "step.png", "cost_ratios.png"):
         assert (tmp_path / "a" / f).exists()
+
+
+def test_evaluate_checks_every_policy_before_writing(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = run("evaluate.py", "--policy", "baseline-colocated", "--policy", str(empty), "--out",
+            str(tmp_path / "out"), check=False)
+    assert r.returncode == 2 and "no model" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
 
 
 def test_evaluate_rejects_unknown_policy(tmp_path):
@@ -131,7 +146,7 @@ def test_evaluate_rejects_unknown_policy(tmp_path):
 def test_sb3_save_load_round_trip_gives_identical_actions(tmp_path):
     from stable_baselines3 import PPO
 
-    env = gym.make("TendonArmStep-v0")
+    env = gym.make("TendonArmStep-v1")
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, seed=0, device="cpu")
     model.learn(64)
     obs = np.stack([env.observation_space.sample() for _ in range(20)])
@@ -145,15 +160,104 @@ def test_short_ppo_run_beats_the_zero_policy(tmp_path):
     cfg = merge(default_config("ppo"), {"eval_freq": 10**9, "checkpoint_freq": 10**9,
                                         "hyperparameters": {"n_steps": 256,
                                                             "batch_size": 256}})
-    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v0", timesteps=30_000, n_envs=8,
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=30_000, n_envs=8,
                    out=tmp_path / "learn", config=cfg, progress=False)
     train(spec)
-    env = gym.make("TendonArmStep-v0")
+    env = gym.make("TendonArmStep-v1")
     scores = {}
     for p in (str(spec.out), "zero"):
         eps = [run_episode(env, load_policy(p, env), seed=100 + i) for i in range(3)]
         scores[p] = (np.mean([tracking_metrics(e.theta, e.reference)["rms_error_deg"]
-                              for e in eps]), np.mean([-e.ret for e in eps]))
+                              for e in eps]), np.mean([e.total_cost for e in eps]))
     trained, zero = scores[str(spec.out)], scores["zero"]
     assert trained[0] < zero[0]  # tracking error
     assert trained[1] < zero[1]  # composite cost
+
+
+def test_an_existing_run_is_never_changed_without_resume(ppo_run, tiny):
+    before = {p: p.stat().st_mtime_ns for p in ppo_run.rglob("*") if p.is_file()}
+    r = run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256",
+            "--config", str(tiny["ppo"]), "--out", str(ppo_run), "--no-progress", check=False)
+    assert r.returncode == 2 and "--resume" in r.stderr and "--overwrite" in r.stderr
+    assert before == {p: p.stat().st_mtime_ns for p in ppo_run.rglob("*") if p.is_file()}
+
+
+def test_overwrite_starts_afresh(tiny, tmp_path):
+    out = tmp_path / "x"
+    args = ["--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256", "--n-envs",
+            "2", "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress"]
+    run("train.py", *args)
+    (out / "stale.txt").write_text("old")
+    run("train.py", *args, "--overwrite")
+    assert not (out / "stale.txt").exists() and (out / "model.zip").exists()
+    rows = (out / "learning_curve.csv").read_text().strip().splitlines()
+    assert int(rows[-1].split(",")[0]) == 256 and len(rows) == 2  # not appended to
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("hyperparameters:\n  learnig_rate: 0.001\n", "did you mean 'learning_rate'"),
+    ("eval_frq: 10\n", "did you mean 'eval_freq'"),
+    ("action_filter: {cutoff_hz: -3}\n", "cutoff_hz"),
+])
+def test_a_config_typo_fails_before_any_file(text, message, tmp_path):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(text)
+    r = run("train.py", "--algo", "ppo", "--config", str(cfg), "--out", str(tmp_path / "x"),
+            check=False)
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_interrupt_saves_a_checkpoint_and_resume_continues(tiny, tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "int"
+    p = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "--env",
+                          "TendonArmStep-v1", "--timesteps", "10000000", "--n-envs", "2",
+                          "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress"],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "learning_curve.csv").exists() and time.time() < deadline:
+        time.sleep(0.5)  # training is under way once the first evaluation is written
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and f"--resume {out}" in err
+    have = json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"]
+    assert have > 0 and (out / "checkpoints" / "latest.zip").exists()
+    r = run("train.py", "--resume", str(out), "--timesteps", str(have), "--no-progress")
+    assert f"already has {have} timesteps" in r.stdout
+
+
+def test_sac_below_learning_starts_warns(tiny, tmp_path):
+    r = run("train.py", "--algo", "sac", "--env", "TendonArmStep-v1", "--timesteps", "50",
+            "--config", str(tiny["sac"]), "--out", str(tmp_path / "s"), "--no-progress")
+    assert "learning_starts" in r.stderr
+
+
+def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
+    out = tmp_path / "opt"
+    cfg = tmp_path / "trial.yaml"
+    cfg.write_text("eval_freq: 256\neval_episodes: 2\ncheckpoint_freq: 100000\n"
+                   "n_envs: 2\nhyperparameters:\n  n_epochs: 1\n")
+    args = ["--algo", "ppo", "--env", "TendonArmStep-v1", "--optimize", "--n-trials", "2",
+            "--timesteps", "512", "--config", str(cfg), "--out", str(out), "--no-progress",
+            "--study-name", "t"]
+    run("train.py", *args)
+    best = out / "best_config.yaml"
+    assert best.exists() and (out / "study.journal").exists()
+    r = run("train.py", *args[:-2], "--study-name", "t", "--n-trials", "1")
+    assert "2 trials so far" in r.stdout  # the same storage and name resumed the study
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    study = optuna.load_study(study_name="t", storage=JournalStorage(
+        JournalFileBackend(str(out / "study.journal"))))
+    assert len(study.trials) == 3
+    run("train.py", "--env", "TendonArmStep-v1", "--timesteps", "256", "--config", str(best),
+        "--out", str(tmp_path / "from_best"), "--no-progress")
+    meta = json.loads((tmp_path / "from_best" / "run.json").read_text())
+    lr = study.best_trial.params["learning_rate"]
+    assert meta["config"]["hyperparameters"]["learning_rate"] == pytest.approx(lr)

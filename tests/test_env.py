@@ -20,20 +20,20 @@ from tendon_gym.params import TASK_KINDS, SensorParams
 from .conftest import hold, make_env, rollout
 
 INFO_KEYS = {"joint_angle", "reference", "tension_flexor", "tension_extensor", "slack",
-             "reward_terms"}
+             "reward_terms", "cost"}
 
 
 @pytest.mark.parametrize("task", TASK_KINDS)
 def test_gymnasium_and_sb3_checkers_pass(task):
-    env = gym.make("TendonArm-v0", task=task, render_mode="rgb_array")
+    env = gym.make("TendonArm-v1", task=task, render_mode="rgb_array")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped, skip_render_check=False)
         sb3_check_env(env.unwrapped, warn=True)
 
 
-@pytest.mark.parametrize("env_id", ["TendonArm-v0", "TendonArmStep-v0", "TendonArmSine-v0",
-                                    "TendonArmChirp-v0"])
+@pytest.mark.parametrize("env_id", ["TendonArm-v1", "TendonArmStep-v1", "TendonArmSine-v1",
+                                    "TendonArmChirp-v1"])
 def test_registered_variants_make_and_truncate(env_id):
     env = gym.make(env_id)
     task = env.unwrapped.config.task.kind
@@ -50,7 +50,7 @@ def test_registered_variants_make_and_truncate(env_id):
 
 
 def test_make_with_module_prefix_works_without_import():
-    code = ("import gymnasium as gym; e = gym.make('tendon_gym:TendonArm-v0'); "
+    code = ("import gymnasium as gym; e = gym.make('tendon_gym:TendonArm-v1'); "
             "o, _ = e.reset(seed=0); print(o.shape)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
@@ -59,9 +59,9 @@ def test_make_with_module_prefix_works_without_import():
 
 def test_same_seed_gives_bit_identical_trajectories(rng):
     actions = rng.uniform(-0.6, 0.8, size=(1500, 2))
-    env = gym.make("TendonArm-v0", max_episode_steps=400)
+    env = gym.make("TendonArm-v1", max_episode_steps=400)
     o1, r1 = rollout(env, actions, seed=7)
-    o2, r2 = rollout(gym.make("TendonArm-v0", max_episode_steps=400), actions, seed=7)
+    o2, r2 = rollout(gym.make("TendonArm-v1", max_episode_steps=400), actions, seed=7)
     assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
     o3, _ = rollout(env, actions, seed=8)
     assert not np.array_equal(o1, o3)
@@ -69,7 +69,7 @@ def test_same_seed_gives_bit_identical_trajectories(rng):
 
 @pytest.mark.parametrize("kind", ["random", "extreme", "bang_bang"])
 def test_observations_stay_finite_and_inside_the_space(kind, rng):
-    env = gym.make("TendonArm-v0", task="chirp")
+    env = gym.make("TendonArm-v1", task="chirp")
     n = 4000
     if kind == "random":
         actions = rng.uniform(-1, 1, size=(n, 2))
@@ -107,35 +107,86 @@ def test_out_of_range_actions_behave_exactly_like_clipped(rng):
     assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
 
 
+def _weighted(w, t):
+    return (w.w_track * t["track"] + w.w_fluct * t["fluct"] + w.w_slack * t["slack"]
+            + w.w_effort * t["effort"] + w.w_rate * t["rate"])
+
+
 def test_info_and_reward_types():
     env = make_env()
-    _, info = env.reset(seed=0)
+    obs, info = env.reset(seed=0)
     assert INFO_KEYS <= set(info)
-    _, r, _, _, info = env.step(np.array([0.2, 0.1], dtype=np.float32))
-    assert type(r) is float and r <= 0.0
+    prev = obs[10:12].astype(np.float64)
+    a = np.array([0.2, 0.1], dtype=np.float32)
+    _, r, _, _, info = env.step(a)
+    assert type(r) is float
     assert INFO_KEYS <= set(info)
-    assert set(info["reward_terms"]) == {"track", "fluct", "slack", "effort"}
+    assert set(info["reward_terms"]) == {"track", "fluct", "slack", "effort", "rate"}
     assert isinstance(info["slack"], bool)
     w = env.config.reward
     t = info["reward_terms"]
-    expect = -(w.w_track * t["track"] + w.w_fluct * t["fluct"] + w.w_slack * t["slack"]
-               + w.w_effort * t["effort"])
-    assert r == pytest.approx(expect, rel=1e-12)
+    c = _weighted(w, t)
+    assert 0.0 < c < w.terminal_step_cost
+    # v1 survival form: r = C − c, and the comparison cost is c
+    assert r == pytest.approx(w.terminal_step_cost - c, rel=1e-12)
+    assert info["cost"] == pytest.approx(c, rel=1e-12)
     assert t["track"] == pytest.approx((info["joint_angle"] - info["reference"]) ** 2)
+    # the action-rate term is the change from the held action at reset
+    assert t["rate"] == pytest.approx(float(np.sum((a.astype(np.float64) - prev) ** 2)))
 
 
-def test_pulling_hard_on_both_tendons_terminates_at_the_tension_limit():
-    env = make_env(task="step")
+def test_reward_is_bounded_and_a_step_cost_is_capped():
+    env = make_env(task="step", reward={"w_track": 1e4})  # every step's c above the cap
     env.reset(seed=0)
+    cap = env.config.reward.terminal_step_cost
+    rewards = []
+    for _ in range(100):
+        _, r, term, _, info = env.step(np.array([0.1, 0.1]))
+        rewards.append(r)
+        assert 0.0 <= r <= cap
+        if info["reward_terms"]["track"] > 0.0:
+            assert r == 0.0 and info["cost"] == cap  # capped at C
+        if term:
+            break
+
+
+def test_v0_lump_form_is_available():
+    from tendon_gym.params import RewardParams
+
+    env = make_env(reward=RewardParams.v0())
+    env.reset(seed=0)
+    _, r, _, _, info = env.step(np.array([0.2, 0.1]))
+    assert r == pytest.approx(-info["cost"], rel=1e-12) and r < 0.0
+    assert env.config.reward.w_rate == 0.0
+    with pytest.raises(gym.error.DeprecatedEnv):
+        gym.make("TendonArm-v0")
+
+
+@pytest.mark.parametrize("form", ["survival", "lump"])
+def test_pulling_hard_on_both_tendons_terminates_at_the_tension_limit(form):
+    env = make_env(task="step", reward={"termination": form})
+    env.reset(seed=0)
+    cap = env.config.reward.terminal_step_cost
+    total_cost, ret = 0.0, 0.0
     for k in range(500):  # noqa: B007 (k is used after the loop)
         _, r, term, _, info = env.step(np.array([1.0, 1.0]))
+        total_cost += info["cost"]
+        ret += r
         if term:
             break
     assert term and info["termination_reason"] == "tension_limit"
     assert max(info["tension_flexor"], info["tension_extensor"]) > env.config.tendon.safe_tension
-    # the terminal cost covers the rest of the horizon
+    # the cost charges every step of the horizon the termination left out
     left = env.horizon - (k + 1)
-    assert r < -env.config.reward.terminal_step_cost * left + 1e-9
+    c_last = min(_weighted(env.config.reward, info["reward_terms"]), cap)
+    assert info["cost"] == pytest.approx(c_last + cap * left, rel=1e-9)
+    if form == "survival":  # no spike: the last reward is an ordinary step's
+        assert 0.0 <= r <= cap
+        # the episode's cost is C·horizon − return: each step not lived costs C
+        assert total_cost == pytest.approx(cap * env.horizon - ret, rel=1e-9)
+    else:
+        assert r == pytest.approx(-info["cost"], rel=1e-12)
+        assert r < -cap * left + 1e-9
 
 
 def test_unbalanced_drive_terminates_at_the_joint_limit():
@@ -156,19 +207,19 @@ def test_slack_flag_in_info():
 
 
 def test_kwargs_override_the_plant_and_bad_ones_raise():
-    env = gym.make("TendonArm-v0", tendon={"stiffness": 5e4}, sensors=SensorParams.ideal())
+    env = gym.make("TendonArm-v1", tendon={"stiffness": 5e4}, sensors=SensorParams.ideal())
     assert env.unwrapped.config.tendon.stiffness == 5e4
     assert env.unwrapped.config.sensors.pot_noise == 0.0
     with pytest.raises(ValueError, match="TendonParams.stiffness"):
-        gym.make("TendonArm-v0", tendon={"stiffness": -1.0})
+        gym.make("TendonArm-v1", tendon={"stiffness": -1.0})
     with pytest.raises(ValueError, match="LinkParams.inertia"):
-        gym.make("TendonArm-v0", link={"inertia": float("nan")})
+        gym.make("TendonArm-v1", link={"inertia": float("nan")})
     with pytest.raises(ValueError, match="stifness"):
-        gym.make("TendonArm-v0", tendon={"stifness": 1.0})
+        gym.make("TendonArm-v1", tendon={"stifness": 1.0})
     with pytest.raises(ValueError, match="bogus"):
-        gym.make("TendonArm-v0", bogus=1)
+        gym.make("TendonArm-v1", bogus=1)
     with pytest.raises(ValueError, match="kind"):
-        gym.make("TendonArm-v0", task="walk")
+        gym.make("TendonArm-v1", task="walk")
 
 
 def test_task_parameters_through_make():
@@ -180,7 +231,7 @@ def test_task_parameters_through_make():
 
 
 def test_rgb_array_render():
-    env = gym.make("TendonArm-v0", render_mode="rgb_array")
+    env = gym.make("TendonArm-v1", render_mode="rgb_array")
     env.reset(seed=0)
     env.step(env.action_space.sample())
     frame = env.render()

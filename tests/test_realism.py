@@ -105,7 +105,7 @@ def test_bad_randomisation_ranges_raise_at_make(spec, message):
     import gymnasium as gym
 
     with pytest.raises(ValueError, match=message):
-        gym.make("TendonArm-v0", randomize=spec)
+        gym.make("TendonArm-v1", randomize=spec)
 
 
 def test_action_delay_shifts_the_applied_voltages():
@@ -142,7 +142,7 @@ def test_vector_env_matches_single_envs_with_randomisation_and_delays(rng):
     kw = dict(task="random_steps", randomize=RANGES, action_delay=(0, 3), obs_delay=(0, 2))
     n, horizon = 3, 120
     venv = TendonArmVectorEnv(num_envs=n, max_episode_steps=horizon, **kw)
-    singles = [gym.make("TendonArm-v0", max_episode_steps=horizon, **kw) for _ in range(n)]
+    singles = [gym.make("TendonArm-v1", max_episode_steps=horizon, **kw) for _ in range(n)]
     vobs, vinfo = venv.reset(seed=21)
     for i, e in enumerate(singles):
         o, info = e.reset(seed=21 + i)

@@ -14,7 +14,7 @@ from .conftest import assert_vector_matches_singles
 
 
 def test_make_vec_returns_the_native_vector_env():
-    venv = gym.make_vec("TendonArm-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("TendonArm-v1", num_envs=3, vectorization_mode="vector_entry_point")
     assert isinstance(venv, VectorEnv) and isinstance(venv.unwrapped, TendonArmVectorEnv)
     obs, info = venv.reset(seed=0)
     assert obs.shape == (3, 12) and obs.dtype == np.float32
@@ -26,7 +26,7 @@ def test_make_vec_returns_the_native_vector_env():
 def test_matches_single_envs_bit_for_bit_with_next_step_autoreset(task, rng):
     n, steps, horizon = 4, 700, 250
     venv = TendonArmVectorEnv(num_envs=n, max_episode_steps=horizon, task=task)
-    singles = [gym.make("TendonArm-v0", task=task, max_episode_steps=horizon) for _ in range(n)]
+    singles = [gym.make("TendonArm-v1", task=task, max_episode_steps=horizon) for _ in range(n)]
     vobs, _ = venv.reset(seed=11)
     sobs = np.array([e.reset(seed=11 + i)[0] for i, e in enumerate(singles)])
     assert np.array_equal(vobs, sobs)

@@ -1,15 +1,18 @@
-# PPO defaults for TendonArm-v0 (random steps, 2000-step episodes at 500 Hz).
-# Budget: the default 2e6 timesteps take ~6 min on 2 CPU cores with 16 native envs
-# (~5,800 timesteps/s incl. evaluations); by then it beats the paper's controller.
+# PPO from scratch on TendonArm-v1 (random steps, 2000-step episodes at 500 Hz),
+# voltages as actions through a 20 Hz first-order low-pass (agents/lowpass.py).
+# Budget: see docs/experiments.md for the measured timesteps/s and wall time.
 algo: ppo
-timesteps: 2000000
+timesteps: 3000000
 n_envs: 16
 normalize: true          # VecNormalize on observations and rewards
-eval_freq: 50000         # timesteps between evaluations (best model, learning curve)
-eval_episodes: 2
-checkpoint_freq: 100000
+eval_freq: 100000        # timesteps between evaluations (best model, learning curve)
+eval_episodes: 32        # batched in one vector env: ~1 s per evaluation
+checkpoint_freq: 200000
+checkpoint_minutes: 3
+action_filter:
+  cutoff_hz: 20
 hyperparameters:
-  learning_rate: 1.0e-3   # 3e-4 learns ~2x slower on the step task
+  learning_rate: 3.0e-4
   n_steps: 512           # x 16 envs = 8192 samples per update
   batch_size: 512
   n_epochs: 10
@@ -20,4 +23,4 @@ hyperparameters:
   max_grad_norm: 0.5
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -2.0    # std 0.14 of full voltage: -1 flails into the joint limit
+    log_std_init: -1.0

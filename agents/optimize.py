@@ -1,0 +1,159 @@
+"""Hyperparameter search with Optuna (``train.py --optimize``), after rl-zoo3's.
+
+Each trial trains the run spec's algorithm for ``--timesteps`` with hyperparameters drawn
+from the search space below, reports the periodic evaluation's mean cost (the env's own
+cost, on the model-selection seeds) to Optuna after every evaluation, and is pruned when
+the pruner finds it behind the other trials at the same step. The objective is the mean
+cost of the last evaluation (minimised).
+
+Storage: by default a journal file ``OUT/study.journal`` (no server; several processes
+on one machine may share it); ``--storage`` takes any Optuna RDB URL
+(``sqlite:///study.db``, ``postgresql://user@host/db``) so that machines pointed at one
+database work on one study. A second call with the same storage and study name resumes
+the study. The best trial's complete config is written to ``OUT/best_config.yaml``,
+which ``train.py --config`` accepts.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from agents.io import atomic_write_bytes
+from agents.training import RunSpec, merge, train
+
+#: the search spaces (what was searched; see the README for how the shipped configs
+#: were found). Each entry: name -> (kind, low, high) or (choice, options).
+SEARCH_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {
+    "ppo": {
+        "learning_rate": ("log", 1e-4, 3e-3),
+        "n_steps": ("choice", [128, 256, 512, 1024]),
+        "batch_size": ("choice", [256, 512, 1024, 2048]),
+        "n_epochs": ("choice", [5, 10, 20]),
+        "gamma": ("choice", [0.98, 0.99, 0.995]),
+        "gae_lambda": ("choice", [0.9, 0.95, 0.98]),
+        "clip_range": ("choice", [0.1, 0.2, 0.3]),
+        "ent_coef": ("log", 1e-8, 1e-2),
+        "log_std_init": ("uniform", -3.0, -0.5),
+        "net_width": ("choice", [64, 128, 256]),
+        "cutoff_hz": ("choice", [10.0, 20.0, 40.0, None]),
+    },
+    "sac": {
+        "learning_rate": ("log", 1e-4, 1e-3),
+        "batch_size": ("choice", [256, 512, 1024]),
+        "gamma": ("choice", [0.98, 0.99, 0.995]),
+        "tau": ("choice", [0.005, 0.01, 0.02]),
+        "train_freq": ("choice", [1, 2, 4]),
+        "gradient_steps": ("choice", [1, 2]),
+        "log_std_init": ("uniform", -4.0, -1.0),
+        "net_width": ("choice", [128, 256]),
+        "cutoff_hz": ("choice", [10.0, 20.0, 40.0, None]),
+    },
+}
+
+
+def sample(trial: Any, algo: str) -> dict[str, Any]:
+    """Draw one point of ``algo``'s search space."""
+    out: dict[str, Any] = {}
+    for name, (kind, *args) in SEARCH_SPACES[algo].items():
+        if kind == "log":
+            out[name] = trial.suggest_float(name, args[0], args[1], log=True)
+        elif kind == "uniform":
+            out[name] = trial.suggest_float(name, args[0], args[1])
+        else:
+            out[name] = trial.suggest_categorical(name, args[0])
+    return out
+
+
+def to_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+    """The full run config of a point of the search space on top of ``base``."""
+    p = dict(params)
+    hp: dict[str, Any] = {}
+    width = p.pop("net_width", None)
+    log_std = p.pop("log_std_init", None)
+    cutoff = p.pop("cutoff_hz", "keep")
+    hp.update(p)
+    kw = copy.deepcopy(base["hyperparameters"].get("policy_kwargs", {}))
+    if width is not None:
+        kw["net_arch"] = [int(width), int(width)]
+    if log_std is not None:
+        kw["log_std_init"] = float(log_std)
+    hp["policy_kwargs"] = kw
+    if "batch_size" in hp and "n_steps" in hp:  # PPO: a minibatch no larger than a rollout
+        n = hp["n_steps"] * base.get("n_envs", 1)
+        hp["batch_size"] = min(hp["batch_size"], n)
+    cfg = merge(base, {"hyperparameters": hp})
+    cfg["hyperparameters"]["policy_kwargs"] = kw
+    if cutoff != "keep":
+        cfg["action_filter"] = None if cutoff is None else {"cutoff_hz": float(cutoff)}
+    return cfg
+
+
+def _storage(spec: RunSpec, storage: str | None) -> Any:
+    if storage is not None:
+        return storage
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    spec.out.mkdir(parents=True, exist_ok=True)
+    return JournalStorage(JournalFileBackend(str(spec.out / "study.journal")))
+
+
+def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None = None,
+             study_name: str | None = None, sampler: str = "tpe",
+             pruner: str = "median") -> dict[str, Any]:
+    """Run ``n_trials`` trials (``n_jobs`` at a time) of the study; write the best
+    trial's config to ``OUT/best_config.yaml``; return its cost and that path."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    name = study_name or f"tendon-{spec.algo}{'-residual' if spec.residual else ''}"
+    samplers = {"tpe": optuna.samplers.TPESampler(seed=spec.seed, n_startup_trials=5),
+                "random": optuna.samplers.RandomSampler(seed=spec.seed)}
+    evals = max(spec.timesteps // spec.config.get("eval_freq", spec.timesteps), 1)
+    pruners = {"median": optuna.pruners.MedianPruner(n_startup_trials=3,
+                                                     n_warmup_steps=spec.timesteps // 3,
+                                                     interval_steps=1),
+               "none": optuna.pruners.NopPruner()}
+    study = optuna.create_study(storage=_storage(spec, storage), study_name=name,
+                                direction="minimize", sampler=samplers[sampler],
+                                pruner=pruners[pruner], load_if_exists=True)
+
+    def objective(trial: optuna.Trial) -> float:
+        params = sample(trial, spec.algo)
+        trial_spec = copy.copy(spec)
+        trial_spec.config = to_config(spec.config, params)
+        trial_spec.out = spec.out / "trials" / f"trial_{trial.number:03d}"
+        trial_spec.progress = False
+        last: list[float] = []
+
+        def report(step: int, cost: float) -> None:
+            last.append(cost)
+            trial.report(cost, step)
+            if trial.should_prune():
+                raise optuna.TrialPruned()
+
+        train(trial_spec, on_eval=report)
+        cost = last[-1] if last else math.inf
+        if not math.isfinite(cost):
+            raise optuna.TrialPruned()
+        return cost
+
+    print(f"study {name!r}: {len(study.trials)} trials so far; running {n_trials} more "
+          f"({evals} evaluations each)", flush=True)
+    study.optimize(objective, n_trials=n_trials, n_jobs=n_jobs, gc_after_trial=True,
+                   catch=(ValueError,), show_progress_bar=spec.progress)
+    best = study.best_trial
+    cfg = to_config(spec.config, best.params)
+    if spec.residual:
+        cfg.update({"residual": True, "residual_scale": spec.residual_scale,
+                    "sensing": spec.sensing})
+    head = (f"# best of study {name!r} (trial {best.number}, cost {best.value:.1f} on the "
+            f"model-selection seeds, {spec.timesteps} timesteps per trial)\n")
+    path = Path(spec.out) / "best_config.yaml"
+    atomic_write_bytes(path, (head + yaml.safe_dump(cfg, sort_keys=False)).encode())
+    return {"cost": float(best.value), "path": path, "params": best.params}
