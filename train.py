@@ -108,8 +108,13 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
     import gymnasium as gym
 
     import tendon_gym  # noqa: F401
-    from agents.training import RunSpec, checkpoint_timesteps, default_config, merge
-    from agents.training import validate_config
+    from agents.training import (
+        RunSpec,
+        checkpoint_timesteps,
+        default_config,
+        merge,
+        validate_config,
+    )
 
     resume = args.resume is not None
     prev: dict[str, Any] = {}

@@ -7,7 +7,10 @@ first-order low-pass, as a hand-designed digital controller would::
 
     y_t = y_{t−1} + α (u_t − y_{t−1}),   α = 1 − exp(−2π f_c dt)
 
-(u the network's output, y what is applied; f_c the cutoff in Hz, dt = 2 ms). The env
+(u the network's output, y what is applied; f_c the cutoff in Hz, dt = 2 ms); with an
+``offset`` (``action_offset: hold``: the constant command that holds the pretension at
+rest, 0.15 of full voltage by default) the applied action is offset + y, so that a
+network output of 0 holds the tendons taut instead of letting them go slack. The env
 still receives a voltage every control period (500 Hz); the filter only decides how fast
 the policy may change it. Its state y is the last applied action (the observation's
 entries 10-11) for a direct policy, or the last residual (starting at 0) for a residual
@@ -34,28 +37,35 @@ def lowpass_alpha(cutoff_hz: float, dt: float) -> float:
     return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
 
 
-class LowPass:
-    """The filter state of ``n`` rows: ``y ← y + α (u − y)``, clipped to [-1, 1]."""
+def holding_action(cfg: Any) -> float:
+    """The normalised command whose motor torque balances the pretension at rest."""
+    m, t = cfg.motor, cfg.tendon
+    return t.drive_radius * t.pretension / (m.torque_constant * m.amp_gain * m.voltage_max)
 
-    def __init__(self, alpha: float, n: int = 1) -> None:
+
+class LowPass:
+    """The filter state of ``n`` rows: ``y ← y + α (u − y)``; output offset + y, both
+    clipped to [-1, 1]."""
+
+    def __init__(self, alpha: float, n: int = 1, offset: float = 0.0) -> None:
         self.alpha = float(alpha)
+        self.offset = np.float32(offset)
         self.y = np.zeros((n, 2), dtype=np.float32)
 
     def restart(self, rows: np.ndarray, value: np.ndarray | float) -> None:
         """Set the state of the chosen rows (bool mask or indices) to ``value``."""
         self.y[rows] = value
 
+    def start(self, rows: Any, obs: np.ndarray, residual: bool) -> None:
+        """Episode start of ``rows``: y = 0 for a residual policy, else the observation's
+        held action (minus the offset)."""
+        obs = np.atleast_2d(obs)
+        self.y[rows] = 0.0 if residual else obs[:, [O_AF, O_AE]] - self.offset
+
     def __call__(self, u: np.ndarray) -> np.ndarray:
         u = np.clip(np.asarray(u, dtype=np.float32).reshape(self.y.shape), -1.0, 1.0)
         self.y = (self.y + self.alpha * (u - self.y)).astype(np.float32)
-        return self.y.copy()
-
-
-def filter_start(obs: np.ndarray, residual: bool) -> np.ndarray:
-    """The filter state at an episode start: the held action of the observation (a direct
-    policy) or 0 (a residual policy)."""
-    obs = np.atleast_2d(obs)
-    return np.zeros((obs.shape[0], 2), np.float32) if residual else obs[:, [O_AF, O_AE]]
+        return np.clip(self.offset + self.y, -1.0, 1.0).astype(np.float32)
 
 
 class LowPassVecEnv(VecEnvWrapper):
@@ -65,14 +75,15 @@ class LowPassVecEnv(VecEnvWrapper):
     residual wrapper if any (then the residual is filtered, the baseline is not).
     """
 
-    def __init__(self, venv: VecEnv, cutoff_hz: float, dt: float, residual: bool) -> None:
+    def __init__(self, venv: VecEnv, cutoff_hz: float, dt: float, residual: bool,
+                 offset: float = 0.0) -> None:
         super().__init__(venv)
         self.residual = residual
-        self.filter = LowPass(lowpass_alpha(cutoff_hz, dt), venv.num_envs)
+        self.filter = LowPass(lowpass_alpha(cutoff_hz, dt), venv.num_envs, offset)
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
-        self.filter.restart(slice(None), filter_start(obs, self.residual))
+        self.filter.start(slice(None), obs, self.residual)
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -81,17 +92,18 @@ class LowPassVecEnv(VecEnvWrapper):
     def step_wait(self) -> Any:
         obs, rew, dones, infos = self.venv.step_wait()
         if dones.any():
-            self.filter.restart(dones, filter_start(obs[dones], self.residual))
+            self.filter.start(dones, obs[dones], self.residual)
         return obs, rew, dones, infos
 
 
 class LowPassPolicy:
     """Evaluation: a trained model's output through the same low-pass."""
 
-    def __init__(self, policy: Any, alpha: float, residual: bool) -> None:
+    def __init__(self, policy: Any, alpha: float, residual: bool, offset: float = 0.0) -> None:
         self.policy = policy
         self.alpha = float(alpha)
         self.residual = residual
+        self.offset = float(offset)
         self.filter: LowPass | None = None
 
     def reset(self) -> None:
@@ -104,12 +116,12 @@ class LowPassPolicy:
         obs = np.asarray(observation)
         rows = np.atleast_2d(obs)
         if self.filter is None or self.filter.y.shape[0] != rows.shape[0]:
-            self.filter = LowPass(self.alpha, rows.shape[0])
+            self.filter = LowPass(self.alpha, rows.shape[0], self.offset)
             episode_start = np.ones(rows.shape[0], dtype=bool)
         if episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(rows.shape[0])
             if start.any():
-                self.filter.restart(start, filter_start(rows[start], self.residual))
+                self.filter.start(start, rows[start], self.residual)
         u, _ = self.policy.predict(obs, deterministic=deterministic)
         y = self.filter(u)
         return (y[0] if obs.ndim == 1 else y), None

@@ -100,21 +100,24 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
     residual = (meta["sensing"], meta["residual_scale"]) if meta.get("residual") else None
     filt = (meta.get("config") or {}).get("action_filter")
     cutoff = float(filt["cutoff_hz"]) if filt else None
-    return as_policy(model, load_obs_norm(run_dir, zip_path), env, residual, cutoff)
+    offset = (meta.get("config") or {}).get("action_offset") == "hold" and residual is None
+    return as_policy(model, load_obs_norm(run_dir, zip_path), env, residual, cutoff, offset)
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
               residual: tuple[str, float] | None = None,
-              cutoff_hz: float | None = None) -> Any:
+              cutoff_hz: float | None = None, offset: bool = False) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
-    its output passes the action low-pass (:mod:`agents.lowpass`); with ``residual`` =
-    (sensing, scale) it is added to the baseline controller's action."""
+    its output passes the action low-pass (:mod:`agents.lowpass`), with ``offset`` added to
+    the holding command; with ``residual`` = (sensing, scale) it is added to the baseline
+    controller's action."""
     policy: Any = SB3Policy(model, obs_norm)
     if cutoff_hz is not None:
-        from agents.lowpass import LowPassPolicy, lowpass_alpha
+        from agents.lowpass import LowPassPolicy, holding_action, lowpass_alpha
 
-        dt = _config_of(env).sim.dt
-        policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, dt), residual is not None)
+        cfg = _config_of(env)
+        policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, cfg.sim.dt),
+                               residual is not None, holding_action(cfg) if offset else 0.0)
     if residual is not None:
         from agents.residual import ResidualPolicy
 

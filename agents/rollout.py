@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 
-
 #: per-step ``info`` values an Episode records (true quantities; see the env docstring)
 RECORDED = ("joint_angle", "reference", "tension_flexor", "tension_extensor",
             "voltage_flexor", "voltage_extensor", "cost", "slack")

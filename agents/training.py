@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
-from agents.lowpass import LowPassVecEnv
+from agents.lowpass import LowPassVecEnv, holding_action
 from agents.policies import _algo_class, as_policy
 from agents.residual import ResidualVecEnv
 from agents.rollout import run_episodes
@@ -45,6 +45,9 @@ CONFIG_KEYS = {
     "checkpoint_freq": "timesteps between checkpoints",
     "checkpoint_minutes": "wall-clock minutes between checkpoints",
     "action_filter": "{cutoff_hz: F}: first-order low-pass on the policy's output, or null",
+    "action_offset": "hold: a direct policy's output is added to the holding command",
+    "task_mix": "{task: weight, ...}: the training (and model-selection) envs split "
+                "over tasks in these proportions, or null (the env's own task)",
     "residual": "learn a correction to the paper's controller",
     "residual_scale": "scale of the residual action (fraction of full voltage)",
     "sensing": "sensing of the baseline under a residual policy",
@@ -112,6 +115,22 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         c = filt["cutoff_hz"]
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0:
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
+    if config.get("action_offset") not in (None, "hold"):
+        raise ValueError("config key 'action_offset' must be null or hold")
+    if config.get("action_offset") == "hold" and not config.get("action_filter"):
+        raise ValueError("config key 'action_offset: hold' needs an action_filter")
+    mix = config.get("task_mix")
+    if mix is not None:
+        from tendon_gym.params import TASK_KINDS
+
+        if not isinstance(mix, dict) or not mix:
+            raise ValueError("config key 'task_mix' must be null or {task: weight, ...}")
+        for task, wgt in mix.items():
+            if task not in TASK_KINDS:
+                raise ValueError(f"task_mix: unknown task {task!r}"
+                                 f"{_suggest(task, list(TASK_KINDS))}")
+            if isinstance(wgt, bool) or not isinstance(wgt, (int, float)) or not wgt > 0:
+                raise ValueError(f"task_mix: weight of {task} must be positive, got {wgt!r}")
     if config.get("sensing", "colocated") not in ("colocated", "noncolocated"):
         raise ValueError("config key 'sensing' must be colocated or noncolocated")
     scale = config.get("residual_scale", 0.3)
@@ -146,6 +165,10 @@ class RunSpec:
                 "config": self.config}
 
     @property
+    def offset(self) -> bool:
+        return self.config.get("action_offset") == "hold" and not self.residual
+
+    @property
     def cutoff_hz(self) -> float | None:
         filt = self.config.get("action_filter")
         return None if not filt else float(filt["cutoff_hz"])
@@ -154,6 +177,33 @@ class RunSpec:
 def is_tendon_env(env_id: str) -> bool:
     spec = gym.spec(env_id)
     return isinstance(spec.entry_point, str) and spec.entry_point.startswith("tendon_gym.")
+
+
+def split(weights: dict[str, float], n: int) -> list[str]:
+    """``n`` task names in the proportions of ``weights`` (largest remainder), in order."""
+    total = sum(weights.values())
+    exact = {k: n * w / total for k, w in weights.items()}
+    counts = {k: int(v) for k, v in exact.items()}
+    for k in sorted(exact, key=lambda k: counts[k] - exact[k])[: n - sum(counts.values())]:
+        counts[k] += 1
+    return [k for k in weights for _ in range(counts[k])]
+
+
+def env_kwargs_for(spec: RunSpec, n: int) -> dict[str, Any]:
+    """The native vector env's kwargs for ``n`` envs of the run (per-env configs when the
+    config has a ``task_mix``)."""
+    import dataclasses
+
+    from tendon_gym.env import TendonArmEnv
+
+    gspec = gym.spec(spec.env_id)
+    kwargs = {**gspec.kwargs, **spec.env_kwargs}
+    mix = spec.config.get("task_mix")
+    if mix:
+        base = TendonArmEnv(**kwargs).config
+        kwargs["configs"] = [dataclasses.replace(base, task=dataclasses.replace(
+            base.task, kind=task)) for task in split(mix, n)]
+    return kwargs
 
 
 def make_train_env(spec: RunSpec) -> VecEnv:
@@ -165,9 +215,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         from agents.sb3_vec import TendonArmSB3VecEnv
 
         gspec = gym.spec(spec.env_id)
-        kwargs = {**gspec.kwargs, **spec.env_kwargs}
         venv: VecEnv = TendonArmSB3VecEnv(spec.n_envs, max_episode_steps=gspec.max_episode_steps,
-                                          **kwargs)
+                                          **env_kwargs_for(spec, spec.n_envs))
     else:
         venv = make_vec_env(spec.env_id, n_envs=spec.n_envs, env_kwargs=spec.env_kwargs)
     venv.seed(spec.seed)
@@ -175,8 +224,9 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if spec.residual:
         venv = ResidualVecEnv(venv, sensing=spec.sensing, scale=spec.residual_scale)
     if spec.cutoff_hz is not None:
-        dt = venv.get_attr("config")[0].sim.dt if use_native else 0.002
-        venv = LowPassVecEnv(venv, spec.cutoff_hz, dt, residual=spec.residual)
+        cfg = venv.get_attr("config")[0]
+        offset = holding_action(cfg) if spec.offset else 0.0
+        venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset)
     if spec.config.get("normalize", True):
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                             gamma=spec.config["hyperparameters"].get("gamma", 0.99))
@@ -189,7 +239,7 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
     if isinstance(venv, VecNormalize):
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
     residual = (spec.sensing, spec.residual_scale) if spec.residual else None
-    return as_policy(model, norm, env, residual, spec.cutoff_hz)
+    return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset)
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:
@@ -205,12 +255,13 @@ CURVE_COLUMNS = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem",
 
 
 def make_eval_env(spec: RunSpec, episodes: int) -> Any:
-    """A native vector env of ``episodes`` envs of the training env id and kwargs."""
+    """A native vector env of ``episodes`` envs of the training env id and kwargs (split
+    over the ``task_mix`` as the training envs are)."""
     from tendon_gym.vector import TendonArmVectorEnv
 
     gspec = gym.spec(spec.env_id)
     return TendonArmVectorEnv(num_envs=episodes, max_episode_steps=gspec.max_episode_steps,
-                              **{**gspec.kwargs, **spec.env_kwargs})
+                              **env_kwargs_for(spec, episodes))
 
 
 def iqm(x: np.ndarray) -> float:

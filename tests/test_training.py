@@ -1,0 +1,109 @@
+"""Training helpers without training: the action low-pass, task mixes, schedules, batched
+rollouts and config validation."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from agents.baseline import BaselineController
+from agents.lowpass import LowPass, LowPassPolicy, holding_action, lowpass_alpha
+from agents.rollout import ConstantPolicy, run_episode, run_episodes
+from agents.training import RunSpec, default_config, env_kwargs_for, schedules, split
+from agents.training import validate_config
+from tendon_gym.vector import TendonArmVectorEnv
+
+
+def test_lowpass_is_a_first_order_filter_with_the_stated_cutoff():
+    dt, fc = 0.002, 20.0
+    alpha = lowpass_alpha(fc, dt)
+    assert alpha == pytest.approx(1 - math.exp(-2 * math.pi * fc * dt))
+    f = LowPass(alpha)
+    y = [f(np.ones(2))[0, 0] for _ in range(200)]
+    # step response 1 − (1 − α)^k: 63 % after τ = 1/(2π f_c) = 8 ms = 4 steps
+    assert y[0] == pytest.approx(alpha)
+    k63 = int(np.argmax(np.array(y) >= 1 - math.exp(-1)))
+    assert abs(k63 * dt - 1 / (2 * math.pi * fc)) <= dt
+    assert y[-1] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="cutoff_hz"):
+        lowpass_alpha(-1.0, dt)
+
+
+def test_lowpass_policy_limits_the_action_rate_and_restarts_at_the_held_action():
+    env = gym.make("TendonArmStep-v1")
+    obs, _ = env.reset(seed=0)
+    held = obs[10:12].copy()
+    bang = LowPassPolicy(ConstantPolicy(np.array([1.0, -1.0])), alpha=0.2, residual=False)
+    a, _ = bang.predict(obs, episode_start=np.ones(1, bool))
+    assert np.allclose(a, held + 0.2 * (np.array([1.0, -1.0]) - held), atol=1e-6)
+    ep = run_episode(env, bang, seed=0)
+    v = np.stack([ep.voltage_flexor, ep.voltage_extensor]) / 10.0
+    assert np.abs(np.diff(v, axis=1)).max() <= 0.2 * 2 + 1e-6  # |Δa| ≤ α |u − y| ≤ 2α
+    # with the holding offset a zero output holds the pretension: no slack
+    cfg = env.unwrapped.config
+    hold = LowPassPolicy(ConstantPolicy(np.zeros(2)), 0.2, False, holding_action(cfg))
+    ep = run_episode(env, hold, seed=0)
+    assert ep.slack.sum() == 0 and ep.tension_flexor.min() > 5.0
+    zero = run_episode(env, ConstantPolicy(np.zeros(2)), seed=0)
+    assert zero.slack.sum() > 100
+
+
+def test_batched_rollouts_equal_single_env_rollouts():
+    venv = TendonArmVectorEnv(num_envs=3, task="step", max_episode_steps=500)
+    batched = run_episodes(venv, BaselineController(venv), [5, 6, 7])
+    env = gym.make("TendonArmStep-v1")
+    for ep, s in zip(batched, [5, 6, 7], strict=True):
+        single = run_episode(env, BaselineController(env), seed=s)
+        assert np.array_equal(ep.theta, single.theta) and np.array_equal(ep.cost, single.cost)
+        assert ep.total_cost == single.total_cost and len(ep.cost) == 500
+
+
+def test_batched_rollouts_stop_each_env_at_its_own_end():
+    venv = TendonArmVectorEnv(num_envs=2, task="step", max_episode_steps=500)
+    pull = ConstantPolicy(np.array([1.0, 1.0]))  # hits the tension limit
+    eps = run_episodes(venv, pull, [0, 1])
+    for ep in eps:
+        assert ep.terminated and ep.termination_reason == "tension_limit"
+        assert len(ep.cost) < 500 and ep.cost[-1] > 25.0 * (500 - len(ep.cost))
+
+
+def test_task_mix_splits_the_envs_in_proportion():
+    assert split({"random_steps": 3, "chirp": 1}, 16) == ["random_steps"] * 12 + ["chirp"] * 4
+    assert len(split({"a": 1, "b": 1, "c": 1}, 32)) == 32
+    spec = RunSpec(algo="ppo", config={**default_config("ppo"),
+                                       "task_mix": {"random_steps": 1, "sine": 1}})
+    cfgs = env_kwargs_for(spec, 4)["configs"]
+    assert [c.task.kind for c in cfgs] == ["random_steps", "random_steps", "sine", "sine"]
+
+
+def test_lin_schedules_fall_to_zero():
+    hp = schedules({"learning_rate": "lin_1e-3", "n_steps": 8})
+    assert hp["n_steps"] == 8
+    assert hp["learning_rate"](1.0) == pytest.approx(1e-3)
+    assert hp["learning_rate"](0.25) == pytest.approx(2.5e-4)
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"task_mix": {"random_step": 1}}, "did you mean 'random_steps'"),
+    ({"action_offset": "hold", "action_filter": None}, "needs an action_filter"),
+    ({"hyperparameters": {"learning_rate": "lin_x"}}, "lin_<number>"),
+    ({"eval_episodes": 0}, "positive integer"),
+    ({"residual_scale": -1}, "residual_scale"),
+])
+def test_validate_config_names_the_problem(change, message):
+    cfg = {**default_config("ppo"), **change}
+    with pytest.raises(ValueError, match=message):
+        validate_config(cfg, "ppo")
+
+
+@pytest.mark.parametrize("name", ["ppo", "sac", "ppo_residual"])
+def test_shipped_recipes_validate(name):
+    import yaml
+
+    from agents.training import config_path
+
+    cfg = yaml.safe_load(config_path(name).read_text())
+    validate_config(cfg, cfg["algo"])
