@@ -1,13 +1,17 @@
 # One-command set-up: `make demo` runs the demo, `make test` runs lint + tests.
 # Each target creates .venv if absent and installs the CPU build of torch first,
 # so no multi-GB CUDA build is pulled in.
+SHELL  := /bin/bash
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
 
-.PHONY: venv demo test lint bench clean
+SEEDS  ?= 0 1 2
+RECIPES ?= ppo_residual ppo sac
+
+.PHONY: venv demo test lint bench models results clean
 
 venv: $(STAMP)
 
@@ -27,6 +31,27 @@ lint: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m pytest -q
+
+# Retrain the shipped models (two seeds at a time on the two cores; see
+# docs/experiments.md for the time this takes), then copy each run's best model to
+# models/NAME_sSEED (model, normalisation, run.json, learning curve).
+models: $(STAMP)
+	for r in $(RECIPES); do \
+	  for s in $(SEEDS); do \
+	    $(PY) train.py --config $$r --seed $$s --out runs/models/$${r}_s$$s --no-progress \
+	      --overwrite & \
+	    if [ $$(jobs -r | wc -l) -ge 2 ]; then wait -n; fi; \
+	  done; \
+	done; wait
+	for r in $(RECIPES); do for s in $(SEEDS); do \
+	  $(PY) -m agents.ship runs/models/$${r}_s$$s models/$${r}_s$$s; done; done
+
+# The README's results: every shipped model and both baselines on held-out seeds.
+results: $(STAMP)
+	$(PY) evaluate.py $(foreach m,$(wildcard models/*_s[0-9]*),--policy $(m)) \
+	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
+	  --task random_steps --task step --task sine --out docs/results --no-progress
+	$(PY) -m agents.training docs/results/learning_curves.png $(wildcard models/*_s[0-9]*)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_speed.py

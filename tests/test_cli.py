@@ -261,3 +261,19 @@ def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
     meta = json.loads((tmp_path / "from_best" / "run.json").read_text())
     lr = study.best_trial.params["learning_rate"]
     assert meta["config"]["hyperparameters"]["learning_rate"] == pytest.approx(lr)
+
+
+def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
+    from agents.ship import ship
+
+    dest = tmp_path / "models" / "ppo_s0"
+    ship(ppo_run, dest)
+    assert {p.name for p in dest.iterdir()} >= {"model.zip", "model_vecnormalize.pkl",
+                                                 "run.json", "learning_curve.csv"}
+    assert (dest / "model.zip").read_bytes() == (ppo_run / "best_model.zip").read_bytes()
+    env = gym.make("TendonArmStep-v1")
+    a = run_episode(env, load_policy(str(dest), env), seed=3)
+    b = run_episode(env, load_policy(str(ppo_run), env, best=True), seed=3)
+    assert np.array_equal(a.theta, b.theta)
+    with pytest.raises(FileNotFoundError):
+        ship(tmp_path / "nothing", tmp_path / "x")
