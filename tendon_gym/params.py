@@ -206,7 +206,8 @@ class RewardParams(_Validated):
     slack_band: float = _f(2.0, "N", "design: slack term rises as tension falls below this")
     w_effort: float = _f(1e-3, "-", "design: full voltage on both motors costs 0.002", NONNEG)
     w_rate: float = _f(0.5, "-", "design: a full reversal (Δa = 2) of one motor in one step "
-                       "costs 2; the paper's controller pays ≈ 1e-3 a step (measured; v0: 0)", NONNEG)
+                       "costs 2; the paper's controller pays ≈ 1e-3 a step (measured; v0: 0)",
+                       NONNEG)
     terminal_step_cost: float = _f(
         25.0, "-", "design: cost of a step not lived after termination, and the cap C of a "
         "step's cost (≈ w_track × joint_limit²), so ending early never pays", NONNEG,

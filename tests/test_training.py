@@ -12,8 +12,14 @@ import pytest
 from agents.baseline import BaselineController
 from agents.lowpass import LowPass, LowPassPolicy, holding_action, lowpass_alpha
 from agents.rollout import ConstantPolicy, run_episode, run_episodes
-from agents.training import RunSpec, default_config, env_kwargs_for, schedules, split
-from agents.training import validate_config
+from agents.training import (
+    RunSpec,
+    default_config,
+    env_kwargs_for,
+    schedules,
+    split,
+    validate_config,
+)
 from tendon_gym.vector import TendonArmVectorEnv
 
 
