@@ -51,6 +51,7 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
     s = summary
     short = s[(s.task == "random_steps") & (s.policy == "ppo_short")].iloc[0]
     zero = s[(s.task == "random_steps") & (s.policy == "zero")].iloc[0]
+    base = s[(s.task == "random_steps") & (s.policy == "baseline-colocated")].iloc[0]
     learned = short.cost < 0.5 * zero.cost
     lines = [
         "# tendon-gym demo report", "",
@@ -79,8 +80,7 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         f"over 32 model-selection episodes (shaded: ± 1.96 standard errors of that mean) at "
         f"each evaluation. On the {args.episodes} held-out random-steps episodes it costs "
         f"{short.cost:.0f} against the zero policy's {zero.cost:.0f} and the paper's "
-        f"controller's {s[(s.task == 'random_steps') & (s.policy == 'baseline-colocated')]"
-        f".iloc[0].cost:.0f}: "
+        f"controller's {base.cost:.0f}: "
         + ("it has clearly learned to hold the tendons taut and to track, but a run this "
            "short does not reach the paper's controller; the shipped models below were "
            "trained 5-10 times longer." if learned else
