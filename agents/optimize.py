@@ -49,6 +49,7 @@ SEARCH_SPACES: dict[str, dict[str, tuple[Any, ...]]] = {
         "tau": ("choice", [0.005, 0.01, 0.02]),
         "train_freq": ("choice", [1, 2, 4]),
         "gradient_steps": ("choice", [1, 2]),
+        "n_steps": ("choice", [1, 5, 10, 20]),
         "log_std_init": ("uniform", -4.0, -1.0),
         "net_width": ("choice", [128, 256]),
         "cutoff_hz": ("choice", [10.0, 20.0, 40.0, None]),
@@ -66,6 +67,31 @@ def sample(trial: Any, algo: str) -> dict[str, Any]:
             out[name] = trial.suggest_float(name, args[0], args[1])
         else:
             out[name] = trial.suggest_categorical(name, args[0])
+    return out
+
+
+def base_params(config: dict[str, Any], algo: str) -> dict[str, Any]:
+    """The search-space point of ``config`` itself (parameters it cannot express left out),
+    enqueued as a new study's first trial so that the search starts from the recipe."""
+    hp = config.get("hyperparameters", {})
+    kw = hp.get("policy_kwargs", {})
+    have = dict(hp)
+    if "net_arch" in kw and len(set(kw["net_arch"])) == 1:
+        have["net_width"] = kw["net_arch"][0]
+    if "log_std_init" in kw:
+        have["log_std_init"] = kw["log_std_init"]
+    filt = config.get("action_filter")
+    have["cutoff_hz"] = None if not filt else float(filt["cutoff_hz"])
+    out: dict[str, Any] = {}
+    for name, (kind, *args) in SEARCH_SPACES[algo].items():
+        if name not in have:
+            continue
+        v = have[name]
+        if kind == "choice":
+            if v in args[0]:
+                out[name] = v
+        elif isinstance(v, (int, float)):
+            out[name] = min(max(float(v), args[0]), args[1])  # e.g. ent_coef 0 -> 1e-8
     return out
 
 
@@ -143,6 +169,8 @@ def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None 
             raise optuna.TrialPruned()
         return cost
 
+    if not study.trials:  # a new study starts from the recipe it searches around
+        study.enqueue_trial(base_params(spec.config, spec.algo))
     print(f"study {name!r}: {len(study.trials)} trials so far; running {n_trials} more "
           f"({evals} evaluations each)", flush=True)
     study.optimize(objective, n_trials=n_trials, n_jobs=n_jobs, gc_after_trial=True,

@@ -79,7 +79,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Reward (v1; all weights in :class:`~tendon_gym.params.RewardParams`)
     Per-step cost from the true state, ``c = w_track·(θ−θ_ref)² [10 /rad²]
-    + w_fluct·ΣΔF² [0.01 /N², tension change per step] + w_slack·Σ slack_k [2; 1 per fully
+    + w_fluct·ΣΔF² [0.01 /N², tension change per step] + w_slack·Σ slack_k [10; 1 per fully
     slack tendon, rising below slack_band = 2 N] + w_effort·Σa² [1e-3] + w_rate·ΣΔa² [0.5,
     action change per step]``. The reward is ``r = C − min(c, C)`` with C =
     ``terminal_step_cost`` = 25: in [0, 25], no spike on any step, and a terminated episode
@@ -102,7 +102,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     default per task); ``render_mode`` ("rgb_array" or "human").
 
     ## Version history
-    * v1: reward redesigned (action-rate term, w_fluct 1e-3 → 1e-2, w_slack 1 → 2, the
+    * v1: reward redesigned (action-rate term, w_fluct 1e-3 → 1e-2, w_slack 1 → 10, the
       termination cost spread as a per-step survival reward instead of one lump);
       ``info["cost"]`` and ``info["reward_terms"]["rate"]`` added. Plant, sensors, tasks
       and observations unchanged.

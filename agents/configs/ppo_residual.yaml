@@ -1,8 +1,10 @@
 # Residual PPO: a correction (x residual_scale of full voltage) added to the paper's
-# controller's voltages, through a 20 Hz low-pass on the correction.
-# Budget: see docs/experiments.md for the measured timesteps/s and wall time.
+# controller's voltages, through a 20 Hz low-pass on the correction; trained on random
+# steps and chirps (3:1; the chirps are what teaches it the sine: docs/experiments.md).
+# Budget: 3e6 timesteps, ~6 min per seed with two seeds side by side on 2 cores
+# (~8,000 timesteps/s each, evaluations included; docs/experiments.md).
 algo: ppo
-timesteps: 2000000
+timesteps: 3000000
 n_envs: 16
 normalize: true
 eval_freq: 100000
@@ -12,6 +14,7 @@ checkpoint_minutes: 3
 residual: true
 residual_scale: 0.3
 sensing: colocated
+task_mix: {random_steps: 3, chirp: 1}
 action_filter:
   cutoff_hz: 20
 hyperparameters:

@@ -1,9 +1,12 @@
 # SAC from scratch on TendonArm-v1 (random steps, 500 Hz), voltages as actions through a
-# 20 Hz first-order low-pass (agents/lowpass.py), 16 native envs stepping together:
-# one gradient step per vector step (16 transitions).
-# Budget: see docs/experiments.md for the measured timesteps/s and wall time.
+# 20 Hz first-order low-pass (agents/lowpass.py) added to the constant holding command
+# (action_offset: hold; without it SAC never found the pretension), 16 native envs
+# stepping together, one gradient step per vector step (16 transitions), 10-step returns
+# (without them SAC barely learned at 500 Hz: docs/experiments.md).
+# Budget: 1.5e6 timesteps, ~25 min per seed with two runs side by side on 2 cores
+# (~1,000 timesteps/s; the gradient steps dominate).
 algo: sac
-timesteps: 3000000
+timesteps: 1500000
 n_envs: 16
 normalize: true
 eval_freq: 100000
@@ -12,6 +15,7 @@ checkpoint_freq: 200000
 checkpoint_minutes: 3
 action_filter:
   cutoff_hz: 20
+action_offset: hold
 hyperparameters:
   learning_rate: 3.0e-4
   buffer_size: 1000000
@@ -21,5 +25,6 @@ hyperparameters:
   gamma: 0.99
   train_freq: 1
   gradient_steps: 1
+  n_steps: 10            # n-step returns (20 ms)
   policy_kwargs:
     net_arch: [256, 256]
