@@ -1,6 +1,6 @@
 """The corrected plant model of the paper, as pure compiled functions.
 
-Equations (MODEL_NOTES.md corrections of the paper's eqs (1)-(10)), per side k ∈ {f, e}:
+Equations (the corrections of the paper's eqs (1)-(10) in docs/model.md), per side k ∈ {f, e}:
 
     amplifier   τ_a di_k/dt = K V_k − i_k          (τ_a = 0: i_k = K V_k), |i_k| ≤ i_max,
                 and R i_k + k_e ω_mk must fit in ±V_bus (back-EMF headroom)

@@ -96,7 +96,9 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Arguments
     ``task`` (name, dict of TaskParams fields, or TaskParams), ``motor``, ``tendon``,
     ``link``, ``sensors``, ``sim``, ``reward``, ``disturbance`` (dataclass or dict of
-    fields), or a whole ``config`` (EnvConfig); ``randomize`` (per-reset parameter
+    fields), and/or a whole ``config`` (EnvConfig): a section argument overrides that
+    section of ``config``, and ``config`` (task included) replaces the registered id's
+    default task (``default_task``, set by the registration); ``randomize`` (per-reset parameter
     ranges), ``action_delay``, ``obs_delay`` (control periods, int or (low, high); see
     :mod:`tendon_gym.randomization`); ``horizon`` (steps the terminal cost assumes,
     default per task); ``render_mode`` ("rgb_array" or "human").
@@ -109,7 +111,9 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: initial release (reward ``RewardParams.v0()``; ids no longer registered).
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+    #: one frame per control step: a recorded video plays in real time (500 fps at the
+    #: default 2 ms step; set per env from ``SimParams.dt``)
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 500}
 
     def __init__(
         self,
@@ -127,6 +131,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         config: EnvConfig | None = None,
         horizon: int | None = None,
         render_mode: str | None = None,
+        default_task: str | None = None,
         **unknown: Any,
     ) -> None:
         if unknown:
@@ -139,13 +144,14 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         sections = dict(task=task, motor=motor, tendon=tendon, link=link, sensors=sensors,
                         sim=sim, reward=reward, disturbance=disturbance)
+        # precedence: per-section arguments > config > the registered id's default task
         if config is not None:
-            if any(v is not None for v in sections.values()):
-                raise ValueError("pass either config or per-section overrides, not both")
             if not isinstance(config, EnvConfig):
                 raise ValueError("config must be an EnvConfig")
-            self.config = config
+            self.config = config.with_overrides(**sections)
         else:
+            if task is None and default_task is not None:
+                sections["task"] = default_task
             self.config = EnvConfig.from_overrides(**sections)
         if horizon is None:
             horizon = DEFAULT_HORIZON[self.config.task.kind]
@@ -158,6 +164,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         check_ranges(self.config, self.variation.ranges)
         self.render_mode = render_mode
         self.dt = self.config.sim.dt
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low, high = observation_bounds(self.config)

@@ -5,8 +5,8 @@ the field metadata; :func:`parameter_table` renders them as the Markdown table s
 the README. Construction validates every field: a non-finite value, or a zero/negative
 value where the physics forbids it, raises ``ValueError`` naming the field.
 
-Sources: "paper" = ../shared/paper/tendon-one-link-manipulator.txt; "notes" =
-../shared/paper/MODEL_NOTES.md (starting estimates); "RH-8D" = the model code of the
+Sources: "paper" = the paper (see docs/model.md); "model notes" = the estimates reasoned
+out in docs/model.md; "RH-8D" = the model code of the
 Harmonic Drive RH-8D-6006 servo (60 r/min rated output, 6 W, 50:1); "estimate" = a
 physical estimate explained in the source column.
 
@@ -81,22 +81,22 @@ class MotorParams(_Validated):
 
     gear_ratio: float = _f(50.0, "-", "paper (harmonic drive 50:1)")
     torque_constant: float = _f(
-        1.6, "N·m/A", "estimate: 0.045 N·m/A motor × 50 × 0.7 drive efficiency (notes)"
+        1.6, "N·m/A", "estimate: 0.045 N·m/A motor × 50 × 0.7 drive efficiency (model notes)"
     )
-    amp_gain: float = _f(0.125, "A/V", "estimate: ±10 V command → ±1.25 A (notes)")
-    voltage_max: float = _f(10.0, "V", "estimate: ±10 V D/A command range (notes)")
+    amp_gain: float = _f(0.125, "A/V", "estimate: ±10 V command → ±1.25 A (model notes)")
+    voltage_max: float = _f(10.0, "V", "estimate: ±10 V D/A command range (model notes)")
     current_max: float = _f(1.25, "A", "estimate: amplifier peak current = gain × 10 V")
     current_lag: float = _f(
         5e-4, "s", "estimate: PWM current loop ≈ 320 Hz bandwidth; 0 = ideal i = K V", NONNEG
     )
     back_emf: float = _f(
-        2.25, "V·s/rad", "estimate: 0.045 V·s/rad × 50 (notes); limits current at speed", NONNEG
+        2.25, "V·s/rad", "estimate: 0.045 V·s/rad × 50 (model notes); limits current at speed", NONNEG
     )
     resistance: float = _f(6.0, "Ω", "estimate: winding resistance of a 6 W, 24 V motor")
-    bus_voltage: float = _f(24.0, "V", "estimate: amplifier supply (notes)")
-    inertia: float = _f(4e-3, "kg·m²", "estimate: 50² × 1.6e-6 rotor + wave generator (notes)")
-    damping: float = _f(0.01, "N·m·s/rad", "estimate (notes): viscous loss of the drive", NONNEG)
-    coulomb: float = _f(0.1, "N·m", "estimate (notes): harmonic-drive Coulomb friction", NONNEG)
+    bus_voltage: float = _f(24.0, "V", "estimate: amplifier supply (model notes)")
+    inertia: float = _f(4e-3, "kg·m²", "estimate: 50² × 1.6e-6 rotor + wave generator (model notes)")
+    damping: float = _f(0.01, "N·m·s/rad", "estimate (model notes): viscous loss of the drive", NONNEG)
+    coulomb: float = _f(0.1, "N·m", "estimate (model notes): harmonic-drive Coulomb friction", NONNEG)
     travel_limit: float = _f(
         2 * math.pi, "rad", "design: one turn of cable wrap on the drive pulley"
     )
@@ -107,19 +107,19 @@ class TendonParams(_Validated):
     """Flexor/extensor cable (SAVA 2032 SN, Ø 0.949 mm) and pulleys."""
 
     stiffness: float = _f(3.33e4, "N/m", "paper: compliance 0.03 mm/N (Fig 12)")
-    damping: float = _f(40.0, "N·s/m", "estimate: tendon mode ζ ≈ 0.06 (notes)", NONNEG)
+    damping: float = _f(40.0, "N·s/m", "estimate: tendon mode ζ ≈ 0.06 (model notes)", NONNEG)
     path_friction: float = _f(
         0.0, "N", "paper eq (4) K_fs; off by default (ball-bearing relay pulleys)", NONNEG
     )
     friction_velocity: float = _f(
         1e-3, "m/s", "smoothing of sgn() in the path-friction law tanh(δ̇/v); 1 mm/s"
     )
-    pretension: float = _f(20.0, "N", "estimate (notes): tension at θ = 0, motors holding")
+    pretension: float = _f(20.0, "N", "estimate (model notes): tension at θ = 0, motors holding")
     safe_tension: float = _f(
         100.0, "N", "estimate: ~500 N break (7x7 steel scaled by d²) / safety factor 5"
     )
-    drive_radius: float = _f(0.015, "m", "design choice r_a (notes)")
-    joint_radius: float = _f(0.020, "m", "design choice r_j (notes); unequal to r_a on purpose")
+    drive_radius: float = _f(0.015, "m", "design choice r_a (model notes)")
+    joint_radius: float = _f(0.020, "m", "design choice r_j (model notes); unequal to r_a on purpose")
 
 
 @dataclass(frozen=True)
@@ -129,9 +129,9 @@ class LinkParams(_Validated):
     inertia: float = _f(
         3.1e-3, "kg·m²", "estimate: 0.25 m Al bar 0.135 kg (m l²/3 = 2.8e-3) + pulley"
     )
-    damping: float = _f(1e-3, "N·m·s/rad", "estimate: ball-bearing joint (notes)", NONNEG)
+    damping: float = _f(1e-3, "N·m·s/rad", "estimate: ball-bearing joint (model notes)", NONNEG)
     stiffness: float = _f(0.0, "N·m/rad", "paper eq (10) K_j; no spring on the test bed", NONNEG)
-    length: float = _f(0.25, "m", "estimate ℓ (notes)")
+    length: float = _f(0.25, "m", "estimate ℓ (model notes)")
     joint_limit: float = _f(math.pi / 2, "rad", "design: mechanical range ±90°")
     external_force: float = _f(0.0, "N", "paper eq (10) F_ext at the tip; 0 nominal", ANY)
 
@@ -177,7 +177,7 @@ class SimParams(_Validated):
     """Control period and integrator substeps."""
 
     dt: float = _f(0.002, "s", "paper: control torque updated at 500 Hz")
-    substeps: int = _f(4, "-", "design: RK4 at 0.5 ms, stable and ~0.002° accurate (notes)",
+    substeps: int = _f(4, "-", "design: RK4 at 0.5 ms, stable and ~0.002° accurate (model notes)",
                        INT_POS)
 
 
@@ -323,6 +323,19 @@ class EnvConfig:
         if self.sensors.pot_span / 2 < self.link.joint_limit:
             raise ValueError("SensorParams.pot_span must cover ±LinkParams.joint_limit")
         check_stability(self)
+
+    def with_overrides(self, **sections: Any) -> EnvConfig:
+        """This config with some sections overridden as in :meth:`from_overrides` (a dict of
+        fields applies to this config's section, not to the defaults)."""
+        built = {}
+        for name, value in sections.items():
+            if value is None:
+                continue
+            if isinstance(value, dict) and name in SECTIONS:
+                built[name] = getattr(self, name).replace(**value)
+            else:
+                built[name] = getattr(EnvConfig.from_overrides(**{name: value}), name)
+        return dataclasses.replace(self, **built) if built else self
 
     @classmethod
     def from_overrides(cls, **sections: Any) -> EnvConfig:

@@ -27,5 +27,6 @@ def register_envs() -> None:
             entry_point="tendon_gym.env:TendonArmEnv",
             vector_entry_point="tendon_gym.vector:TendonArmVectorEnv",
             max_episode_steps=DEFAULT_HORIZON[task],
-            kwargs={"task": task},
+            # the id's task is a default: ``task=`` and ``config=`` both take precedence
+            kwargs={"default_task": task},
         )

@@ -1,6 +1,7 @@
 """Drawing of the test bed: two motor pulleys, the joint pulley, the link and both
-tendons coloured by tension (blue = slack, red = at the safe limit). Matplotlib's Agg
-canvas, so no window is needed for ``rgb_array``; ``human`` opens a window if possible."""
+tendons coloured by tension on the colour scale drawn beside them (dark = slack, dotted;
+bright yellow = at the safe limit), the time and the readings. Matplotlib's Agg canvas,
+so no window is needed for ``rgb_array``; ``human`` opens a window if possible."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from tendon_gym.layout import A_FE, A_FF, A_REF, S_TJ, S_TME, S_TMF
+from tendon_gym.layout import A_FE, A_FF, A_REF, A_STEP, S_TJ, S_TME, S_TMF
 from tendon_gym.params import EnvConfig
 
 SIZE_PX = 400
@@ -26,7 +27,7 @@ class Renderer:
         self.human = human
         self.fig = Figure(figsize=(4, 4), dpi=SIZE_PX / 4)
         self.canvas = FigureCanvasAgg(self.fig)
-        ax = self.fig.add_axes((0, 0, 1, 1))
+        ax = self.fig.add_axes((0, 0, 0.8, 1))
         ax.set_xlim(-0.12, 0.32)
         ax.set_ylim(-0.22, 0.22)
         ax.set_aspect("equal")
@@ -45,6 +46,14 @@ class Renderer:
         (self.ext,) = ax.plot([], [], lw=2.5)
         self.marks = [ax.plot([], [], "k-", lw=1)[0] for _ in range(2)]
         self.text = ax.text(-0.11, -0.20, "", fontsize=8, family="monospace")
+        self.clock = ax.text(-0.11, 0.19, "", fontsize=9, family="monospace")
+        self.cmap = matplotlib.colormaps["plasma"]
+        cax = self.fig.add_axes((0.8, 0.15, 0.04, 0.7))
+        sm = matplotlib.cm.ScalarMappable(
+            norm=matplotlib.colors.Normalize(0.0, cfg.tendon.safe_tension), cmap=self.cmap)
+        cb = self.fig.colorbar(sm, cax=cax)
+        cb.set_label("tendon tension (N)", fontsize=7)
+        cb.ax.tick_params(labelsize=6)
         self._window = None
 
     def draw(self, st: np.ndarray, aux: np.ndarray) -> np.ndarray:
@@ -55,7 +64,7 @@ class Renderer:
         r = float(aux[A_REF])
         self.ref.set_data([0, ln * math.cos(r)], [0, ln * math.sin(r)])
         fsafe = self.cfg.tendon.safe_tension
-        cmap = matplotlib.colormaps["coolwarm"]
+        cmap = self.cmap
         for line, y, f in ((self.flex, self.rj, aux[A_FF]), (self.ext, -self.rj, aux[A_FE])):
             ym = self.motor_y[0] if y > 0 else self.motor_y[1]
             line.set_data([self.motor_x, 0.0], [ym + (self.ra if y > 0 else -self.ra), y])
@@ -66,6 +75,7 @@ class Renderer:
             a = float(ang) if math.isfinite(ang) else 0.0
             mark.set_data([self.motor_x, self.motor_x + self.ra * math.cos(a)],
                           [y, y + self.ra * math.sin(a)])
+        self.clock.set_text(f"t = {float(aux[A_STEP]) * self.cfg.sim.dt:6.3f} s")
         self.text.set_text(
             f"θ={math.degrees(th):6.1f}°  ref={math.degrees(r):6.1f}°\n"
             f"F_f={aux[A_FF]:6.1f} N  F_e={aux[A_FE]:6.1f} N"

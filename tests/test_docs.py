@@ -20,3 +20,39 @@ def test_readme_parameter_table_is_the_generated_one():
 def test_readme_gives_the_two_commands():
     text = README.read_text()
     assert "make demo" in text and "make test" in text
+
+
+ROOT = README.parent
+
+
+def _local_references(text: str) -> set[str]:
+    """Relative link targets and image paths, and every ``name.md`` mentioned."""
+    import re
+
+    refs = {m.group(1) for m in re.finditer(r"\]\(([^)#\s]+)", text)}
+    refs = {r for r in refs if not re.match(r"[a-z]+://", r)}
+    refs |= set(re.findall(r"(?<![\w/.-])((?:[\w.-]+/)*[\w.-]+\.md)\b", text))
+    return refs
+
+
+#: files the tools write (named in the docs as outputs, not as files of the repository)
+GENERATED = {"REPORT.md", "results.md"}
+
+
+def test_every_file_the_readme_and_docs_name_exists():
+    missing = []
+    for doc in [README, *sorted((ROOT / "docs").glob("*.md"))]:
+        for ref in _local_references(doc.read_text()):
+            if ref.startswith(("runs/", "OUT/")) or Path(ref).name in GENERATED:
+                continue
+            base = ROOT if ref.startswith(("docs/", "models/", "agents/", "tendon_gym/",
+                                           "benchmarks/", "tests/")) else doc.parent
+            target = (base / ref) if not (ROOT / ref).exists() else ROOT / ref
+            if not target.exists():
+                missing.append(f"{doc.name}: {ref}")
+    assert not missing, f"named but missing: {missing}"
+
+
+def test_the_reference_finder_sees_links_and_md_names():
+    refs = _local_references("see [x](docs/a.png) and NOTES.md, not [y](https://e.org/z.md)")
+    assert refs == {"docs/a.png", "NOTES.md"}

@@ -35,7 +35,7 @@ MECH = [S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ]
 
 
 def _reference_rhs(cfg: EnvConfig, icf: float, ice: float):
-    """The corrected equations of MODEL_NOTES.md written out again, without friction,
+    """The corrected equations of docs/model.md written out again, without friction,
     for scipy. State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     d0 = t.pretension / t.stiffness

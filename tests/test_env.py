@@ -262,3 +262,25 @@ def test_non_finite_state_terminates_with_a_flag_and_finite_obs():
     assert term and info["termination_reason"] == "non_finite_state"
     assert np.isfinite(obs).all() and env.observation_space.contains(obs)
     assert np.isfinite(r)
+
+
+@pytest.mark.parametrize("env_id", ["TendonArm-v1", "TendonArmStep-v1", "TendonArmSine-v1",
+                                    "TendonArmChirp-v1"])
+def test_config_works_on_every_id_with_a_stated_precedence(env_id):
+    from tendon_gym.params import EnvConfig, TaskParams, TendonParams
+
+    cfg = EnvConfig(task=TaskParams(kind="sine"), tendon=TendonParams(stiffness=4e4))
+    env = gym.make(env_id, config=cfg)
+    assert env.unwrapped.config == cfg  # config replaces the id's default task
+    env = gym.make(env_id, config=cfg, task="step", tendon={"damping": 30.0})
+    c = env.unwrapped.config
+    assert c.task.kind == "step"  # a section argument overrides config's section ...
+    assert c.tendon.damping == 30.0 and c.tendon.stiffness == 4e4  # ... field by field
+    assert gym.make(env_id).unwrapped.config.task.kind == gym.spec(env_id).kwargs[
+        "default_task"]
+
+
+def test_render_fps_is_the_control_rate_so_videos_play_in_real_time():
+    assert gym.make("TendonArm-v1").metadata["render_fps"] == 500
+    env = gym.make("TendonArm-v1", sim={"dt": 0.001, "substeps": 2})
+    assert env.metadata["render_fps"] == 1000

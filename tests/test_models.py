@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from agents.policies import load_policy
-from agents.rollout import run_episode
+from agents.rollout import run_episodes
+from tendon_gym.vector import TendonArmVectorEnv
 
 MODELS = sorted(p for p in (Path(__file__).resolve().parents[1] / "models").glob("*")
                 if (p / "model.zip").exists())
@@ -26,10 +27,12 @@ def test_shipped_model_loads_and_acts_inside_the_action_space(run):
         obs, *_ = env.step(a)
 
 
-@pytest.mark.parametrize("run", [p for p in MODELS if p.name.startswith("ppo")],
-                         ids=[p.name for p in MODELS if p.name.startswith("ppo")])
-def test_shipped_ppo_models_beat_the_zero_policy_on_random_steps(run):
-    env = gym.make("TendonArm-v1")
-    trained = run_episode(env, load_policy(str(run), env), seed=2024)
-    zero = run_episode(env, load_policy("zero", env), seed=2024)
-    assert trained.ret > zero.ret and trained.slack.sum() < zero.slack.sum()
+@pytest.mark.parametrize("run", MODELS, ids=[p.name for p in MODELS])
+def test_shipped_models_beat_the_zero_policy_on_random_steps(run):
+    venv = TendonArmVectorEnv(num_envs=4, task="random_steps", max_episode_steps=2000)
+    seeds = [2024 + i for i in range(4)]
+    trained = run_episodes(venv, load_policy(str(run), venv), seeds)
+    zero = run_episodes(venv, load_policy("zero", venv), seeds)
+    cost = np.mean([e.total_cost for e in trained])
+    assert cost < 0.5 * np.mean([e.total_cost for e in zero])
+    assert sum(e.slack.sum() for e in trained) < sum(e.slack.sum() for e in zero)
