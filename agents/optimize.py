@@ -171,7 +171,8 @@ def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None 
 
     if not study.trials:  # a new study starts from the recipe it searches around
         study.enqueue_trial(base_params(spec.config, spec.algo))
-    print(f"study {name!r}: {len(study.trials)} trials so far; running {n_trials} more "
+    done = sum(t.state.is_finished() for t in study.trials)
+    print(f"study {name!r}: {done} finished trials so far; running {n_trials} more "
           f"({evals} evaluations each)", flush=True)
     study.optimize(objective, n_trials=n_trials, n_jobs=n_jobs, gc_after_trial=True,
                    catch=(ValueError,), show_progress_bar=spec.progress)

@@ -248,7 +248,7 @@ def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
     best = out / "best_config.yaml"
     assert best.exists() and (out / "study.journal").exists()
     r = run("train.py", *args[:-2], "--study-name", "t", "--n-trials", "1")
-    assert "2 trials so far" in r.stdout  # the same storage and name resumed the study
+    assert "2 finished trials so far" in r.stdout  # same storage and name: resumed
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -277,3 +277,15 @@ def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
     assert np.array_equal(a.theta, b.theta)
     with pytest.raises(FileNotFoundError):
         ship(tmp_path / "nothing", tmp_path / "x")
+
+
+def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
+    out = tmp_path / "demo"
+    run("demo.py", "--out", str(out), "--timesteps", "2048", "--episodes", "2")
+    text = (out / "REPORT.md").read_text()
+    assert "has not learned yet" in text  # 2048 steps cannot beat half the zero policy
+    assert "paired bootstrap" in text and "ratio to baseline-colocated" in text
+    for png in ("paper/fig7_step_noncolocated.png", "eval/cost_ratios.png",
+                "eval/random_steps.png", "ppo_short/learning_curve.png"):
+        assert (out / png).exists(), png
+        assert png in text

@@ -1,6 +1,8 @@
-# PPO from scratch on TendonArm-v1 (random steps, 2000-step episodes at 500 Hz),
-# voltages as actions through a 20 Hz first-order low-pass (agents/lowpass.py).
-# Budget: see docs/experiments.md for the measured timesteps/s and wall time.
+# PPO from scratch on TendonArm-v1 (2000-step episodes at 500 Hz), voltages as actions
+# through a 20 Hz first-order low-pass (agents/lowpass.py), trained on random steps and
+# chirps (3:1; without the chirps it cannot follow a sine: docs/experiments.md).
+# Budget: 3e6 timesteps, ~6 min per seed with two seeds side by side on 2 cores
+# (~8,000 timesteps/s each, evaluations included).
 algo: ppo
 timesteps: 3000000
 n_envs: 16
@@ -9,6 +11,7 @@ eval_freq: 100000        # timesteps between evaluations (best model, learning c
 eval_episodes: 32        # batched in one vector env: ~1 s per evaluation
 checkpoint_freq: 200000
 checkpoint_minutes: 3
+task_mix: {random_steps: 3, chirp: 1}
 action_filter:
   cutoff_hz: 20
 hyperparameters:
