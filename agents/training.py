@@ -489,11 +489,24 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
     plt.close(fig)
 
 
-def plot_learning_curves(runs: list[Path], png_path: Path, baselines: dict[str, float]
-                         | None = None) -> None:
+def baseline_selection_cost(run: Path) -> float:
+    """Mean cost of the colocated baseline on a run's model-selection episodes (its eval
+    env and seeds), the level its learning curve is to be read against."""
+    from agents.baseline import BaselineController
+
+    meta = json.loads((Path(run) / "run.json").read_text())
+    spec = RunSpec(algo=meta["algo"], env_id=meta["env_id"], env_kwargs=meta["env_kwargs"],
+                   config=meta["config"])
+    n = int(meta["config"].get("eval_episodes", 32))
+    venv = make_eval_env(spec, n)
+    eps = run_episodes(venv, BaselineController(venv), [EVAL_SEED + i for i in range(n)])
+    return float(np.mean([e.total_cost for e in eps]))
+
+
+def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
     """Small multiples: one panel per run family (``NAME_sK`` folders grouped by NAME),
-    each training seed a line, optional horizontal lines for baselines' costs on the same
-    evaluation seeds."""
+    each training seed a line, and the colocated baseline's cost on the same
+    model-selection episodes as a dashed line."""
     import re
 
     import matplotlib
@@ -506,21 +519,21 @@ def plot_learning_curves(runs: list[Path], png_path: Path, baselines: dict[str, 
         m = re.fullmatch(r"(.+)_s\d+", Path(run).name)
         families.setdefault(m.group(1) if m else Path(run).name, []).append(Path(run))
     fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.6),
-                             squeeze=False, sharey=True)
+                             squeeze=False)
     for ax, (name, members) in zip(axes[0], families.items(), strict=True):
         for run in members:
             c = _read_curve(run / "learning_curve.csv")
             if c:
                 ax.plot(c["timesteps"], c["eval_cost_mean"], "-", lw=1.2, label=run.name)
-        for bname, value in (baselines or {}).items():
-            ax.axhline(value, ls="--", lw=1, color="k", alpha=0.6)
-            ax.text(ax.get_xlim()[0], value, f" {bname}", va="bottom", fontsize=7)
+        if (members[0] / "run.json").exists():
+            ax.axhline(baseline_selection_cost(members[0]), ls="--", lw=1, color="k",
+                       label="paper's controller (colocated)")
         ax.set_title(name)
         ax.set_xlabel("timesteps")
         ax.set_yscale("log")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
-    axes[0][0].set_ylabel(f"mean evaluation cost (seeds {EVAL_SEED}+)")
+    axes[0][0].set_ylabel(f"mean cost, model-selection episodes\n(seeds {EVAL_SEED}+)")
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)

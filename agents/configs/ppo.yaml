@@ -1,10 +1,10 @@
 # PPO from scratch on TendonArm-v1 (2000-step episodes at 500 Hz), voltages as actions
 # through a 20 Hz first-order low-pass (agents/lowpass.py), trained on random steps and
 # chirps (3:1; without the chirps it cannot follow a sine: docs/experiments.md).
-# Budget: 3e6 timesteps, ~6 min per seed with two seeds side by side on 2 cores
+# Budget: 5e6 timesteps, ~10 min per seed with two seeds side by side on 2 cores
 # (~8,000 timesteps/s each, evaluations included).
 algo: ppo
-timesteps: 3000000
+timesteps: 5000000
 n_envs: 16
 normalize: true          # VecNormalize on observations and rewards
 eval_freq: 100000        # timesteps between evaluations (best model, learning curve)
@@ -26,4 +26,5 @@ hyperparameters:
   max_grad_norm: 0.5
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.0
+    log_std_init: -1.5   # -1 learned faster on seed 0 but collapsed into the tension
+                         # limit on seeds 1 and 2 (docs/experiments.md)
