@@ -274,8 +274,9 @@ def plot_task(first: dict[str, Episode], task: str, path: Path) -> None:
             ax[1].plot(ep.t, ep.tension_extensor, color=c, lw=0.9, ls=":")
             ax[2].plot(ep.t, ep.voltage_flexor, color=c, lw=0.7)
             ax[2].plot(ep.t, ep.voltage_extensor, color=c, lw=0.7, ls=":")
-        ax[0].set_title(fam, fontsize=10)
-        ax[0].legend(fontsize=6, loc="lower right")
+        ax[0].set_title(fam, fontsize=10, pad=30)
+        ax[0].legend(fontsize=6, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2,
+                     frameon=False)  # above the panel, never over the curves
         ax[2].set_xlabel("time (s)")
         for a in ax:
             a.grid(alpha=0.3)

@@ -140,7 +140,7 @@ def randomized_family(path: Path, n: int = 20, seed: int = 0) -> dict[str, float
     ax.set_ylabel("angle (deg)")
     ax.set_title(f"25° step, colocated baseline, {n} randomised plants", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -156,12 +156,16 @@ def _plot_tracking(episodes: dict, task: str, modes: tuple[str, ...], path: Path
         ax.plot(ep.t, np.degrees(ep.theta), lw=1.5, label=f"joint angle, {LABEL[sensing]}")
         if results is not None:
             lag = results[f"{task}/{sensing}"]["phase_lag_ms"]
-            ax.text(0.02, 0.04, f"lag {lag:.0f} ms", transform=ax.transAxes)
+            title = f"{title} (lag {lag:.0f} ms)"
     ax.set_xlabel("time (s)")
     ax.set_ylabel("angle (deg)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))  # one "reference" entry
+    # below the axes, so that it never covers the curves
+    ax.legend(unique.values(), unique.keys(), loc="upper center", bbox_to_anchor=(0.5, -0.2),
+              ncol=3, fontsize=8, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -176,7 +180,8 @@ def _plot_tensions(episodes: dict, path: Path) -> None:
         ax.set_ylabel("tension (N)")
         ax.set_title(f"Fig 9: tension during the 25° step, {LABEL[sensing]}", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper right", ncol=2)
+        ax.set_ylim(top=ax.get_ylim()[1] * 1.25)  # room for the legend above the curves
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

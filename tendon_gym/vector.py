@@ -28,7 +28,7 @@ from gymnasium.vector.utils import batch_space
 
 from tendon_gym.batch import INFO_COLUMNS, REWARD_TERM_COLUMNS, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
-from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP
+from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP, TERMINATION_REASONS
 from tendon_gym.params import EnvConfig
 
 
@@ -205,6 +205,10 @@ class TendonArmVectorEnv(VectorEnv):
         info["reward_terms"] = terms
         info["slack"] = batch.flags[F_SLACK]
         info["termination_code"] = batch.code
+        if batch.code.any():  # as the single env's: only for the envs that terminated
+            info["termination_reason"] = np.array(
+                [TERMINATION_REASONS[int(c)] for c in batch.code], dtype=object)
+            info["_termination_reason"] = batch.code != 0
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
         return info

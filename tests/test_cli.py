@@ -289,3 +289,15 @@ def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
                 "eval/random_steps.png", "ppo_short/learning_curve.png"):
         assert (out / png).exists(), png
         assert png in text
+
+
+def test_load_policy_warns_when_the_normalisation_is_missing(ppo_run, tmp_path):
+    import shutil
+
+    copy = tmp_path / "nonorm"
+    shutil.copytree(ppo_run, copy)
+    for p in copy.rglob("*_vecnormalize.pkl"):
+        p.unlink()
+    env = gym.make("TendonArmStep-v1")
+    with pytest.warns(UserWarning, match="vecnormalize"):
+        load_policy(str(copy), env)

@@ -310,3 +310,27 @@ def test_every_parameter_the_lane_physics_reads_is_copied_into_the_lanes():
     read = {layout.P[m] for m in re.findall(r"w\[P_([A-Z0-9_]+) \* L \+ e\]", src)}
     assert read, "pattern no longer matches the lane reads"
     assert read <= set(layout.PHYSICS_PARAMS.tolist())
+
+
+def test_step_metrics_match_python_control_step_info():
+    """Our step metrics are python-control's ``step_info`` (kept in numpy so that the
+    package does not depend on python-control; this test keeps them equal)."""
+    control = pytest.importorskip("control")
+    import gymnasium as gym
+
+    from agents.baseline import BaselineController
+    from agents.rollout import run_episode
+    from tendon_gym.metrics import step_metrics
+
+    env = gym.make("TendonArmStep-v1")
+    task = env.unwrapped.config.task
+    for sensing in ("colocated", "noncolocated"):
+        ep = run_episode(env, BaselineController(env, sensing=sensing), seed=0)
+        ours = step_metrics(ep.t, ep.theta, task.step_time, task.step_size)
+        after = ep.t >= task.step_time
+        ref = control.step_info(ep.theta[after], T=ep.t[after] - task.step_time,
+                                yfinal=task.step_size, SettlingTimeThreshold=0.02,
+                                RiseTimeLimits=(0.1, 0.9))
+        assert ours["rise_time_s"] == pytest.approx(ref["RiseTime"], abs=1e-12)
+        assert ours["settling_time_s"] == pytest.approx(ref["SettlingTime"], abs=1e-12)
+        assert ours["overshoot_pct"] == pytest.approx(ref["Overshoot"], rel=1e-9)

@@ -161,3 +161,29 @@ def test_returned_arrays_are_never_written_again(mode, rng):
     for k, v in saved_info.items():
         assert np.array_equal(out[4][k], v), k
     assert np.array_equal(obs0, venv.reset(seed=0)[0])
+
+
+def test_vector_info_has_every_key_of_the_single_env_info():
+    import gymnasium as gym
+    import numpy as np
+
+    from tendon_gym.vector import TendonArmVectorEnv
+
+    single = gym.make("TendonArmStep-v1")
+    venv = TendonArmVectorEnv(num_envs=2, task="step", max_episode_steps=500)
+    single.reset(seed=0)
+    venv.reset(seed=0)
+    pull = np.array([[1.0, 1.0], [0.1, 0.1]], dtype=np.float32)  # env 0 hits the limit
+    for _ in range(500):
+        _, _, term, _, s_info = single.step(pull[0])
+        _, _, vterm, _, v_info = venv.step(pull)
+        assert set(s_info) <= set(v_info), set(s_info) - set(v_info)
+        assert set(s_info["reward_terms"]) <= set(v_info["reward_terms"])
+        for k in ("cost", "joint_angle", "tension_flexor"):
+            assert v_info[k][0] == s_info[k]
+        if term:
+            assert vterm[0] and not vterm[1]
+            assert v_info["termination_reason"][0] == s_info["termination_reason"]
+            assert list(v_info["_termination_reason"]) == [True, False]
+            break
+    assert term
