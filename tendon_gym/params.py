@@ -90,13 +90,20 @@ class MotorParams(_Validated):
         5e-4, "s", "estimate: PWM current loop ≈ 320 Hz bandwidth; 0 = ideal i = K V", NONNEG
     )
     back_emf: float = _f(
-        2.25, "V·s/rad", "estimate: 0.045 V·s/rad × 50 (model notes); limits current at speed", NONNEG
+        2.25, "V·s/rad", "estimate: 0.045 V·s/rad × 50 (model notes); limits current at speed",
+        NONNEG
     )
     resistance: float = _f(6.0, "Ω", "estimate: winding resistance of a 6 W, 24 V motor")
     bus_voltage: float = _f(24.0, "V", "estimate: amplifier supply (model notes)")
-    inertia: float = _f(4e-3, "kg·m²", "estimate: 50² × 1.6e-6 rotor + wave generator (model notes)")
-    damping: float = _f(0.01, "N·m·s/rad", "estimate (model notes): viscous loss of the drive", NONNEG)
-    coulomb: float = _f(0.1, "N·m", "estimate (model notes): harmonic-drive Coulomb friction", NONNEG)
+    inertia: float = _f(
+        4e-3, "kg·m²", "estimate: 50² × 1.6e-6 rotor + wave generator (model notes)"
+    )
+    damping: float = _f(
+        0.01, "N·m·s/rad", "estimate (model notes): viscous loss of the drive", NONNEG
+    )
+    coulomb: float = _f(
+        0.1, "N·m", "estimate (model notes): harmonic-drive Coulomb friction", NONNEG
+    )
     travel_limit: float = _f(
         2 * math.pi, "rad", "design: one turn of cable wrap on the drive pulley"
     )
@@ -119,7 +126,9 @@ class TendonParams(_Validated):
         100.0, "N", "estimate: ~500 N break (7x7 steel scaled by d²) / safety factor 5"
     )
     drive_radius: float = _f(0.015, "m", "design choice r_a (model notes)")
-    joint_radius: float = _f(0.020, "m", "design choice r_j (model notes); unequal to r_a on purpose")
+    joint_radius: float = _f(
+        0.020, "m", "design choice r_j (model notes); unequal to r_a on purpose"
+    )
 
 
 @dataclass(frozen=True)
