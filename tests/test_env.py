@@ -284,3 +284,17 @@ def test_render_fps_is_the_control_rate_so_videos_play_in_real_time():
     assert gym.make("TendonArm-v1").metadata["render_fps"] == 500
     env = gym.make("TendonArm-v1", sim={"dt": 0.001, "substeps": 2})
     assert env.metadata["render_fps"] == 1000
+
+
+def test_frames_show_the_time_and_a_tension_colour_scale():
+    env = gym.make("TendonArmStep-v1", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(100):
+        env.step(np.array([0.2, 0.2], dtype=np.float32))
+    later = env.render()
+    h, w, _ = first.shape
+    clock = (slice(0, h // 6), slice(0, w // 3))  # the "t = … s" text, top left
+    assert not np.array_equal(first[clock], later[clock])
+    bar = later[h // 4: 3 * h // 4, int(0.8 * w): int(0.84 * w)]  # the colour bar
+    assert bar.std(axis=0).mean() > 20  # a gradient of colours, not blank background

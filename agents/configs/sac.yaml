@@ -3,10 +3,10 @@
 # (action_offset: hold; without it SAC never found the pretension), 16 native envs
 # stepping together, one gradient step per vector step (16 transitions), 10-step returns
 # (without them SAC barely learned at 500 Hz: docs/experiments.md).
-# Budget: 1.5e6 timesteps, ~25 min per seed with two runs side by side on 2 cores
+# Budget: 1.2e6 timesteps, ~20 min per seed with two runs side by side on 2 cores
 # (~1,000 timesteps/s; the gradient steps dominate).
 algo: sac
-timesteps: 1500000
+timesteps: 1200000
 n_envs: 16
 normalize: true
 eval_freq: 100000
