@@ -43,6 +43,25 @@ def sentence_for(summary: Any, task: str, name: str) -> str:
             f"baseline's cost: {verdict}{slack}.")
 
 
+def _verdict(short: Any, zero: Any, base: Any, learned: bool) -> str:
+    """What the short run has learned, in a sentence, from its metrics."""
+    if not learned:
+        return ("**this run has not learned yet** (less than half the zero policy's cost is "
+                "the bar); a longer --timesteps is needed.")
+    taut = (f"it has learned to hold the tendons taut ({short.slack_steps:.1f} slack steps "
+            f"per episode against the zero policy's {zero.slack_steps:.0f})")
+    if short.rms_error_deg < zero.rms_error_deg:
+        track = (f" and to track (RMS error {short.rms_error_deg:.1f}° against the zero "
+                 f"policy's {zero.rms_error_deg:.1f}° and the paper's controller's "
+                 f"{base.rms_error_deg:.1f}°)")
+    else:
+        track = (f", but not yet to track (RMS error {short.rms_error_deg:.1f}°, no better "
+                 f"than the zero policy's {zero.rms_error_deg:.1f}°; the paper's "
+                 f"controller: {base.rms_error_deg:.1f}°)")
+    return (taut + track + "; the shipped models below were trained 1.2-5 times longer "
+            "(docs/experiments.md).")
+
+
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
            models: list[str]) -> str:
     from agents.compare import markdown_table
@@ -81,11 +100,7 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         f"each evaluation. On the {args.episodes} held-out random-steps episodes it costs "
         f"{short.cost:.0f} against the zero policy's {zero.cost:.0f} and the paper's "
         f"controller's {base.cost:.0f}: "
-        + ("it has clearly learned to hold the tendons taut and to track, but a run this "
-           "short does not reach the paper's controller; the shipped models below were "
-           "trained 5-10 times longer." if learned else
-           "**this run has not learned yet** (less than half the zero policy's cost is the "
-           "bar); a longer --timesteps is needed."), "",
+        + _verdict(short, zero, base, learned), "",
         "## 3. The shipped models against both baselines", "",
         f"Every policy ran the same {args.episodes} episodes per task (seeds "
         f"{args.seed}-{args.seed + args.episodes - 1}, disjoint from training and model "
