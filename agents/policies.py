@@ -44,8 +44,13 @@ class SB3Policy:
 
 
 def _algo_class(name: str) -> Any:
+    import warnings
+
     from stable_baselines3 import PPO, SAC
 
+    # A saved SAC with n-step returns stores NStepReplayBuffer and its kwargs (n_steps,
+    # gamma included); SB3 warns at load that ``n_steps`` is then taken from those kwargs.
+    warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored because a custom")
     classes = {"ppo": PPO, "sac": SAC}
     if name not in classes:
         raise ValueError(f"unknown algorithm {name!r}; known: {sorted(classes)}")

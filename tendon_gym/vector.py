@@ -32,6 +32,10 @@ from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP, TERMINATION_REASONS
 from tendon_gym.params import EnvConfig
 
 
+#: termination code -> reason (None for 0), as an object array to index with the codes
+_REASONS = np.array([TERMINATION_REASONS[c] for c in sorted(TERMINATION_REASONS)], dtype=object)
+
+
 class TendonArmVectorEnv(VectorEnv):
     """N TendonArm envs stepped together by one compiled kernel call.
 
@@ -101,6 +105,7 @@ class TendonArmVectorEnv(VectorEnv):
         keys = [*INFO_COLUMNS, "reward_terms", "slack", "termination_code"] + (
             ["randomized"] if self.episode_values else [])
         self._info_masks = {"_" + k: self._mask for k in keys}
+        self._term_masks = {"_" + k: self._mask for k in REWARD_TERM_COLUMNS}
 
     # ------------------------------------------------------------------ API
     def reset(
@@ -140,8 +145,9 @@ class TendonArmVectorEnv(VectorEnv):
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
         # the arrays returned are this step's own (fresh=True)
+        done = -1  # unknown: _info checks the termination codes
         if self._fused:  # the kernel restarts the envs done at the last step
-            batch.step(fresh=True)
+            done = batch.step(fresh=True)
         elif self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False),
             # reset after the kernel call: their episode variation draws in Python
@@ -158,7 +164,7 @@ class TendonArmVectorEnv(VectorEnv):
         elif batch.step(fresh=True):
             return self._same_step_resets()
         return (batch.obs, batch.aux[A_REWARD], batch.terminated, batch.truncated,
-                self._info(batch))
+                self._info(batch, done != 0))
 
     def _same_step_resets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                          dict[str, Any]]:
@@ -193,21 +199,21 @@ class TendonArmVectorEnv(VectorEnv):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v
 
-    def _info(self, batch: KernelBatch) -> dict[str, Any]:
+    def _info(self, batch: KernelBatch, any_done: bool = True) -> dict[str, Any]:
         """``info`` of a step or reset from the batch's outputs (whose rows it hands out,
-        not copies)."""
+        not copies); ``any_done`` False skips the termination reasons (none to give)."""
         info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
         aux = batch.aux
         for k, c in INFO_COLUMNS.items():
             info[k] = aux[c]
-        terms: dict[str, Any] = {k: aux[c] for k, c in REWARD_TERM_COLUMNS.items()}
-        terms.update({"_" + k: self._mask for k in REWARD_TERM_COLUMNS})  # Gymnasium's layout
+        terms = dict(self._term_masks)  # Gymnasium's layout: nested dict with its masks
+        for k, c in REWARD_TERM_COLUMNS.items():
+            terms[k] = aux[c]
         info["reward_terms"] = terms
         info["slack"] = batch.flags[F_SLACK]
         info["termination_code"] = batch.code
-        if batch.code.any():  # as the single env's: only for the envs that terminated
-            info["termination_reason"] = np.array(
-                [TERMINATION_REASONS[int(c)] for c in batch.code], dtype=object)
+        if any_done and batch.code.any():  # as the single env's: only for those terminated
+            info["termination_reason"] = _REASONS[batch.code]  # (numpy indexing, no loop)
             info["_termination_reason"] = batch.code != 0
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
