@@ -31,7 +31,6 @@ from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
 from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP, TERMINATION_REASONS
 from tendon_gym.params import EnvConfig
 
-
 #: termination code -> reason (None for 0), as an object array to index with the codes
 _REASONS = np.array([TERMINATION_REASONS[c] for c in sorted(TERMINATION_REASONS)], dtype=object)
 
