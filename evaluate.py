@@ -75,15 +75,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import tendon_gym  # noqa: F401
     from agents.compare import check_policies, compare, markdown_table
-    from agents.policies import find_model
 
-    for spec in args.policy:
-        if spec not in NAMED:
-            try:
-                find_model(Path(spec), args.best)
-            except FileNotFoundError as e:
-                parser.error(f"--policy {spec}: {e}")
-    problem = check_policies(args.policy, gym.make("TendonArmStep-v1"))
+    problem = check_policies(args.policy, gym.make("TendonArmStep-v1"), best=args.best)
     if problem:
         parser.error(problem)
     results = compare(args.policy, args.task or ["step", "sine", "random_steps"],

@@ -90,11 +90,11 @@ def family_of(name: str) -> str:
     return m.group(1) if m else name
 
 
-def check_policies(specs: list[str], env: Any) -> str | None:
+def check_policies(specs: list[str], env: Any, best: bool = False) -> str | None:
     """Load every policy once; the first failure as a one-line message, else None."""
     for spec in specs:
         try:
-            load_policy(spec, env)
+            load_policy(spec, env, best=best)
         except Exception as e:  # noqa: BLE001 - any failure to load is the user's message
             return f"--policy {spec}: {type(e).__name__}: {e}"
     return None
@@ -156,10 +156,11 @@ def _ci(x: np.ndarray, stat: Any, paired_with: np.ndarray | None = None,
     return float(lo), float(hi)
 
 
-def _iqm(x: np.ndarray) -> float:
+def iqm(x: np.ndarray) -> float:
+    """Interquartile mean: the mean of the middle 50 % (scipy's trim_mean at 25 %)."""
     from scipy.stats import trim_mean
 
-    return float(trim_mean(x, 0.25))
+    return float(trim_mean(np.asarray(x, dtype=float), 0.25))
 
 
 def _ratio(x: np.ndarray, y: np.ndarray) -> float:
@@ -181,7 +182,7 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
                                    int(g.policy.nunique()) if pooled else 0,
                                    "episodes": len(g)}
             row.update(g[list(METRICS)].mean().to_dict())
-            row["cost_iqm"] = _iqm(cost)
+            row["cost_iqm"] = iqm(cost)
             row["cost_ci_low"], row["cost_ci_high"] = _ci(cost, np.mean)
             row["cost_std"] = float(np.std(cost))
             if len(ref):

@@ -27,7 +27,9 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from tendon_gym.layout import O_AE, O_AF
+from tendon_gym.dynamics import lane_params
+from tendon_gym.kernel import holding_action as _lane_holding_action
+from tendon_gym.layout import O_AE, O_AF, pack_params
 
 
 def lowpass_alpha(cutoff_hz: float, dt: float) -> float:
@@ -38,9 +40,17 @@ def lowpass_alpha(cutoff_hz: float, dt: float) -> float:
 
 
 def holding_action(cfg: Any) -> float:
-    """The normalised command whose motor torque balances the pretension at rest."""
-    m, t = cfg.motor, cfg.tendon
-    return t.drive_radius * t.pretension / (m.torque_constant * m.amp_gain * m.voltage_max)
+    """The normalised command whose motor torque balances the pretension at rest (the
+    kernel's :func:`tendon_gym.kernel.holding_action`, for an EnvConfig)."""
+    return float(_lane_holding_action(lane_params(pack_params(cfg, 1)), 0))
+
+
+def filter_settings(config: dict[str, Any], residual: bool) -> tuple[float | None, bool]:
+    """(cutoff in Hz or None, whether the holding offset applies) of a run config: the
+    offset only ever applies to a direct (non-residual) policy."""
+    filt = config.get("action_filter")
+    cutoff = None if not filt else float(filt["cutoff_hz"])
+    return cutoff, config.get("action_offset") == "hold" and not residual
 
 
 class LowPass:
@@ -51,10 +61,6 @@ class LowPass:
         self.alpha = float(alpha)
         self.offset = np.float32(offset)
         self.y = np.zeros((n, 2), dtype=np.float32)
-
-    def restart(self, rows: np.ndarray, value: np.ndarray | float) -> None:
-        """Set the state of the chosen rows (bool mask or indices) to ``value``."""
-        self.y[rows] = value
 
     def start(self, rows: Any, obs: np.ndarray, residual: bool) -> None:
         """Episode start of ``rows``: y = 0 for a residual policy, else the observation's

@@ -113,7 +113,6 @@ def to_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         n = hp["n_steps"] * base.get("n_envs", 1)
         hp["batch_size"] = min(hp["batch_size"], n)
     cfg = merge(base, {"hyperparameters": hp})
-    cfg["hyperparameters"]["policy_kwargs"] = kw
     if cutoff != "keep":
         cfg["action_filter"] = None if cutoff is None else {"cutoff_hz": float(cutoff)}
     return cfg

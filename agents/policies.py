@@ -103,16 +103,17 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
     else:
         model = _algo_class(algo).load(zip_path, device="cpu")
     residual = (meta["sensing"], meta["residual_scale"]) if meta.get("residual") else None
+    config = meta.get("config") or {}
     norm = load_obs_norm(run_dir, zip_path)
-    if norm is None and (meta.get("config") or {}).get("normalize", False):
+    if norm is None and config.get("normalize", False):
         import warnings
 
         warnings.warn(f"{zip_path}: the run normalised its observations but no "
                       f"{zip_path.stem}_vecnormalize.pkl is next to the model; the policy "
                       "will act on raw observations and do badly", stacklevel=2)
-    filt = (meta.get("config") or {}).get("action_filter")
-    cutoff = float(filt["cutoff_hz"]) if filt else None
-    offset = (meta.get("config") or {}).get("action_offset") == "hold" and residual is None
+    from agents.lowpass import filter_settings
+
+    cutoff, offset = filter_settings(config, residual is not None)
     return as_policy(model, norm, env, residual, cutoff, offset)
 
 

@@ -7,10 +7,12 @@ from typing import Any
 
 import numpy as np
 
+from tendon_gym.batch import REWARD_TERM_COLUMNS
+
 #: per-step ``info`` values an Episode records (true quantities; see the env docstring)
 RECORDED = ("joint_angle", "reference", "tension_flexor", "tension_extensor",
             "voltage_flexor", "voltage_extensor", "cost", "slack")
-TERMS = ("track", "fluct", "slack", "effort", "rate")
+TERMS = tuple(REWARD_TERM_COLUMNS)  # the unweighted reward terms of info["reward_terms"]
 
 
 @dataclass

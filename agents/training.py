@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
-from agents.lowpass import LowPassVecEnv, holding_action
+from agents.lowpass import LowPassVecEnv, filter_settings, holding_action
 from agents.policies import _algo_class, as_policy
 from agents.residual import ResidualVecEnv
 from agents.rollout import run_episodes
@@ -80,6 +80,11 @@ def _suggest(key: str, known: list[str]) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+def _positive(v: Any) -> bool:
+    """A positive int or float (not a bool)."""
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and v > 0
+
+
 def validate_config(config: dict[str, Any], algo: str) -> None:
     """Raise ``ValueError`` naming the first unknown or ill-typed key of ``config``
     (top-level keys, and hyperparameters against the SB3 class's constructor)."""
@@ -113,7 +118,7 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         if not isinstance(filt, dict) or set(filt) != {"cutoff_hz"}:
             raise ValueError("config key 'action_filter' must be null or {cutoff_hz: F}")
         c = filt["cutoff_hz"]
-        if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0:
+        if not _positive(c):
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
     if config.get("action_offset") not in (None, "hold"):
         raise ValueError("config key 'action_offset' must be null or hold")
@@ -129,12 +134,12 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
             if task not in TASK_KINDS:
                 raise ValueError(f"task_mix: unknown task {task!r}"
                                  f"{_suggest(task, list(TASK_KINDS))}")
-            if isinstance(wgt, bool) or not isinstance(wgt, (int, float)) or not wgt > 0:
+            if not _positive(wgt):
                 raise ValueError(f"task_mix: weight of {task} must be positive, got {wgt!r}")
     if config.get("sensing", "colocated") not in ("colocated", "noncolocated"):
         raise ValueError("config key 'sensing' must be colocated or noncolocated")
     scale = config.get("residual_scale", 0.3)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not scale > 0:
+    if not _positive(scale):
         raise ValueError(f"config key 'residual_scale' must be positive, got {scale!r}")
 
 
@@ -166,12 +171,11 @@ class RunSpec:
 
     @property
     def offset(self) -> bool:
-        return self.config.get("action_offset") == "hold" and not self.residual
+        return filter_settings(self.config, self.residual)[1]
 
     @property
     def cutoff_hz(self) -> float | None:
-        filt = self.config.get("action_filter")
-        return None if not filt else float(filt["cutoff_hz"])
+        return filter_settings(self.config, self.residual)[0]
 
 
 def is_tendon_env(env_id: str) -> bool:
@@ -264,13 +268,6 @@ def make_eval_env(spec: RunSpec, episodes: int) -> Any:
                               **env_kwargs_for(spec, episodes))
 
 
-def iqm(x: np.ndarray) -> float:
-    """Interquartile mean: the mean of the middle 50 % (scipy's trim_mean at 25 %)."""
-    from scipy.stats import trim_mean
-
-    return float(trim_mean(np.asarray(x, dtype=float), 0.25))
-
-
 class EvalCheckpointCallback(BaseCallback):
     """Periodic deterministic evaluation on ``eval_episodes`` held-out seeds (the learning
     curve and the best model, by lowest mean cost) and checkpoints by timesteps and by
@@ -311,6 +308,8 @@ class EvalCheckpointCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         policy = current_policy(self.model, self.training_env, self.spec, self.eval_env)
+        from agents.compare import iqm
+
         eps = run_episodes(self.eval_env, policy,
                            [EVAL_SEED + i for i in range(self.eval_episodes)])
         cost = np.array([e.total_cost for e in eps])

@@ -336,39 +336,39 @@ class EnvConfig:
     def with_overrides(self, **sections: Any) -> EnvConfig:
         """This config with some sections overridden as in :meth:`from_overrides` (a dict of
         fields applies to this config's section, not to the defaults)."""
-        built = {}
-        for name, value in sections.items():
-            if value is None:
-                continue
-            if isinstance(value, dict) and name in SECTIONS:
-                built[name] = getattr(self, name).replace(**value)
-            else:
-                built[name] = getattr(EnvConfig.from_overrides(**{name: value}), name)
+        built = _build_sections(sections, self)
         return dataclasses.replace(self, **built) if built else self
 
     @classmethod
     def from_overrides(cls, **sections: Any) -> EnvConfig:
         """Build from per-section overrides: a dataclass instance, a dict of fields, or
         (for ``task``) a kind name. Unknown sections or fields raise ``ValueError``."""
-        unknown = sorted(set(sections) - set(SECTIONS))
-        if unknown:
-            raise ValueError(f"unknown configuration section(s) {unknown}; known: {list(SECTIONS)}")
-        built: dict[str, Any] = {}
-        for name, value in sections.items():
-            sec_cls = SECTIONS[name]
-            if value is None:
-                continue
-            if isinstance(value, sec_cls):
-                built[name] = value
-            elif name in ("task", "disturbance") and isinstance(value, str):
-                built[name] = sec_cls(kind=value)
-            elif isinstance(value, dict):
-                built[name] = sec_cls().replace(**value)
-            else:
-                raise ValueError(
-                    f"{name} must be a {sec_cls.__name__} or a dict of its fields, got {value!r}"
-                )
-        return cls(**built)
+        return cls(**_build_sections(sections, None))
+
+
+def _build_sections(sections: dict[str, Any], base: EnvConfig | None) -> dict[str, Any]:
+    """The section dataclasses of ``sections`` (None values skipped): an instance as is, a
+    kind name (task, disturbance) as that kind's defaults, a dict of fields applied to
+    ``base``'s section (the defaults when ``base`` is None)."""
+    unknown = sorted(set(sections) - set(SECTIONS))
+    if unknown:
+        raise ValueError(f"unknown configuration section(s) {unknown}; known: {list(SECTIONS)}")
+    built: dict[str, Any] = {}
+    for name, value in sections.items():
+        sec_cls = SECTIONS[name]
+        if value is None:
+            continue
+        if isinstance(value, sec_cls):
+            built[name] = value
+        elif name in ("task", "disturbance") and isinstance(value, str):
+            built[name] = sec_cls(kind=value)
+        elif isinstance(value, dict):
+            built[name] = (sec_cls() if base is None else getattr(base, name)).replace(**value)
+        else:
+            raise ValueError(
+                f"{name} must be a {sec_cls.__name__} or a dict of its fields, got {value!r}"
+            )
+    return built
 
 
 def check_stability(cfg: EnvConfig) -> None:

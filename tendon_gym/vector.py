@@ -144,9 +144,9 @@ class TendonArmVectorEnv(VectorEnv):
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
         # the arrays returned are this step's own (fresh=True)
-        done = -1  # unknown: _info checks the termination codes
+        any_done = True  # unless the kernel says none is done: then no reasons to give
         if self._fused:  # the kernel restarts the envs done at the last step
-            done = batch.step(fresh=True)
+            any_done = batch.step(fresh=True) > 0
         elif self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False),
             # reset after the kernel call: their episode variation draws in Python
@@ -163,7 +163,7 @@ class TendonArmVectorEnv(VectorEnv):
         elif batch.step(fresh=True):
             return self._same_step_resets()
         return (batch.obs, batch.aux[A_REWARD], batch.terminated, batch.truncated,
-                self._info(batch, done != 0))
+                self._info(batch, any_done))
 
     def _same_step_resets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                          dict[str, Any]]:
