@@ -50,6 +50,7 @@ from tendon_gym.layout import (
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import Delays, EpisodeVariation
 from tendon_gym.rng import bitgen_addresses, seed_from
+from tendon_gym.snapshot import Snapshot, generator_state, set_generator_state
 
 #: From this many envs on (two chunks of W_LANES), the kernel spreads its chunks over all
 #: cores (numba prange); a single chunk cannot be split.
@@ -185,6 +186,53 @@ class KernelBatch:
         """Replace env ``env``'s parameter row (from ``layout.pack_params``)."""
         c, e = divmod(int(env), W_LANES)
         self._blocks[c, :N_PARAMS, e] = row
+
+    def snapshot(self, generators: list[np.random.Generator], pending: np.ndarray) -> Snapshot:
+        """A :class:`~tendon_gym.snapshot.Snapshot` of every env; ``generators[i]`` is env
+        i's ``np_random``, ``pending`` (n,) whether it restarts at the next step."""
+        kw: dict[str, Any] = {}
+        for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
+            if line is not None:
+                size = line.buf.shape[0]
+                back = (line.pos - np.arange(size)) % size  # newest first
+                kw[f"{name}_hist"] = line.buf[back].transpose(1, 0, 2).copy()
+                kw[f"{name}_delay"] = line.delay.copy()
+        return Snapshot(state=self.state, params=self.params, rng=self.rng.copy(),
+                        generator=np.stack([generator_state(g) for g in generators]),
+                        obs=self.obs.copy(), pending=np.array(pending, dtype=bool),
+                        episode_configs=tuple(self.episode_configs), **kw)
+
+    def restore(self, snap: Snapshot, rows: np.ndarray,
+                generators: list[np.random.Generator]) -> None:
+        """Write snapshot row j into env ``rows[j]`` (its generator ``generators[j]``
+        restored in place); the pending flags are the caller's."""
+        rows = np.asarray(rows, dtype=np.int64)
+        if len(snap) != len(rows):
+            raise ValueError(f"snapshot has {len(snap)} rows for {len(rows)} envs")
+        for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
+            hist = getattr(snap, f"{name}_hist")
+            if (line is None) != (hist is None) or (
+                    line is not None and hist.shape[1] != line.buf.shape[0]):
+                raise ValueError(f"snapshot's {name} delay line does not match this env's "
+                                 f"{name}_delay setting")
+        if snap.params.shape[1] != N_PARAMS or snap.state.shape[1] != N_STATE:
+            raise ValueError("snapshot from an incompatible tendon-gym version")
+        c, e = np.divmod(rows, W_LANES)
+        blocks = self._blocks
+        for j in range(len(rows)):
+            blocks[c[j], :N_PARAMS, e[j]] = snap.params[j]
+            blocks[c[j], W_STATE:W_STATE + N_STATE, e[j]] = snap.state[j]
+            set_generator_state(generators[j], snap.generator[j])
+            self.episode_configs[rows[j]] = snap.episode_configs[j]
+        self.rng[rows] = snap.rng
+        self.obs[rows] = snap.obs
+        for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
+            if line is not None:
+                size = line.buf.shape[0]
+                back = (line.pos - np.arange(size)) % size
+                line.buf[back[:, None], rows[None, :]] = getattr(
+                    snap, f"{name}_hist").transpose(1, 0, 2)
+                line.delay[rows] = getattr(snap, f"{name}_delay")
 
     def reset_rows(self, rows: np.ndarray, generators: list[np.random.Generator]) -> list[
             dict[str, Any]]:

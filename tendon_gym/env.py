@@ -21,6 +21,7 @@ from tendon_gym.layout import (
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
 from tendon_gym.sensors import ENCODER_SPAN
+from tendon_gym.snapshot import Snapshot
 
 #: Default episode length (control steps of 2 ms) per task, used for the registered
 #: variants' ``max_episode_steps`` and the terminal cost's horizon.
@@ -222,6 +223,28 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    # ------------------------------------------------------------------ snapshots
+    def get_state(self) -> Snapshot:
+        """A snapshot of everything that determines the future given the actions (plant,
+        filters, sensors, delays, task schedule, generators, step count, episode plant):
+        see :mod:`tendon_gym.snapshot`. Needs a reset first."""
+        if self._np_random is None:
+            raise RuntimeError("get_state() before the first reset()")
+        return self._batch.snapshot([self.np_random], np.zeros(1, dtype=bool))
+
+    def set_state(self, snapshot: Snapshot) -> np.ndarray:
+        """Restore a one-row snapshot (of this env, another single env or a vector env's
+        row ``snapshot[i]``); returns the observation to act on. The continuation with
+        the same actions is bit-identical. On a ``gym.make`` env use
+        :func:`tendon_gym.snapshot.restore`, which also sets the TimeLimit counter."""
+        if not isinstance(snapshot, Snapshot) or len(snapshot) != 1:
+            raise ValueError("set_state needs a one-row Snapshot (vector snapshots: "
+                             "snapshot[i])")
+        if self._np_random is None:
+            self._np_random = np.random.Generator(np.random.PCG64())
+        self._batch.restore(snapshot, self._rows, [self.np_random])
+        return self._obs[0].copy()
 
     # ------------------------------------------------------------------ helpers
     @property

@@ -30,6 +30,7 @@ from tendon_gym.batch import INFO_COLUMNS, REWARD_TERM_COLUMNS, KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
 from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP, TERMINATION_REASONS
 from tendon_gym.params import EnvConfig
+from tendon_gym.snapshot import Snapshot
 
 #: termination code -> reason (None for 0), as an object array to index with the codes
 _REASONS = np.array([TERMINATION_REASONS[c] for c in sorted(TERMINATION_REASONS)], dtype=object)
@@ -184,6 +185,35 @@ class TendonArmVectorEnv(VectorEnv):
         info["_final_info"] = done.copy()
         self._reset_rows(rows)
         return batch.obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------ snapshots
+    def get_state(self) -> Snapshot:
+        """A snapshot of every env (one row each; :mod:`tendon_gym.snapshot`)."""
+        pending = self._batch.pending if self._fused else self._done
+        return self._batch.snapshot(self._np_randoms, pending)
+
+    def set_state(self, snapshots: Snapshot, env_ids: Any = None) -> np.ndarray:
+        """Restore envs ``env_ids`` (default all) from ``snapshots``: one row per env, or
+        a one-row snapshot (a single env's, or ``snapshot[i]``) broadcast to all of them.
+        Returns the observations of all envs (a new array). A continuation with the same
+        actions is bit-identical to the original's."""
+        if not isinstance(snapshots, Snapshot):
+            raise ValueError("set_state needs a Snapshot (from get_state)")
+        rows = self._all if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        if rows.size and (rows.min() < 0 or rows.max() >= self.num_envs):
+            raise ValueError(f"env_ids must be in [0, {self.num_envs})")
+        if len(snapshots) == 1 and len(rows) != 1:
+            snapshots = snapshots.take(np.zeros(len(rows), dtype=np.int64))
+        elif len(snapshots) != len(rows):
+            raise ValueError(f"{len(snapshots)} snapshot rows for {len(rows)} envs "
+                             "(give one row per env, or one row to broadcast)")
+        self._batch.copy_outputs()  # arrays already handed out keep their values
+        self._batch.restore(snapshots, rows, [self._np_randoms[r] for r in rows])
+        if self._next_step:
+            target = self._batch.pending if self._fused else self._done
+            target[rows] = snapshots.pending
+            self._n_done = int(np.count_nonzero(self._done))
+        return self._batch.obs
 
     # ------------------------------------------------------------------ helpers
     def _reset_rows(self, rows: np.ndarray) -> None:
