@@ -6,7 +6,9 @@
     python evaluate.py reproduce-paper --out runs/paper
 
 A policy is a trained run folder or model .zip, or one of baseline-colocated,
-baseline-noncolocated, zero, random. Every policy runs the same episodes (seeds
+baseline-noncolocated, zero, random, or the model-based lqr (Kalman state estimate from
+the sensors), lqr-true and mpc (privileged oracles on the true state; mpc is a sampling
+MPC on the batched simulator, run on the first --mpc-episodes seeds, slow). Every policy runs the same episodes (seeds
 SEED..SEED+EPISODES-1, held out from training and model selection by default), batched in
 one vector env per task. Writes results.json/.csv (per policy and task: mean, IQM and 95 %
 bootstrap CI of the env's cost, the paired cost ratio to baseline-colocated with its CI,
@@ -40,7 +42,33 @@ def compare_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
     p.add_argument("--best", action="store_true", help="use best_model.zip of run folders")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g = p.add_argument_group("mpc", "settings of --policy mpc (agents/mpc.py)")
+    g.add_argument("--mpc-episodes", type=int, default=10,
+                   help="episodes per task for mpc: the first N seeds (default 10)")
+    g.add_argument("--mpc-horizon", type=int, default=50, help="steps planned (default 50)")
+    g.add_argument("--mpc-knot", type=int, default=5,
+                   help="steps between knots of the plan (default 5)")
+    g.add_argument("--mpc-samples", type=int, default=128,
+                   help="rollouts per iteration (default 128)")
+    g.add_argument("--mpc-iterations", type=int, default=3,
+                   help="cross-entropy iterations per plan (default 3)")
+    g.add_argument("--mpc-elites", type=int, default=16, help="elites refitted (default 16)")
+    g.add_argument("--mpc-replan", type=int, default=1,
+                   help="control steps between plans (default 1)")
+    g.add_argument("--mpc-preview", choices=("auto", "task"), default="auto",
+                   help="auto: rollouts hold piecewise-constant references (no foresight "
+                        "of a step); task: they follow the task's schedule")
     return p
+
+
+def mpc_settings(args: argparse.Namespace) -> object:
+    """The MPCSettings of the --mpc-* flags (ValueError naming a bad one)."""
+    from agents.mpc import MPCSettings
+
+    return MPCSettings(horizon=args.mpc_horizon, knot=args.mpc_knot,
+                       samples=args.mpc_samples, iterations=args.mpc_iterations,
+                       elites=args.mpc_elites, replan=args.mpc_replan,
+                       preview=args.mpc_preview)
 
 
 def paper_parser() -> argparse.ArgumentParser:
@@ -66,6 +94,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.episodes <= 0:
         parser.error("--episodes must be positive")
+    if args.mpc_episodes <= 0:
+        parser.error("--mpc-episodes must be positive")
+    try:
+        mpc = mpc_settings(args)
+    except ValueError as e:
+        parser.error(str(e))
     from agents.policies import NAMED
 
     for spec in args.policy:
@@ -81,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(problem)
     results = compare(args.policy, args.task or ["step", "sine", "random_steps"],
                       args.episodes, args.seed, args.out, best=args.best,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, mpc=mpc,
+                      mpc_episodes=min(args.mpc_episodes, args.episodes))
     import pandas as pd
 
     print(markdown_table(pd.DataFrame(results["summary"]), args.episodes, args.seed))

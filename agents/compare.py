@@ -107,27 +107,49 @@ def _vector_env(task: str, episodes: int) -> Any:
                               max_episode_steps=DEFAULT_HORIZON[task])
 
 
+def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
+                mpc: Any, mpc_episodes: int | None) -> tuple[list[Episode], list[int], float]:
+    """(episodes, their seeds, wall seconds per episode) of one policy on one task. The
+    MPC oracle plans one env at a time, on the first ``mpc_episodes`` seeds."""
+    import time
+
+    t0 = time.perf_counter()
+    if spec != "mpc":
+        eps = run_episodes(venv, load_policy(spec, venv, seed=seeds[0], best=best), seeds)
+        return eps, seeds, (time.perf_counter() - t0) / len(seeds)
+    seeds = seeds[:mpc_episodes] if mpc_episodes else seeds
+    eps = []
+    for s in seeds:
+        one = _vector_env(task, 1)
+        eps += run_episodes(one, load_policy("mpc", one, mpc=mpc), [s])
+    return eps, seeds, (time.perf_counter() - t0) / len(seeds)
+
+
 def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
-            best: bool = False, progress: bool = True) -> tuple[pd.DataFrame,
-                                                              dict[str, dict[str, Episode]]]:
+            best: bool = False, progress: bool = True, mpc: Any = None,
+            mpc_episodes: int | None = None) -> tuple[pd.DataFrame,
+                                                       dict[str, dict[str, Episode]]]:
     """Per-episode metrics of every policy on every task (a DataFrame), and the first
-    episode of each (for the plots)."""
+    episode of each (for the plots). ``mpc``: the MPC oracle's settings; it runs on the
+    first ``mpc_episodes`` seeds only (None: all), being slow."""
     rows: list[dict[str, Any]] = []
     first: dict[str, dict[str, Episode]] = {}
     bar = _bar(len(policies) * len(tasks), progress)
-    seeds = [seed + i for i in range(episodes)]
+    all_seeds = [seed + i for i in range(episodes)]
     for task in tasks:
         venv = _vector_env(task, episodes)
         cfg = venv.configs[0]
         first[task] = {}
         for spec in policies:
             name = policy_name(spec)
-            eps = run_episodes(venv, load_policy(spec, venv, seed=seed, best=best), seeds)
+            eps, seeds, wall = _run_policy(spec, venv, task, all_seeds, best, mpc,
+                                           mpc_episodes)
             first[task][name] = eps[0]
             for s, ep in zip(seeds, eps, strict=True):
                 rows.append({"task": task, "policy": name, "family": family_of(name),
                              "seed": s, **episode_metrics(ep, cfg.reward, venv.horizon,
-                                                          cfg.motor.voltage_max)})
+                                                          cfg.motor.voltage_max),
+                             "seconds_per_episode": wall})
             bar.update(1)
         venv.close()
     bar.close()
@@ -167,12 +189,29 @@ def _ratio(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.mean(x) / np.mean(y))
 
 
+def _paired(g: pd.DataFrame, ref: pd.DataFrame) -> tuple[float, float, float]:
+    """Ratio of mean costs of ``g`` to ``ref`` over the seeds both ran, with its paired
+    95 % CI (NaN when they share no seed)."""
+    both = g.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
+    if both.empty:
+        return math.nan, math.nan, math.nan
+    x, y = both.cost.to_numpy(), both.cost_ref.to_numpy()
+    return (_ratio(x, y), *_ci(x, _ratio, y))
+
+
 def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     """One row per (task, policy) and per (task, family of ≥ 2 seeds): the mean of every
-    metric, and the cost's IQM, 95 % CI and paired ratio to ``reference`` with its CI."""
+    metric, and the cost's IQM, 95 % CI and paired ratio to ``reference`` with its CI;
+    with model-based controllers in ``df``, also the paired ratio to the best of them on
+    that task (lowest mean cost; ``best_model_based`` names it): the gap to the best
+    achievable."""
+    from agents.policies import MODEL_BASED
+
     out = []
     for task, tdf in df.groupby("task", sort=False):
-        ref = tdf[tdf.policy == reference].sort_values("seed")
+        ref = tdf[tdf.policy == reference]
+        mb = tdf[tdf.policy.isin(MODEL_BASED)]
+        best = mb.groupby("policy").cost.mean().idxmin() if len(mb) else None
         groups = [(name, g, False) for name, g in tdf.groupby("policy", sort=False)]
         groups += [(fam, g, True) for fam, g in tdf.groupby("family", sort=False)
                    if g.policy.nunique() >= 2]
@@ -181,24 +220,28 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
             row: dict[str, Any] = {"task": task, "policy": name, "pooled_seeds":
                                    int(g.policy.nunique()) if pooled else 0,
                                    "episodes": len(g)}
-            row.update(g[list(METRICS)].mean().to_dict())
+            row.update(g[[*METRICS, "seconds_per_episode"]].mean().to_dict())
             row["cost_iqm"] = iqm(cost)
             row["cost_ci_low"], row["cost_ci_high"] = _ci(cost, np.mean)
             row["cost_std"] = float(np.std(cost))
-            if len(ref):
-                # pair each episode with the reference's episode on the same seed
-                rc = ref.set_index("seed").cost.reindex(g.seed).to_numpy()
-                row["ratio_to_reference"] = _ratio(cost, rc)
-                row["ratio_ci_low"], row["ratio_ci_high"] = _ci(cost, _ratio, rc)
+            if len(ref):  # pair each episode with the reference's on the same seed
+                row["ratio_to_reference"], row["ratio_ci_low"], row["ratio_ci_high"] = (
+                    _paired(g, ref))
+            if best is not None:
+                row["best_model_based"] = best
+                (row["ratio_to_best"], row["ratio_to_best_ci_low"],
+                 row["ratio_to_best_ci_high"]) = _paired(g, tdf[tdf.policy == best])
             out.append(row)
     return pd.DataFrame(out)
 
 
 def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
-            out: Path, best: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Run every policy on every task for ``episodes`` seeds; write files to ``out``:
-    results.json/.csv (summary), episodes.csv (every episode), results.md, PNGs."""
-    df, first = run_all(policies, tasks, episodes, seed, best, progress)
+            out: Path, best: bool = False, progress: bool = True, mpc: Any = None,
+            mpc_episodes: int | None = None) -> dict[str, Any]:
+    """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
+    ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
+    (every episode), results.md, PNGs."""
+    df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes)
     summary = summarize(df)
     out.mkdir(parents=True, exist_ok=True)
     results = {"seed": seed, "episodes": episodes, "reference": REFERENCE,
@@ -222,23 +265,28 @@ def _fmt_ci(mean: float, lo: float, hi: float, digits: int) -> str:
 #: the Markdown table's columns: (summary column, header, digits)
 TABLE = [("cost_mean", "cost, mean [95 % CI]", 1), ("cost_iqm", "cost IQM", 1),
          ("ratio", f"ratio to {REFERENCE} [95 % CI]", 3),
+         ("ratio_to_best", "ratio to the best model-based [95 % CI]", 3),
          ("rms_error_deg", "RMS error (°)", 2), ("cost_fluct", "cost: fluct", 1),
          ("cost_slack", "cost: slack", 1), ("cost_rate", "cost: rate", 1),
          ("action_rate", "action rate |Δa|", 4), ("tension_p95_N", "tension p95 (N)", 1),
          ("tension_max_N", "tension max (N)", 1), ("slack_steps", "slack steps", 1),
-         ("terminated", "terminated", 2)]
+         ("terminated", "terminated", 2), ("episodes", "episodes", 0),
+         ("seconds_per_episode", "s / episode", 2)]
 
 
 def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
-    """One table per task (readable headers with units); pooled families in bold."""
+    """One table per task (readable headers with units); pooled families in bold; the
+    gap column names the best model-based controller it is measured to."""
     lines = []
     for task, t in summary.groupby("task", sort=False):
+        best = t.best_model_based.dropna() if "best_model_based" in t else pd.Series([])
+        table = [c for c in TABLE if c[0] != "ratio_to_best" or len(best)]
         rows = []
         for _, r in t.iterrows():
             name = (f"**{r.policy}** ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds
                     else r.policy)
             row = {"policy": name}
-            for col, head, d in TABLE:
+            for col, head, d in table:
                 if col == "cost_mean":
                     row[head] = _fmt_ci(r.cost, r.cost_ci_low, r.cost_ci_high, d)
                 elif col == "ratio":
@@ -246,10 +294,15 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
                                          r.ratio_ci_high, d)
                                  if "ratio_to_reference" in r and pd.notna(
                                      r.ratio_to_reference) else "")
+                elif col == "ratio_to_best":
+                    head = f"ratio to the best model-based ({best.iloc[0]}) [95 % CI]"
+                    row[head] = (_fmt_ci(r.ratio_to_best, r.ratio_to_best_ci_low,
+                                         r.ratio_to_best_ci_high, d)
+                                 if pd.notna(r.ratio_to_best) else "")
                 else:
                     row[head] = f"{r[col]:.{d}f}"
             rows.append(row)
-        lines += [f"#### {task} ({episodes} episodes per policy, seeds {seed}-"
+        lines += [f"#### {task} (up to {episodes} episodes per policy, seeds {seed}-"
                   f"{seed + episodes - 1})", "", pd.DataFrame(rows).to_markdown(index=False),
                   ""]
     return "\n".join(lines)

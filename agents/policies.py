@@ -1,7 +1,9 @@
 """Policies by name or path, shared by ``train.py`` and ``evaluate.py``.
 
 A policy spec is one of ``baseline-colocated``, ``baseline-noncolocated``, ``zero``,
-``random``, or a path to a trained model: its run folder (``model.zip`` there, or
+``random``, the model-based ``lqr`` (Kalman estimate from the sensors), ``lqr-true``
+and ``mpc`` (privileged: the true state; :mod:`agents.lqr`, :mod:`agents.mpc`), or a
+path to a trained model: its run folder (``model.zip`` there, or
 ``best_model.zip`` with ``--best``) or a ``.zip`` inside one. The run folder's
 ``run.json`` says the algorithm, and whether the model is a residual on the baseline;
 ``vecnormalize.pkl`` next to the model supplies the observation normalisation.
@@ -19,7 +21,10 @@ import numpy as np
 from agents.baseline import BaselineController, _config_of
 from agents.rollout import ConstantPolicy, RandomPolicy
 
-NAMED = ("baseline-colocated", "baseline-noncolocated", "zero", "random")
+NAMED = ("baseline-colocated", "baseline-noncolocated", "zero", "random", "lqr", "lqr-true",
+         "mpc")
+#: the model-based controllers (the "gap to the best achievable" is measured to them)
+MODEL_BASED = ("lqr", "lqr-true", "mpc")
 
 
 class SB3Policy:
@@ -139,8 +144,10 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
     return policy
 
 
-def load_policy(spec: str, env: Any, seed: int = 0, best: bool = False) -> Any:
-    """A policy with ``predict`` for ``spec`` (a name in NAMED or a model path)."""
+def load_policy(spec: str, env: Any, seed: int = 0, best: bool = False,
+                mpc: Any = None) -> Any:
+    """A policy with ``predict`` for ``spec`` (a name in NAMED or a model path); ``mpc``:
+    the :class:`~agents.mpc.MPCSettings` of ``mpc`` (default settings if None)."""
     if spec == "baseline-colocated":
         return BaselineController(env, sensing="colocated")
     if spec == "baseline-noncolocated":
@@ -149,4 +156,12 @@ def load_policy(spec: str, env: Any, seed: int = 0, best: bool = False) -> Any:
         return ConstantPolicy(np.zeros(2, dtype=np.float32))
     if spec == "random":
         return RandomPolicy(seed)
+    if spec in ("lqr", "lqr-true"):
+        from agents.lqr import LQRController
+
+        return LQRController(env, state="sensors" if spec == "lqr" else "true")
+    if spec == "mpc":
+        from agents.mpc import MPCPolicy
+
+        return MPCPolicy(env, mpc)
     return load_trained(Path(spec), env, best=best)

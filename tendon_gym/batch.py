@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numba
 import numpy as np
 
 from tendon_gym.kernel import (
@@ -70,6 +71,19 @@ REWARD_TERM_COLUMNS = {"track": A_TRACK, "fluct": A_FLUCT, "slack": A_SLACKTERM,
 _NO_EXTRAS: list[dict[str, Any]] = []
 
 
+def check_threads(num_threads: int | None) -> int | None:
+    """Validate a ``num_threads`` setting: None (numba's default: every core) or
+    1 … numba.config.NUMBA_NUM_THREADS."""
+    if num_threads is None:
+        return None
+    top = numba.config.NUMBA_NUM_THREADS
+    if (isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer))
+            or not 1 <= num_threads <= top):
+        raise ValueError(f"num_threads must be None or an integer in [1, {top}], "
+                         f"got {num_threads!r}")
+    return int(num_threads)
+
+
 class KernelBatch:
     """Parameter, state, generator, observation, aux and action arrays of
     ``len(configs)`` envs, each with its own nominal plant ``configs[i]``.
@@ -80,7 +94,8 @@ class KernelBatch:
     """
 
     def __init__(self, configs: list[EnvConfig], horizon: int,
-                 variation: EpisodeVariation, aux_rows: int = N_AUX) -> None:
+                 variation: EpisodeVariation, aux_rows: int = N_AUX,
+                 num_threads: int | None = None) -> None:
         n = len(configs)
         self.n = n
         self.configs = list(configs)
@@ -110,7 +125,9 @@ class KernelBatch:
         self._gen_refs: list[np.random.Generator | None] = [None] * n
         self._autoreset = False
         self.delays = Delays(n, variation)
-        self._kernel = step_batch_parallel if n >= PARALLEL_MIN_ENVS else step_batch
+        self.num_threads = check_threads(num_threads)
+        parallel = n >= PARALLEL_MIN_ENVS and self.num_threads != 1
+        self._kernel = step_batch_parallel if parallel else step_batch
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
         self.max_steps = math.inf  # truncation after this many steps (vector env's limit)
@@ -288,6 +305,8 @@ class KernelBatch:
             flags, code = np.empty((3, n), dtype=bool), np.empty(n, dtype=np.int8)
         else:
             obs, aux, flags, code = self.obs, self.aux, self.flags, self.code
+        if self.num_threads is not None and self._kernel is step_batch_parallel:
+            numba.set_num_threads(self.num_threads)  # (this thread's launches only)
         done = self._kernel(self.lanes, self.rng, self.action, obs, aux, self.pending,
                             self._gens, self.max_steps, self._autoreset, flags, code)
         if done < 0:

@@ -30,7 +30,7 @@ they pickle. ``snapshot[i]`` is row i as a one-row snapshot.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -86,6 +86,23 @@ class Snapshot:
             else:
                 kw[f.name] = None if v is None else v[idx].copy()
         return Snapshot(**kw)
+
+    def with_held_reference(self) -> Snapshot:
+        """A copy whose reference stays at its current value from now on (rate 0): a
+        planner's model of a piecewise-constant reference it cannot foresee (the task
+        becomes a step to the current value, already taken)."""
+        from tendon_gym.layout import P_STEP_SIZE, P_STEP_TIME, P_TASK, S_REF, TASK_STEP
+
+        params = self.params.copy()
+        params[:, P_TASK] = TASK_STEP
+        params[:, P_STEP_SIZE] = self.state[:, S_REF]
+        params[:, P_STEP_TIME] = 0.0
+        return replace(self, params=params)
+
+    def with_rng(self, rng: np.ndarray) -> Snapshot:
+        """A copy with other kernel generator states (n,) uint64: the same plant state
+        with a different future of sensor noise, disturbances and random targets."""
+        return replace(self, rng=np.asarray(rng, dtype=np.uint64).reshape(len(self)).copy())
 
 
 def generator_state(g: np.random.Generator) -> np.ndarray:

@@ -14,6 +14,11 @@ supported: a done env is reset in the same call, its last observation in
 Each env may have its own plant: pass ``configs=[EnvConfig, ...]`` (one per env), and
 ``randomize=`` / ``action_delay=`` / ``obs_delay=`` draw a new plant and delays per env at
 each of its resets (``info["randomized"]`` holds every env's current values).
+
+``num_threads``: from 65 envs on (two lane blocks) the kernel can spread its blocks over
+cores; None (default) uses every core numba has, 1 runs serially (what a process that
+shares the cores with others, such as a second training run or a planner, wants), k
+uses k threads. Results are the same either way.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ class TendonArmVectorEnv(VectorEnv):
         configs: list[EnvConfig] | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        num_threads: int | None = None,
         **env_kwargs: Any,
     ) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -87,7 +93,8 @@ class TendonArmVectorEnv(VectorEnv):
         n = self.num_envs
         self.variation = template.variation
         # only the aux rows of the float info values, reward terms and the reward
-        self._batch = KernelBatch(self.configs, self.horizon, self.variation, N_AUX_STEP)
+        self._batch = KernelBatch(self.configs, self.horizon, self.variation, N_AUX_STEP,
+                                  num_threads)
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]

@@ -1,0 +1,249 @@
+"""A model-based baseline: discrete LQR on the linearised plant, minimising the env's cost.
+
+Design model (:func:`design_model`): the mechanics linearised with both tendons taut
+(:func:`tendon_gym.dynamics.linearize`; Coulomb friction and the supply limit left out),
+plus the amplifier's first-order current lag, x = [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j,
+i_f, i_e], input the normalised command a, discretised with a zero-order hold over one
+control period (2 ms). The state is augmented with the last action, so the LQR's
+quadratic stage cost can be the env's own per-step cost, linearised:
+
+    10 (θ_j − θ_ref)² + 0.01 Σ ΔF_k² + 1e-3 Σ a_k² + 0.5 Σ Δa_k²      (RewardParams)
+
+(ΔF_k the change of tension k over the step, from the model), plus a *tension bias*
+term w_bias Σ (F_k − F_b)² that holds both tendons near F_b: the plant is unilateral
+and LQR is not, so the bias keeps the operating point where the linear model holds (the
+paper's controller does the same with its rectifier + bias). The gain comes from
+``scipy.linalg.solve_discrete_are`` with the cross term. About a reference θ_ref (rate
+ω_ref) the target state has θ_j = θ_ref, the motors where both stretches give F_b, the
+holding currents. A last guard adds a common-mode command when a motor's command would
+fall below ``min_action`` (it changes no joint torque, only co-contraction).
+
+State (``state="sensors"``, deployable): a steady-state Kalman filter on the same model
+from the potentiometer and both encoders (noise and quantisation variances from
+SensorParams; process noise sized by the motors' Coulomb friction). ``state="true"``
+reads the simulator's true state (privileged: for the gap between estimation and
+control).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg as sla
+
+from agents.baseline import _config_of
+from tendon_gym.dynamics import linearize
+from tendon_gym.layout import O_AE, O_AF, O_ENCE, O_ENCF, O_POT, O_REF, O_REF_RATE, S_IE, S_IF
+from tendon_gym.params import NONNEG, EnvConfig, _f, _Validated
+
+STATES = ("sensors", "true")
+N_X = 8  # mechanics (6) + amplifier currents (2)
+_TJ, _WJ = 4, 5
+
+
+def _w(default: float, unit: str, why: str) -> Any:
+    return _f(default, unit, why, NONNEG)
+
+
+@dataclass(frozen=True)
+class LQRSettings(_Validated):
+    """Cost weights beyond the env's own, and the guards; units and reasons."""
+
+    bias_tension: float = _w(20.0, "N", "F_b: the pretension the env starts at")
+    w_bias: float = _w(1e-3, "1/N²", "tension-bias weight: holds the co-contraction "
+                       "(a 10 N bias error costs 0.1 a step, a 5.7° error as much)")
+    min_action: float = _w(0.05, "-", "common-mode guard: no motor command below this "
+                           "(≈ 6.7 N of tension at rest)")
+    process_noise: float = _w(25.0, "rad/s²", "Kalman process noise of the motor "
+                              "accelerations: Coulomb friction / J_eq = 0.1 / 4e-3")
+    joint_noise: float = _w(5.0, "rad/s²", "Kalman process noise of the joint acceleration")
+
+
+def design_model(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(A_d, B_d) of the 8-state model above, input a (normalised command), ZOH over dt."""
+    m = cfg.motor
+    a6, b6 = linearize(cfg)
+    k_a = m.amp_gain * m.voltage_max  # A per unit of action
+    ac = np.zeros((N_X, N_X))
+    bc = np.zeros((N_X, 2))
+    ac[:6, :6] = a6
+    if m.current_lag > 0:
+        ac[:6, 6:] = b6
+        ac[6:, 6:] = -np.eye(2) / m.current_lag
+        bc[6:, :] = np.eye(2) * k_a / m.current_lag
+    else:  # ideal amplifier: i = k_a a (the current rows only follow the command)
+        bc[:6, :] = b6 * k_a
+    big = np.zeros((N_X + 2, N_X + 2))
+    big[:N_X, :N_X], big[:N_X, N_X:] = ac, bc
+    e = sla.expm(big * cfg.sim.dt)
+    ad, bd = e[:N_X, :N_X], e[:N_X, N_X:]
+    if m.current_lag == 0:
+        ad[6:, :] = 0.0
+        bd[6:, :] = np.eye(2) * k_a
+    return ad, bd
+
+
+def _stretch_rows(cfg: EnvConfig) -> np.ndarray:
+    """K_t × d(stretch)/dx: tension change per state change (2, N_X)."""
+    t = cfg.tendon
+    c = np.zeros((2, N_X))
+    c[0, 0], c[0, _TJ] = t.drive_radius, -t.joint_radius
+    c[1, 2], c[1, _TJ] = t.drive_radius, t.joint_radius
+    return t.stiffness * c
+
+
+def lqr_gain(cfg: EnvConfig, settings: LQRSettings | None = None) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(K, A_z, B_z, X): the gain of u = −K z for z = [x − x_ref, a_prev − a_ref], the
+    augmented model z⁺ = A_z z + B_z u it stabilises, and the cost-to-go z' X z of the
+    linear model under that gain."""
+    s = settings or LQRSettings()
+    r = cfg.reward
+    ad, bd = design_model(cfg)
+    nz = N_X + 2
+    az = np.zeros((nz, nz))
+    az[:N_X, :N_X] = ad
+    bz = np.vstack([bd, np.eye(2)])
+    dF = _stretch_rows(cfg)
+    fz = np.hstack([dF, np.zeros((2, 2))])  # tension deviation (N) per z
+    mz = np.hstack([dF @ (ad - np.eye(N_X)), np.zeros((2, 2))])  # ΔF over the step: M z + G u
+    g = dF @ bd
+    p = np.hstack([np.zeros((2, N_X)), np.eye(2)])  # selects a_prev
+    ej = np.zeros((1, nz))
+    ej[0, _TJ] = 1.0
+    q = (r.w_track * ej.T @ ej + r.w_fluct * mz.T @ mz + r.w_rate * p.T @ p
+         + s.w_bias * fz.T @ fz)
+    rr = (r.w_effort + r.w_rate) * np.eye(2) + r.w_fluct * g.T @ g
+    nn = -r.w_rate * p.T + r.w_fluct * mz.T @ g
+    q = 0.5 * (q + q.T) + 1e-9 * np.eye(nz)  # (a hair of weight on every state)
+    x = sla.solve_discrete_are(az, bz, q, rr, s=nn)
+    k = np.linalg.solve(rr + bz.T @ x @ bz, bz.T @ x @ az + nn.T)
+    return k, az, bz, x
+
+
+def kalman_gain(cfg: EnvConfig, settings: LQRSettings | None = None) -> tuple[np.ndarray,
+                                                                           np.ndarray]:
+    """(L, C): steady-state Kalman gain of the design model for y = C x = [θ_j (pot),
+    θ_mf, θ_me (encoders)]; x̂ ← x̂ + L (y − C x̂) after each prediction."""
+    s = settings or LQRSettings()
+    sn = cfg.sensors
+    ad, _ = design_model(cfg)
+    c = np.zeros((3, N_X))
+    c[0, _TJ], c[1, 0], c[2, 2] = 1.0, 1.0, 1.0
+    pot_lsb = sn.pot_span / 2**sn.pot_bits if sn.pot_bits else 0.0
+    enc = 2 * math.pi / (4 * sn.encoder_ppr * cfg.motor.gear_ratio) if sn.encoder_ppr else 0.0
+    rv = np.diag([sn.pot_noise**2 + pot_lsb**2 / 12 + 1e-12, enc**2 / 12 + 1e-14,
+                  enc**2 / 12 + 1e-14])
+    dt = cfg.sim.dt
+    gw = np.zeros((N_X, 3))  # accelerations → state over a step (velocity and angle)
+    for col, (pos, vel) in enumerate(((0, 1), (2, 3), (_TJ, _WJ))):
+        gw[pos, col], gw[vel, col] = 0.5 * dt**2, dt
+    qw = gw @ np.diag([s.process_noise**2, s.process_noise**2, s.joint_noise**2]) @ gw.T
+    qw += 1e-12 * np.eye(N_X)
+    pp = sla.solve_discrete_are(ad.T, c.T, qw, rv)
+    gain = pp @ c.T @ np.linalg.inv(c @ pp @ c.T + rv)
+    return gain, c
+
+
+def true_state(state: np.ndarray) -> np.ndarray:
+    """The design model's state (n, N_X) from simulator state rows (privileged)."""
+    st = np.atleast_2d(state)
+    return np.concatenate([st[:, :6], st[:, [S_IF, S_IE]]], axis=1)
+
+
+class LQRController:
+    """The LQR baseline as a policy with SB3's ``predict`` (single obs or a batch).
+
+    ``state="sensors"`` filters the observations (Kalman); ``state="true"`` reads the
+    env's true plant state each step, so it must be given the env it acts on.
+    """
+
+    def __init__(self, env: Any, state: str = "sensors",
+                 settings: LQRSettings | None = None) -> None:
+        if state not in STATES:
+            raise ValueError(f"state must be one of {STATES}, got {state!r}")
+        cfg = env if isinstance(env, EnvConfig) else _config_of(env)
+        self.config = cfg
+        self.state = state
+        self.env = None if isinstance(env, EnvConfig) else getattr(env, "unwrapped", env)
+        if state == "true" and self.env is None:
+            raise ValueError("state='true' needs the env, not only its config")
+        self.settings = settings or LQRSettings()
+        self.k, _, _, self.value = lqr_gain(cfg, self.settings)
+        self.ad, self.bd = design_model(cfg)
+        self.kf, self.c = kalman_gain(cfg, self.settings)
+        m, t = cfg.motor, cfg.tendon
+        self.k_a = m.amp_gain * m.voltage_max
+        s = self.settings
+        self.i_b = t.drive_radius * s.bias_tension / m.torque_constant  # holding current (A)
+        self.a_b = self.i_b / self.k_a
+        # motor angle where the stretch gives F_b at θ = 0: r_a θ_m + δ0 = F_b / K_t
+        self.th_b = (s.bias_tension - t.pretension) / (t.stiffness * t.drive_radius)
+        self.n_ratio = t.joint_radius / t.drive_radius
+        i_0 = t.drive_radius * t.pretension / m.torque_constant
+        self.a_0 = i_0 / self.k_a
+        self.x_e = np.zeros(N_X)
+        self.x_e[6:] = i_0
+        self._xhat: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._xhat = None
+
+    def target(self, ref: np.ndarray, ref_rate: np.ndarray) -> np.ndarray:
+        """Target states (n, N_X) for references θ_ref, ω_ref (rad, rad/s)."""
+        n = self.n_ratio
+        x = np.zeros((len(ref), N_X))
+        x[:, 0], x[:, 1] = self.th_b + n * ref, n * ref_rate
+        x[:, 2], x[:, 3] = self.th_b - n * ref, -n * ref_rate
+        x[:, _TJ], x[:, _WJ] = ref, ref_rate
+        x[:, 6:] = self.i_b
+        return x
+
+    def deviation(self, obs: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """z = [x − x_ref, a_prev − a_ref] (n, N_X + 2) for observations and states."""
+        return np.concatenate([x - self.target(obs[:, O_REF], obs[:, O_REF_RATE]),
+                               obs[:, [O_AF, O_AE]] - self.a_b], axis=1)
+
+    def cost_to_go(self, obs: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The linear model's cost-to-go z' X z under the gain (n,)."""
+        z = self.deviation(obs, x)
+        return np.einsum("ni,ij,nj->n", z, self.value, z)
+
+    def _estimate(self, obs: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Kalman estimate (n, N_X) after this observation."""
+        n = obs.shape[0]
+        y = obs[:, [O_POT, O_ENCF, O_ENCE]].astype(np.float64)
+        if self._xhat is None or self._xhat.shape[0] != n:
+            self._xhat = np.zeros((n, N_X))
+            start = np.ones(n, dtype=bool)
+        if start.any():  # at rest, holding: the reset state
+            x0 = np.zeros((int(start.sum()), N_X))
+            x0[:, 0], x0[:, 2], x0[:, _TJ] = y[start, 1], y[start, 2], y[start, 0]
+            x0[:, 6:] = obs[start][:, [O_AF, O_AE]] * self.k_a
+            self._xhat[start] = x0
+        xh = self._xhat
+        xh = xh + (y - xh @ self.c.T) @ self.kf.T
+        self._xhat = xh
+        return xh
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs2 = obs[None, :] if single else obs
+        n = obs2.shape[0]
+        start = (np.zeros(n, dtype=bool) if episode_start is None
+                 else np.asarray(episode_start, dtype=bool).reshape(n))
+        x = true_state(self.env.state) if self.state == "true" else self._estimate(obs2, start)
+        a = self.a_b - self.deviation(obs2, x) @ self.k.T
+        short = np.maximum(self.settings.min_action - a.min(axis=1), 0.0)
+        a = np.clip(a + short[:, None], -1.0, 1.0)
+        if self.state == "sensors":  # predict the state the action leads to (the model
+            # is linear about the rest equilibrium x_e, a_0 that holds the pretension)
+            xe = self._xhat - self.x_e
+            self._xhat = self.x_e + xe @ self.ad.T + (a - self.a_0) @ self.bd.T
+        out = a.astype(np.float32)
+        return (out[0] if single else out), None

@@ -1,0 +1,179 @@
+"""A privileged oracle: sampling MPC (cross-entropy method) on the batched simulator.
+
+Every control step (or every ``replan`` steps) the planner reads the true state of the
+env it controls (:meth:`get_state`), copies it into ``samples`` rows of its own
+:class:`~tendon_gym.vector.TendonArmVectorEnv` and rolls candidate futures out for
+``horizon`` steps, all rows at once. A candidate is a sequence of corrections added to
+the LQR's feedback (:mod:`agents.lqr`, on the true state), piecewise linear between
+knots ``knot`` steps apart, so every rollout is closed loop and the zero correction is
+the LQR itself. Each rollout is scored by the env's own cost (``info["cost"]`` summed,
+the terminal charge of a termination included) plus the LQR's cost-to-go of the final
+state. The cross-entropy method refits a Gaussian over the knots to the ``elites`` best
+candidates for ``iterations`` rounds; the best candidate's first correction is applied,
+and the next plan starts from the rest of it (warm start).
+
+What it knows: the plant and its state exactly (privileged, not available to a
+deployed controller) and the task's rule; not the future. Each plan's rollouts share
+one fresh random stream (common random numbers), not the env's own, so they do not see
+the coming sensor noise, disturbances or random targets; on tasks whose reference is
+piecewise constant (``step``, ``random_steps``) the rollouts hold the current reference
+(``preview="auto"``: the planner does not know when the next change comes; sine and
+chirp follow their rule, which a policy can learn from the reference and its rate).
+``preview="task"`` lets the rollouts follow the task's schedule on every task (a step is
+then foreseen). Not real time on this hardware (see the README for the measured time
+per episode).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from agents.baseline import _config_of
+from agents.lqr import LQRController, LQRSettings, true_state
+from tendon_gym.params import INT_NONNEG, INT_POS, NONNEG, _f, _Validated
+
+PREVIEWS = ("auto", "task")
+_HELD_TASKS = ("step", "random_steps")
+
+
+@dataclass(frozen=True)
+class MPCSettings(_Validated):
+    """Planner settings, with units."""
+
+    horizon: int = _f(50, "steps", "0.1 s: about a settling time of the LQR's step", INT_POS)
+    knot: int = _f(5, "steps", "10 ms between knots of the correction", INT_POS)
+    samples: int = _f(128, "-", "rollouts per iteration (rows of the planner's vector env)",
+                      INT_POS)
+    iterations: int = _f(3, "-", "cross-entropy rounds per plan", INT_POS)
+    elites: int = _f(16, "-", "best rollouts the Gaussian is refitted to", INT_POS)
+    noise: float = _f(0.15, "-", "initial std of a knot (normalised action)")
+    min_noise: float = _f(0.02, "-", "floor of the refitted std", NONNEG)
+    replan: int = _f(1, "steps", "control steps between plans", INT_POS)
+    preview: str = _f("auto", "-", "auto: hold piecewise-constant references; task: "
+                      "follow the task's schedule", None)
+    seed: int = _f(0, "-", "the planner's generator", INT_NONNEG)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.preview not in PREVIEWS:
+            raise ValueError(f"MPCSettings.preview must be one of {PREVIEWS}, "
+                             f"got {self.preview!r}")
+        if self.elites > self.samples:
+            raise ValueError("MPCSettings.elites must not exceed MPCSettings.samples")
+        if self.replan > self.horizon:
+            raise ValueError("MPCSettings.replan must not exceed MPCSettings.horizon")
+
+
+
+class MPCPolicy:
+    """The oracle as a policy with SB3's ``predict``, bound to the env it controls
+    (a single TendonArm env, wrapped or not, or a TendonArm vector env: its rows are
+    planned one after another)."""
+
+    def __init__(self, env: Any, settings: MPCSettings | None = None,
+                 lqr: LQRSettings | None = None) -> None:
+        from tendon_gym.vector import TendonArmVectorEnv
+
+        self.s = s = settings or MPCSettings()
+        self.env = getattr(env, "unwrapped", env)
+        if not hasattr(self.env, "get_state"):
+            raise ValueError("MPCPolicy needs a TendonArm env (with get_state)")
+        cfg = _config_of(env)
+        self.config = cfg
+        var = self.env.variation
+        self.sim = TendonArmVectorEnv(num_envs=s.samples, configs=[cfg] * s.samples,
+                                      max_episode_steps=2**40, config=cfg,
+                                      action_delay=var.action_delay,
+                                      obs_delay=var.obs_delay, num_threads=1)
+        self.lqr_sim = LQRController(self.sim, state="true", settings=lqr)
+        self.lqr_env = LQRController(self.env, state="true", settings=lqr)
+        self.hold = s.preview == "auto" and cfg.task.kind in _HELD_TASKS
+        n_knots = -(-s.horizon // s.knot) + 1
+        t = np.arange(s.horizon) / s.knot  # knot coordinate of each step
+        lo = np.minimum(t.astype(int), n_knots - 2)
+        frac = t - lo
+        self.interp = np.zeros((s.horizon, n_knots))  # (H, K): knots → per-step correction
+        self.interp[np.arange(s.horizon), lo] = 1.0 - frac
+        self.interp[np.arange(s.horizon), lo + 1] = frac
+        self.n_knots = n_knots
+        self.rng = np.random.default_rng(s.seed)
+        self._plans: np.ndarray | None = None  # (rows, H, 2) corrections, from now on
+        self._age = 0
+        self.plan_seconds = 0.0  # wall time spent planning (for the README's figure)
+
+    def reset(self) -> None:
+        self._plans = None
+        self.lqr_env.reset()
+
+    # ------------------------------------------------------------------ planning
+    def _fit_knots(self, seq: np.ndarray) -> np.ndarray:
+        """Knots (K, 2) whose interpolation is closest to a per-step sequence (H, 2)."""
+        return np.linalg.lstsq(self.interp, seq, rcond=None)[0]
+
+    def _rollout(self, snap: Any, corr: np.ndarray) -> np.ndarray:
+        """Cost (samples,) of rolling corrections ``corr`` (samples, H, 2) out from
+        ``snap`` (one row, broadcast)."""
+        sim = self.sim
+        obs = sim.set_state(snap)
+        cost = np.zeros(self.s.samples)
+        alive = np.ones(self.s.samples, dtype=bool)
+        for k in range(self.s.horizon):
+            a = self.lqr_sim.predict(obs)[0] + corr[:, k]
+            obs, _, term, _, info = sim.step(np.clip(a, -1.0, 1.0))
+            cost += np.where(alive, info["cost"], 0.0)
+            alive &= ~term
+        tail = self.lqr_sim.cost_to_go(obs.astype(np.float64), true_state(sim.state))
+        return cost + np.where(alive, tail, 0.0)
+
+    def _plan(self, snap: Any, warm: np.ndarray) -> np.ndarray:
+        """The best correction sequence (H, 2) from one row's snapshot."""
+        s = self.s
+        snap = snap.with_rng(np.full(1, self.rng.integers(1, 2**63), dtype=np.uint64))
+        if self.hold:
+            snap = snap.with_held_reference()
+        mean = self._fit_knots(warm)
+        std = np.full_like(mean, s.noise)
+        best_seq, best_cost = warm, np.inf
+        for _ in range(s.iterations):
+            knots = mean + std * self.rng.standard_normal((s.samples, *mean.shape))
+            knots[0] = mean  # the current plan itself
+            knots[1] = 0.0  # the LQR alone
+            corr = np.einsum("hk,nkc->nhc", self.interp, knots)
+            cost = self._rollout(snap, corr)
+            order = np.argsort(cost)
+            if cost[order[0]] < best_cost:
+                best_cost, best_seq = cost[order[0]], corr[order[0]]
+            elite = knots[order[:s.elites]]
+            mean, std = elite.mean(axis=0), np.maximum(elite.std(axis=0), s.min_noise)
+        return best_seq
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        import time
+
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs2 = obs[None, :] if single else obs
+        n = obs2.shape[0]
+        h = self.s.horizon
+        if self._plans is None or self._plans.shape[0] != n:
+            self._plans = np.zeros((n, h, 2))
+            self._age = 0
+        if episode_start is not None:
+            self._plans[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
+        if self._age % self.s.replan == 0:
+            t0 = time.perf_counter()
+            snaps = self.env.get_state()
+            for i in range(n):
+                self._plans[i] = self._plan(snaps[i], self._plans[i])
+            self.plan_seconds += time.perf_counter() - t0
+            self._age = 0
+        a = self.lqr_env.predict(obs2)[0] + self._plans[:, 0]
+        # the rest of the plan, shifted by one step, starts the next one (warm start)
+        self._plans = np.concatenate([self._plans[:, 1:], self._plans[:, -1:]], axis=1)
+        self._age += 1
+        out = np.clip(a, -1.0, 1.0).astype(np.float32)
+        return (out[0] if single else out), None
