@@ -8,13 +8,15 @@
 A policy is a trained run folder or model .zip, or one of baseline-colocated,
 baseline-noncolocated, zero, random, or the model-based lqr (Kalman state estimate from
 the sensors), lqr-true and mpc (privileged oracles on the true state; mpc is a sampling
-MPC on the batched simulator, run on the first --mpc-episodes seeds, slow). Every policy runs the same episodes (seeds
-SEED..SEED+EPISODES-1, held out from training and model selection by default), batched in
-one vector env per task. Writes results.json/.csv (per policy and task: mean, IQM and 95 %
-bootstrap CI of the env's cost, the paired cost ratio to baseline-colocated with its CI,
-the cost per reward term, tracking, tension and action-rate metrics), episodes.csv (every
-episode), results.md (tables), one PNG per task (small multiples per policy family) and
-cost_ratios.png. ``reproduce-paper`` writes Figs 7-12 as PNG plus metrics.json/.csv.
+MPC on the batched simulator, run on the first --mpc-episodes seeds, slow). Every policy
+runs the same episodes (seeds SEED..SEED+EPISODES-1, held out from training and model
+selection by default), batched in one vector env per task. Writes results.json/.csv
+(per policy and task: mean, IQM and 95 % bootstrap CI of the env's cost, the paired cost
+ratio to baseline-colocated and to the best model-based controller with their CIs, the
+cost per reward term, tracking, tension and action-rate metrics, seconds per episode),
+episodes.csv (every episode), results.md (tables), one PNG per task (small multiples per
+policy family) and cost_ratios.png. ``reproduce-paper`` writes Figs 7-12 as PNG plus
+metrics.json/.csv.
 """
 
 from __future__ import annotations
