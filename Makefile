@@ -46,10 +46,12 @@ models: $(STAMP)
 	for r in $(RECIPES); do for s in $(SEEDS); do \
 	  $(PY) -m agents.ship runs/models/$${r}_s$$s models/$${r}_s$$s; done; done
 
-# The README's results: every shipped model and both baselines on held-out seeds.
+# The README's results: every shipped model, both baselines, the model-based LQR and the
+# MPC oracle (its first 10 seeds per task) on held-out seeds (~15 min).
 results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
+	  --policy lqr --policy lqr-true --policy mpc \
 	  --task random_steps --task step --task sine --out docs/results --no-progress
 	$(PY) -m agents.training docs/results/learning_curves.png $(wildcard models/*_s[0-9]*)
 

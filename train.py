@@ -64,8 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="learn a correction added to the paper's controller's voltages")
     p.add_argument("--residual-scale", type=float, default=None,
                    help="scale of the residual action (fraction of full voltage; default 0.3)")
-    p.add_argument("--sensing", choices=["colocated", "noncolocated"], default=None,
-                   help="sensing of the baseline under a residual policy (default colocated)")
+    p.add_argument("--sensing", choices=["colocated", "noncolocated", "lqr"], default=None,
+                   help="base controller of a residual policy: the paper's with colocated "
+                        "(default) or noncolocated sensing, or the LQR (agents/lqr.py)")
     p.add_argument("--vec", choices=["auto", "native", "dummy"], default="auto",
                    help="vector env: the native batched one (auto for TendonArm) or DummyVecEnv")
     p.add_argument("--threads", type=int, default=1,

@@ -202,6 +202,13 @@ class LQRController:
         x[:, 6:] = self.i_b
         return x
 
+    def true_x(self) -> np.ndarray:
+        """The env's true state in the design model's coordinates: (N_X,) for a single
+        env, (n, N_X) for a vector env (privileged)."""
+        st = np.asarray(self.env.state)
+        x = true_state(st)
+        return x[0] if st.ndim == 1 else x
+
     def deviation(self, obs: np.ndarray, x: np.ndarray) -> np.ndarray:
         """z = [x − x_ref, a_prev − a_ref] (n, N_X + 2) for observations and states."""
         return np.concatenate([x - self.target(obs[:, O_REF], obs[:, O_REF_RATE]),
@@ -213,18 +220,22 @@ class LQRController:
         return np.einsum("ni,ij,nj->n", z, self.value, z)
 
     def _estimate(self, obs: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """Kalman estimate (n, N_X) after this observation."""
+        """Kalman estimate (n, N_X) after this observation: the last estimate predicted
+        through the action actually applied (the observation's last action: whatever
+        added to or clipped this controller's output), then corrected by the readings."""
         n = obs.shape[0]
         y = obs[:, [O_POT, O_ENCF, O_ENCE]].astype(np.float64)
+        applied = obs[:, [O_AF, O_AE]]
         if self._xhat is None or self._xhat.shape[0] != n:
             self._xhat = np.zeros((n, N_X))
             start = np.ones(n, dtype=bool)
+        # the model is linear about the rest equilibrium x_e, a_0 holding the pretension
+        xh = self.x_e + (self._xhat - self.x_e) @ self.ad.T + (applied - self.a_0) @ self.bd.T
         if start.any():  # at rest, holding: the reset state
             x0 = np.zeros((int(start.sum()), N_X))
             x0[:, 0], x0[:, 2], x0[:, _TJ] = y[start, 1], y[start, 2], y[start, 0]
-            x0[:, 6:] = obs[start][:, [O_AF, O_AE]] * self.k_a
-            self._xhat[start] = x0
-        xh = self._xhat
+            x0[:, 6:] = applied[start] * self.k_a
+            xh[start] = x0
         xh = xh + (y - xh @ self.c.T) @ self.kf.T
         self._xhat = xh
         return xh
@@ -237,13 +248,10 @@ class LQRController:
         n = obs2.shape[0]
         start = (np.zeros(n, dtype=bool) if episode_start is None
                  else np.asarray(episode_start, dtype=bool).reshape(n))
-        x = true_state(self.env.state) if self.state == "true" else self._estimate(obs2, start)
+        x = (np.atleast_2d(self.true_x()) if self.state == "true"
+             else self._estimate(obs2, start))
         a = self.a_b - self.deviation(obs2, x) @ self.k.T
         short = np.maximum(self.settings.min_action - a.min(axis=1), 0.0)
         a = np.clip(a + short[:, None], -1.0, 1.0)
-        if self.state == "sensors":  # predict the state the action leads to (the model
-            # is linear about the rest equilibrium x_e, a_0 that holds the pretension)
-            xe = self._xhat - self.x_e
-            self._xhat = self.x_e + xe @ self.ad.T + (a - self.a_0) @ self.bd.T
         out = a.astype(np.float32)
         return (out[0] if single else out), None

@@ -137,10 +137,10 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
         policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, cfg.sim.dt),
                                residual is not None, holding_action(cfg) if offset else 0.0)
     if residual is not None:
-        from agents.residual import ResidualPolicy
+        from agents.residual import ResidualPolicy, base_controller
 
         sensing, scale = residual
-        policy = ResidualPolicy(policy, BaselineController(env, sensing=sensing), scale)
+        policy = ResidualPolicy(policy, base_controller(env, sensing), scale)
     return policy
 
 

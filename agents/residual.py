@@ -1,7 +1,9 @@
-"""Residual RL on top of the paper's controller.
+"""Residual RL on top of an analytic controller.
 
-The applied action is ``clip(baseline(obs) + scale · policy(obs), -1, 1)``: the policy
-learns a correction to the analytic controller's normalised voltages.
+The applied action is ``clip(base(obs) + scale · policy(obs), -1, 1)``: the policy learns
+a correction to the base controller's normalised voltages. The base (``sensing``) is the
+paper's controller with colocated or non-colocated sensing, or ``lqr``, the LQR with its
+Kalman filter on the sensors (:mod:`agents.lqr`).
 :class:`ResidualVecEnv` does this inside training (SB3 sees only the residual action);
 :class:`ResidualPolicy` does the same at evaluation from a trained model.
 """
@@ -15,6 +17,19 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from agents.baseline import BaselineController
 
+#: the base controllers a residual can sit on
+BASES = ("colocated", "noncolocated", "lqr")
+
+
+def base_controller(env: Any, sensing: str) -> Any:
+    """The base controller of a residual policy: the paper's controller with ``sensing``
+    (colocated / noncolocated), or the sensor-based LQR for ``lqr``."""
+    if sensing == "lqr":
+        from agents.lqr import LQRController
+
+        return LQRController(env, state="sensors")
+    return BaselineController(env, sensing=sensing)
+
 
 def combine(base: np.ndarray, residual: np.ndarray, scale: float) -> np.ndarray:
     """The applied action: baseline + scale × residual, clipped to [-1, 1]."""
@@ -27,7 +42,7 @@ class ResidualVecEnv(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, sensing: str = "colocated", scale: float = 0.3) -> None:
         super().__init__(venv)
-        self.controller = BaselineController(venv, sensing=sensing)
+        self.controller = base_controller(venv, sensing)
         self.scale = float(scale)
         self._obs: np.ndarray | None = None
         self._state: np.ndarray | None = None
@@ -56,7 +71,7 @@ class ResidualVecEnv(VecEnvWrapper):
 class ResidualPolicy:
     """A trained residual model + the baseline, with an SB3-style ``predict``."""
 
-    def __init__(self, model: Any, controller: BaselineController, scale: float) -> None:
+    def __init__(self, model: Any, controller: Any, scale: float) -> None:
         self.model = model
         self.controller = controller
         self.scale = float(scale)

@@ -25,7 +25,7 @@ import tendon_gym  # noqa: F401  (registers the envs)
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
 from agents.lowpass import LowPassVecEnv, filter_settings, holding_action
 from agents.policies import _algo_class, as_policy
-from agents.residual import ResidualVecEnv
+from agents.residual import BASES, ResidualVecEnv
 from agents.rollout import run_episodes
 
 ALGOS = ("ppo", "sac")
@@ -50,7 +50,8 @@ CONFIG_KEYS = {
                 "over tasks in these proportions, or null (the env's own task)",
     "residual": "learn a correction to the paper's controller",
     "residual_scale": "scale of the residual action (fraction of full voltage)",
-    "sensing": "sensing of the baseline under a residual policy",
+    "sensing": "base controller of a residual policy: colocated, noncolocated (the "
+               "paper's controller) or lqr",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -136,8 +137,8 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
                                  f"{_suggest(task, list(TASK_KINDS))}")
             if not _positive(wgt):
                 raise ValueError(f"task_mix: weight of {task} must be positive, got {wgt!r}")
-    if config.get("sensing", "colocated") not in ("colocated", "noncolocated"):
-        raise ValueError("config key 'sensing' must be colocated or noncolocated")
+    if config.get("sensing", "colocated") not in BASES:
+        raise ValueError(f"config key 'sensing' must be one of {BASES}")
     scale = config.get("residual_scale", 0.3)
     if not _positive(scale):
         raise ValueError(f"config key 'residual_scale' must be positive, got {scale!r}")
