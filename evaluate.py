@@ -13,9 +13,9 @@ runs the same episodes (seeds SEED..SEED+EPISODES-1, held out from training and 
 selection by default), batched in one vector env per task. Writes results.json/.csv
 (per policy and task: mean, IQM and 95 % bootstrap CI of the env's cost, the paired cost
 ratio to baseline-colocated and to the best model-based controller with their CIs, the
-cost per reward term, tracking, tension and action-rate metrics, seconds per episode),
-episodes.csv (every episode), results.md (tables), one PNG per task (small multiples per
-policy family) and cost_ratios.png. ``reproduce-paper`` writes Figs 7-12 as PNG plus
+cost per reward term, tracking, tension and action-rate metrics), episodes.csv (every
+episode), timing.csv (seconds per episode), results.md (tables), one PNG per task (small
+multiples per policy family) and cost_ratios.png. ``reproduce-paper`` writes Figs 7-12 as PNG plus
 metrics.json/.csv.
 """
 

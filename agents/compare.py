@@ -220,7 +220,7 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
             row: dict[str, Any] = {"task": task, "policy": name, "pooled_seeds":
                                    int(g.policy.nunique()) if pooled else 0,
                                    "episodes": len(g)}
-            row.update(g[[*METRICS, "seconds_per_episode"]].mean().to_dict())
+            row.update(g[list(METRICS)].mean().to_dict())
             row["cost_iqm"] = iqm(cost)
             row["cost_ci_low"], row["cost_ci_high"] = _ci(cost, np.mean)
             row["cost_std"] = float(np.std(cost))
@@ -240,8 +240,12 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             mpc_episodes: int | None = None) -> dict[str, Any]:
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
-    (every episode), results.md, PNGs."""
+    (every episode), results.md, PNGs, and timing.csv (wall seconds per episode)."""
     df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes)
+    # wall time is the one number that changes from run to run: kept apart
+    timing = df.groupby(["task", "policy"], sort=False).agg(
+        episodes=("seed", "size"), seconds_per_episode=("seconds_per_episode", "first"))
+    df = df.drop(columns="seconds_per_episode")
     summary = summarize(df)
     out.mkdir(parents=True, exist_ok=True)
     results = {"seed": seed, "episodes": episodes, "reference": REFERENCE,
@@ -249,6 +253,7 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     atomic_write_json(out / "results.json", results)
     atomic_write_bytes(out / "results.csv", summary.to_csv(index=False).encode())
     atomic_write_bytes(out / "episodes.csv", df.to_csv(index=False).encode())
+    atomic_write_bytes(out / "timing.csv", timing.reset_index().to_csv(index=False).encode())
     atomic_write_bytes(out / "results.md", markdown_table(summary, episodes, seed).encode())
     for task in tasks:
         plot_task(first[task], task, out / f"{task}.png")
@@ -270,8 +275,7 @@ TABLE = [("cost_mean", "cost, mean [95 % CI]", 1), ("cost_iqm", "cost IQM", 1),
          ("cost_slack", "cost: slack", 1), ("cost_rate", "cost: rate", 1),
          ("action_rate", "action rate |Δa|", 4), ("tension_p95_N", "tension p95 (N)", 1),
          ("tension_max_N", "tension max (N)", 1), ("slack_steps", "slack steps", 1),
-         ("terminated", "terminated", 2), ("episodes", "episodes", 0),
-         ("seconds_per_episode", "s / episode", 2)]
+         ("terminated", "terminated", 2), ("episodes", "episodes", 0)]
 
 
 def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:

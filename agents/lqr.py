@@ -15,8 +15,10 @@ and LQR is not, so the bias keeps the operating point where the linear model hol
 paper's controller does the same with its rectifier + bias). The gain comes from
 ``scipy.linalg.solve_discrete_are`` with the cross term. About a reference θ_ref (rate
 ω_ref) the target state has θ_j = θ_ref, the motors where both stretches give F_b, the
-holding currents. A last guard adds a common-mode command when a motor's command would
-fall below ``min_action`` (it changes no joint torque, only co-contraction).
+holding currents. With ``w_integral`` > 0 the state also carries q = ∫(θ − θ_ref) dt
+(LQI), integrated while the error is inside ``integral_band``. A last guard adds a
+common-mode command when a motor's command would fall below ``min_action`` (it changes
+no joint torque, only co-contraction).
 
 State (``state="sensors"``, deployable): a steady-state Kalman filter on the same model
 from the potentiometer and both encoders (noise and quantisation variances from
@@ -55,6 +57,11 @@ class LQRSettings(_Validated):
     bias_tension: float = _w(20.0, "N", "F_b: the pretension the env starts at")
     w_bias: float = _w(1e-3, "1/N²", "tension-bias weight: holds the co-contraction "
                        "(a 10 N bias error costs 0.1 a step, a 5.7° error as much)")
+    w_integral: float = _w(3000.0, "1/(rad²·s²)", "weight of q = ∫(θ − θ_ref) dt (LQI: "
+                           "removes steady-state offsets, a residual's included; measured "
+                           "best of 0-3e4 on step/sine/random steps); 0 = plain LQR")
+    integral_band: float = _w(0.1, "rad", "the integral only runs while |θ − θ_ref| is "
+                              "below this (no wind-up in big transients)")
     min_action: float = _w(0.05, "-", "common-mode guard: no motor command below this "
                            "(≈ 6.7 N of tension at rest)")
     process_noise: float = _w(25.0, "rad/s²", "Kalman process noise of the motor "
@@ -97,25 +104,32 @@ def _stretch_rows(cfg: EnvConfig) -> np.ndarray:
 
 def lqr_gain(cfg: EnvConfig, settings: LQRSettings | None = None) -> tuple[
         np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(K, A_z, B_z, X): the gain of u = −K z for z = [x − x_ref, a_prev − a_ref], the
-    augmented model z⁺ = A_z z + B_z u it stabilises, and the cost-to-go z' X z of the
-    linear model under that gain."""
+    """(K, A_z, B_z, X): the gain of u = −K z for z = [x − x_ref, a_prev − a_ref] (and
+    q = ∫(θ − θ_ref) dt when ``w_integral`` > 0), the augmented model z⁺ = A_z z + B_z u
+    it stabilises, and the cost-to-go z' X z of the linear model under that gain."""
     s = settings or LQRSettings()
     r = cfg.reward
     ad, bd = design_model(cfg)
-    nz = N_X + 2
+    n_int = 1 if s.w_integral > 0 else 0
+    nz = N_X + 2 + n_int
     az = np.zeros((nz, nz))
     az[:N_X, :N_X] = ad
-    bz = np.vstack([bd, np.eye(2)])
+    if n_int:  # q⁺ = q + dt (θ − θ_ref)
+        az[-1, _TJ], az[-1, -1] = cfg.sim.dt, 1.0
+    bz = np.vstack([bd, np.eye(2), np.zeros((n_int, 2))])
     dF = _stretch_rows(cfg)
-    fz = np.hstack([dF, np.zeros((2, 2))])  # tension deviation (N) per z
-    mz = np.hstack([dF @ (ad - np.eye(N_X)), np.zeros((2, 2))])  # ΔF over the step: M z + G u
+    pad = np.zeros((2, 2 + n_int))
+    fz = np.hstack([dF, pad])  # tension deviation (N) per z
+    mz = np.hstack([dF @ (ad - np.eye(N_X)), pad])  # ΔF over the step: M z + G u
     g = dF @ bd
-    p = np.hstack([np.zeros((2, N_X)), np.eye(2)])  # selects a_prev
+    p = np.zeros((2, nz))  # selects a_prev
+    p[:, N_X:N_X + 2] = np.eye(2)
     ej = np.zeros((1, nz))
     ej[0, _TJ] = 1.0
     q = (r.w_track * ej.T @ ej + r.w_fluct * mz.T @ mz + r.w_rate * p.T @ p
          + s.w_bias * fz.T @ fz)
+    if n_int:
+        q[-1, -1] += s.w_integral
     rr = (r.w_effort + r.w_rate) * np.eye(2) + r.w_fluct * g.T @ g
     nn = -r.w_rate * p.T + r.w_fluct * mz.T @ g
     q = 0.5 * (q + q.T) + 1e-9 * np.eye(nz)  # (a hair of weight on every state)
@@ -187,10 +201,13 @@ class LQRController:
         self.a_0 = i_0 / self.k_a
         self.x_e = np.zeros(N_X)
         self.x_e[6:] = i_0
+        self.dt = cfg.sim.dt
         self._xhat: np.ndarray | None = None
+        self._q: np.ndarray | None = None  # ∫(θ − θ_ref) dt per row (rad·s), with LQI
 
     def reset(self) -> None:
         self._xhat = None
+        self._q = None
 
     def target(self, ref: np.ndarray, ref_rate: np.ndarray) -> np.ndarray:
         """Target states (n, N_X) for references θ_ref, ω_ref (rad, rad/s)."""
@@ -210,9 +227,13 @@ class LQRController:
         return x[0] if st.ndim == 1 else x
 
     def deviation(self, obs: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """z = [x − x_ref, a_prev − a_ref] (n, N_X + 2) for observations and states."""
-        return np.concatenate([x - self.target(obs[:, O_REF], obs[:, O_REF_RATE]),
-                               obs[:, [O_AF, O_AE]] - self.a_b], axis=1)
+        """z = [x − x_ref, a_prev − a_ref (, q)] for observations and states (n, n_z)."""
+        parts = [x - self.target(obs[:, O_REF], obs[:, O_REF_RATE]),
+                 obs[:, [O_AF, O_AE]] - self.a_b]
+        if self.settings.w_integral > 0:
+            q = self._q if self._q is not None and len(self._q) == len(x) else np.zeros(len(x))
+            parts.append(q[:, None])
+        return np.concatenate(parts, axis=1)
 
     def cost_to_go(self, obs: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The linear model's cost-to-go z' X z under the gain (n,)."""
@@ -250,8 +271,16 @@ class LQRController:
                  else np.asarray(episode_start, dtype=bool).reshape(n))
         x = (np.atleast_2d(self.true_x()) if self.state == "true"
              else self._estimate(obs2, start))
+        s = self.settings
+        if s.w_integral > 0 and (self._q is None or len(self._q) != n):
+            self._q = np.zeros(n)
+        if self._q is not None:
+            self._q[start] = 0.0
         a = self.a_b - self.deviation(obs2, x) @ self.k.T
-        short = np.maximum(self.settings.min_action - a.min(axis=1), 0.0)
+        if self._q is not None:  # integrate inside the band only (no wind-up)
+            err = x[:, _TJ] - obs2[:, O_REF]
+            self._q += np.where(np.abs(err) < s.integral_band, self.dt * err, 0.0)
+        short = np.maximum(s.min_action - a.min(axis=1), 0.0)
         a = np.clip(a + short[:, None], -1.0, 1.0)
         out = a.astype(np.float32)
         return (out[0] if single else out), None

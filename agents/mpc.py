@@ -4,7 +4,8 @@ Every control step (or every ``replan`` steps) the planner reads the true state 
 env it controls (:meth:`get_state`), copies it into ``samples`` rows of its own
 :class:`~tendon_gym.vector.TendonArmVectorEnv` and rolls candidate futures out for
 ``horizon`` steps, all rows at once. A candidate is a sequence of corrections added to
-the LQR's feedback (:mod:`agents.lqr`, on the true state), piecewise linear between
+the LQR's feedback (:mod:`agents.lqr`, on the true state, without the integral
+state), piecewise linear between
 knots ``knot`` steps apart, so every rollout is closed loop and the zero correction is
 the LQR itself. Each rollout is scored by the env's own cost (``info["cost"]`` summed,
 the terminal charge of a termination included) plus the LQR's cost-to-go of the final
@@ -88,6 +89,8 @@ class MPCPolicy:
                                       max_episode_steps=2**40, config=cfg,
                                       action_delay=var.action_delay,
                                       obs_delay=var.obs_delay, num_threads=1)
+        # no integral state: a rollout could not carry the real controller's integral
+        lqr = lqr or LQRSettings(w_integral=0.0)
         self.lqr_sim = LQRController(self.sim, state="true", settings=lqr)
         self.lqr_env = LQRController(self.env, state="true", settings=lqr)
         self.hold = s.preview == "auto" and cfg.task.kind in _HELD_TASKS
