@@ -22,12 +22,15 @@ from tendon_gym.vector import TendonArmVectorEnv
 
 
 class TendonArmSB3VecEnv(VecEnv):
-    """``num_envs`` TendonArm envs as one SB3 VecEnv. ``env_kwargs`` as for ``gym.make``."""
+    """``num_envs`` TendonArm envs as one SB3 VecEnv. ``env_kwargs`` as for ``gym.make``;
+    ``num_threads`` as for :class:`~tendon_gym.vector.TendonArmVectorEnv` (None: serial
+    or every core, whichever is faster at the moment)."""
 
     def __init__(self, num_envs: int, max_episode_steps: int | None = None,
-                 **env_kwargs: Any) -> None:
+                 num_threads: int | None = None, **env_kwargs: Any) -> None:
         self.venv = TendonArmVectorEnv(num_envs=num_envs, max_episode_steps=max_episode_steps,
-                                       autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
+                                       autoreset_mode=AutoresetMode.SAME_STEP,
+                                       num_threads=num_threads, **env_kwargs)
         self.render_mode = None
         super().__init__(num_envs, self.venv.single_observation_space,
                          self.venv.single_action_space)

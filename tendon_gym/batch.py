@@ -8,6 +8,7 @@ order of work in a step (action delay, kernel, observation delay) exist once.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numba
@@ -71,8 +72,52 @@ REWARD_TERM_COLUMNS = {"track": A_TRACK, "fluct": A_FLUCT, "slack": A_SLACKTERM,
 _NO_EXTRAS: list[dict[str, Any]] = []
 
 
+class ThreadChooser:
+    """``num_threads=None``: run the kernel serially or on every core, whichever is
+    faster *now*. Alone on the machine the parallel kernel is ≈ 2x faster on 2 cores;
+    next to another busy process its threads spin against that process and it collapses
+    (two 1024-env processes side by side: 0.28 M env-steps/s together against 7.1 M for
+    one alone, benchmarks/bench_threads.py). So the batch times its kernel calls (an EMA
+    per mode), uses the faster mode, and re-times the other for ``probe`` calls after
+    ``period`` calls; the period doubles (up to ``max_period``) while the choice stands
+    and starts again at ``period`` when it changes. Both kernels give the same results,
+    so the choice never changes a trajectory."""
+
+    def __init__(self, period: int = 64, probe: int = 3, max_period: int = 8192) -> None:
+        self.period0, self.period, self.probe, self.max_period = period, period, probe, max_period
+        self.cost = [0.0, 0.0]  # EMA seconds per call: serial, parallel (0: not timed yet)
+        self.best = 1
+        self.left = period  # calls until the next probe of the other mode
+        self.probing = 0
+
+    def pick(self) -> int:
+        """The mode (0 serial, 1 parallel) for the next call."""
+        if self.cost[0] == 0.0 or self.cost[1] == 0.0:  # time each mode first
+            return 0 if self.cost[0] == 0.0 else 1
+        if self.probing:
+            self.probing -= 1
+            if self.probing == 0:  # probe over: keep or switch
+                best = 0 if self.cost[0] <= self.cost[1] else 1
+                self.period = (min(2 * self.period, self.max_period) if best == self.best
+                               else self.period0)
+                self.best, self.left = best, self.period
+                return best
+            return 1 - self.best
+        self.left -= 1
+        if self.left <= 0:
+            self.probing = self.probe
+        return self.best
+
+    def record(self, mode: int, seconds: float, first: bool) -> None:
+        """Time of a call in ``mode``; the first call after a switch (threads waking up,
+        caches cold) does not count."""
+        if not first:
+            c = self.cost[mode]
+            self.cost[mode] = seconds if c == 0.0 else c + 0.3 * (seconds - c)
+
+
 def check_threads(num_threads: int | None) -> int | None:
-    """Validate a ``num_threads`` setting: None (numba's default: every core) or
+    """Validate a ``num_threads`` setting: None (adaptive, :class:`ThreadChooser`) or
     1 … numba.config.NUMBA_NUM_THREADS."""
     if num_threads is None:
         return None
@@ -128,6 +173,8 @@ class KernelBatch:
         self.num_threads = check_threads(num_threads)
         parallel = n >= PARALLEL_MIN_ENVS and self.num_threads != 1
         self._kernel = step_batch_parallel if parallel else step_batch
+        self._chooser = ThreadChooser() if parallel and self.num_threads is None else None
+        self._mode = -1
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
         self.max_steps = math.inf  # truncation after this many steps (vector env's limit)
@@ -305,10 +352,18 @@ class KernelBatch:
             flags, code = np.empty((3, n), dtype=bool), np.empty(n, dtype=np.int8)
         else:
             obs, aux, flags, code = self.obs, self.aux, self.flags, self.code
-        if self.num_threads is not None and self._kernel is step_batch_parallel:
-            numba.set_num_threads(self.num_threads)  # (this thread's launches only)
-        done = self._kernel(self.lanes, self.rng, self.action, obs, aux, self.pending,
-                            self._gens, self.max_steps, self._autoreset, flags, code)
+        args = (self.lanes, self.rng, self.action, obs, aux, self.pending, self._gens,
+                self.max_steps, self._autoreset, flags, code)
+        if self._chooser is not None:
+            mode = self._chooser.pick()
+            t0 = time.perf_counter()
+            done = (step_batch_parallel if mode else step_batch)(*args)
+            self._chooser.record(mode, time.perf_counter() - t0, mode != self._mode)
+            self._mode = mode
+        else:
+            if self.num_threads is not None and self._kernel is step_batch_parallel:
+                numba.set_num_threads(self.num_threads)  # (this thread's launches only)
+            done = self._kernel(*args)
         if done < 0:
             raise ValueError("actions must be finite (got NaN or inf)")
         self.obs, self.aux, self.flags, self.code = obs, aux, flags, code

@@ -25,7 +25,8 @@ Layout: the physics functions read parameters as ``w[P_* * L + e]``, lane ``e`` 
 block (:mod:`tendon_gym.layout`: rows of ``W_LANES`` envs, ``L = W_STRIDE`` apart), so that
 :func:`advance_lanes` runs every env of a chunk through the same instructions (the
 compiler turns its loops over envs into SIMD code: branches are written as selects, tanh
-as plain arithmetic, and per-plant constants and coefficient products such as h,
+as plain arithmetic (:mod:`tendon_gym.simd_math`), and per-plant constants and
+coefficient products such as h,
 e^{−h/τ}, K_t r_a, A_t / J_eq and r_j / J_j are formed once in the parameter row, so the
 equations above appear divided through by their inertias). A single parameter row ``p``
 is lane 0 of ``lane_params(p)``.
@@ -60,7 +61,9 @@ from tendon_gym.layout import (
     P_H,
     P_H6,
     P_HFMJ,
+    P_IKE,
     P_INV_VFS,
+    P_IVR,
     P_KD0,
     P_KFS,
     P_KJJ,
@@ -82,8 +85,6 @@ from tendon_gym.layout import (
     S_TMF,
     W_ACE,
     W_ACF,
-    W_ADE,
-    W_ADF,
     W_CE,
     W_CF,
     W_DE,
@@ -94,7 +95,6 @@ from tendon_gym.layout import (
     W_IF,
     W_LANES,
     W_LOAD,
-    W_PW,
     W_SE,
     W_SF,
     W_STRIDE,
@@ -105,6 +105,7 @@ from tendon_gym.layout import (
     W_WME,
     W_WMF,
 )
+from tendon_gym.simd_math import tanh_
 
 #: the physics may fuse a multiply and an add into one FMA (one rounding instead of two):
 #: ≈ 20 % fewer instructions in the SIMD loop, ≈ 13 % faster. An env's arithmetic is the
@@ -115,41 +116,6 @@ PHYS_JIT = {**JIT, "fastmath": {"contract"}}
 L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 
 
-# Taylor coefficients 1/k! of e^u, k = 13 … 1, for |u| ≤ 0.3125
-_E13 = 1.0 / 6227020800.0
-_E12 = 1.0 / 479001600.0
-_E11 = 1.0 / 39916800.0
-_E10 = 1.0 / 3628800.0
-_E9 = 1.0 / 362880.0
-_E8 = 1.0 / 40320.0
-_E7 = 1.0 / 5040.0
-_E6 = 1.0 / 720.0
-_E5 = 1.0 / 120.0
-_E4 = 1.0 / 24.0
-_E3 = 1.0 / 6.0
-
-
-@njit(**PHYS_JIT)
-def smooth_tanh(x: float) -> float:
-    """tanh(x) in plain arithmetic (no libm call, so it vectorises), |error| < 1e-13.
-
-    e^{−2|x|} = (e^{u})^{128} with u = −2|x|/128 ∈ [−0.3125, 0] from a degree-13 Taylor
-    polynomial and seven squarings; tanh|x| = (1 − e)/(1 + e); |x| ≥ 20 gives ±1.
-    """
-    a = min(abs(x), 20.0)
-    u = a * -0.015625
-    e = 1.0 + u * (1.0 + u * (0.5 + u * (_E3 + u * (_E4 + u * (_E5 + u * (_E6 + u * (
-        _E7 + u * (_E8 + u * (_E9 + u * (_E10 + u * (_E11 + u * (_E12 + u * _E13))))))))))))
-    e = e * e
-    e = e * e
-    e = e * e
-    e = e * e
-    e = e * e
-    e = e * e
-    e = e * e
-    return math.copysign((1.0 - e) / (1.0 + e), x)
-
-
 @njit(**PHYS_JIT)
 def _unilateral(s: float, f: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
     """The tendon law from its parts: ``s`` = K_t δ (N), ``f`` = K_t δ + B_t δ̇ (N),
@@ -157,7 +123,7 @@ def _unilateral(s: float, f: float, ddelta: float, w: np.ndarray, e: int, fs: bo
     in this batch (False drops its term: a constant flag lets the compiler remove that
     code from the loop over envs)."""
     if fs:
-        f += w[P_KFS * L + e] * smooth_tanh(ddelta * w[P_INV_VFS * L + e])
+        f += w[P_KFS * L + e] * tanh_(ddelta * w[P_INV_VFS * L + e])
     f = max(f, 0.0)
     return f if s > 0.0 else 0.0  # K_t > 0: s > 0 exactly when the tendon is stretched
 
@@ -286,8 +252,9 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
     (rad/s²). Updates the mechanics, amplifier currents and the 100 Hz tension filters
     (exact per substep, zero-order hold on the tension) and leaves the true end tensions
     in ``W_FF, W_FE``.
-    The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage; its
-    stage times are multiples of h/2, so q = e^{−h/(2τ)} (a parameter) gives all of them.
+    The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage of a
+    substep (stage times 0, h/2, h: q = e^{−h/(2τ)}, a parameter) and limited to the
+    supply's headroom at each substep end (the winding current; :func:`_substep_run`).
     Envs may differ in ``substeps``: each keeps its state after its own last substep.
     """
     nmin, nmax = 1 << 30, 0
@@ -314,15 +281,13 @@ def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
         de = w[W_IE * L + e] - w[W_CE * L + e] if lag else 0.0
         w[W_DF * L + e], w[W_DE * L + e] = df, de
         w[W_ACF * L + e], w[W_ACE * L + e] = aj * w[W_CF * L + e], aj * w[W_CE * L + e]
-        w[W_ADF * L + e], w[W_ADE * L + e] = aj * df, aj * de
-        w[W_PW * L + e] = 1.0  # q**(2k) at the start of substep k
         w[W_FF * L + e], w[W_FE * L + e] = tensions(
             w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e],
             w[W_TJ * L + e], w[W_WJ * L + e], w, e, fs)
     _substeps(w, m, nmin, nmax, fs)
     for e in range(m):
-        w[W_IF * L + e] = w[W_CF * L + e] + w[W_DF * L + e] * w[W_PW * L + e]
-        w[W_IE * L + e] = w[W_CE * L + e] + w[W_DE * L + e] * w[W_PW * L + e]
+        w[W_IF * L + e] = w[W_CF * L + e] + w[W_DF * L + e]
+        w[W_IE * L + e] = w[W_CE * L + e] + w[W_DE * L + e]
 
 
 @njit(**PHYS_JIT)
@@ -342,35 +307,56 @@ def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
 
 
 @njit(**PHYS_JIT)
+def _winding(c: float, d: float, q2: float, om: float, ivr: float, ike: float,
+             lag: bool) -> float:
+    """The lag offset i − c (A) after a substep: the winding current c + d q² relaxes
+    towards the command c, and cannot leave what the supply allows at motor speed ``om``,
+    (±V_bus − k_e ω) / R; 0 for an ideal amplifier."""
+    i = c + d * q2
+    i = max(min(i, ivr - ike * om), -ivr - ike * om)
+    return i - c if lag else 0.0
+
+
+@njit(**PHYS_JIT)
 def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
     """Four (``four``, a compile-time constant) or one RK4 substep(s) of every lane: the
     loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
     state and parameters stay in registers between its substeps (≈ 20 % faster than a
     pass over the lanes per substep). ``k``: index of the (first) substep; a lane that
-    takes only k substeps keeps its state (blocks of envs with different counts)."""
+    takes only k substeps keeps its state (blocks of envs with different counts).
+
+    The lagged current within a substep is exact, i(t) = c + d e^{−t/τ} (d = i − c at the
+    substep start; stage times 0, h/2, h: q = e^{−h/(2τ)}); at the substep end it is
+    limited to the supply's headroom (:func:`_winding`), so the stored current is the
+    winding current, never more than the supply can drive."""
     for e in range(m):
         q, decay, load = w[P_QLAG * L + e], w[P_DECAY * L + e], w[W_LOAD * L + e]
-        acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
-            W_ADE * L + e]
+        q2 = q * q
+        lag = q > 0.0
+        aj, ivr, ike = w[P_AJ * L + e], w[P_IVR * L + e], w[P_IKE * L + e]
+        cf, ce = w[W_CF * L + e], w[W_CE * L + e]
+        acf, ace = w[W_ACF * L + e], w[W_ACE * L + e]
+        df, de = w[W_DF * L + e], w[W_DE * L + e]
         x0, x1, x2, x3 = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e]
         x4, x5, ff, fe = w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e]
-        sf, se, pw = w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e]
+        sf, se = w[W_SF * L + e], w[W_SE * L + e]
         for _ in range(4 if four else 1):
-            ph = pw * q
-            p1 = ph * q
+            adf, ade = aj * df, aj * de
             x0, x1, x2, x3, x4, x5, ff, fe = substep(
                 x0, x1, x2, x3, x4, x5, ff, fe,
-                acf + adf * pw, acf + adf * ph, acf + adf * p1,
-                ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, fs)
+                acf + adf, acf + adf * q, acf + adf * q2,
+                ace + ade, ace + ade * q, ace + ade * q2, load, w, e, fs)
             sf = ff + (sf - ff) * decay
             se = fe + (se - fe) * decay
-            pw = p1
+            df = _winding(cf, df, q2, x1, ivr, ike, lag)
+            de = _winding(ce, de, q2, x3, ivr, ike, lag)
         if k < w[P_NSUB * L + e]:  # (masked stores in the SIMD loop)
             w[W_TMF * L + e], w[W_WMF * L + e] = x0, x1
             w[W_TME * L + e], w[W_WME * L + e] = x2, x3
             w[W_TJ * L + e], w[W_WJ * L + e] = x4, x5
             w[W_FF * L + e], w[W_FE * L + e] = ff, fe
-            w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e] = sf, se, pw
+            w[W_SF * L + e], w[W_SE * L + e] = sf, se
+            w[W_DF * L + e], w[W_DE * L + e] = df, de
 
 
 @njit(**JIT)

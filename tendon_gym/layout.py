@@ -44,6 +44,7 @@ _P_NAMES = (
     # exact channel)
     "H", "H6", "QLAG", "DECAY", "INV_VFS", "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
     "INV_SLACK_BAND",  # 1 / slack_band (1/N)
+    "IVR", "IKE",  # supply headroom of the winding current: V_bus / R (A), k_e / R (A·s/rad)
     # the physics' coefficients, products formed once per plant (dynamics.py):
     # tendon K_t r_a, K_t r_j (N/rad), K_t δ0 (N), B_t r_a, B_t r_j (N s/rad);
     # motor / J_eq: A_t (1/(A s²)), B_m (1/s), r_a (rad/(N s²)), K_fm (rad/s²), h K_fm (rad/s),
@@ -87,6 +88,7 @@ P_INV_DT, P_POT_INV_LSB, P_F_INV_LSB, P_INV_ENC_RES = (
     P["INV_DT"], P["POT_INV_LSB"], P["F_INV_LSB"], P["INV_ENC_RES"]
 )
 P_INV_SLACK_BAND = P["INV_SLACK_BAND"]
+P_IVR, P_IKE = P["IVR"], P["IKE"]
 DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
 
@@ -171,8 +173,8 @@ _W_NAMES = (
     "FF", "FE",  # true tensions at the end of the physics (N)
     "CF", "CE",  # current commands (A)
     "LOAD",  # tip-load torque over the link inertia ℓ (F_ext + f_dist) / J_j (rad/s²)
-    "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
-    "ACF", "ACE", "ADF", "ADE",  # commands and lag offsets × A_t / J_eq (rad/s² per …)
+    "DF", "DE",  # lag offsets i − i_c of the winding currents (A)
+    "ACF", "ACE",  # current commands × A_t / J_eq (rad/s²)
     "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
     "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
     "ZREJ",  # 1 where a lane pass's ziggurat draw was rejected (rng.normal_lanes)
@@ -186,8 +188,8 @@ W_TMF, W_WMF, W_TME, W_WME, W_TJ, W_WJ = (W_STATE + k for k in (S_TMF, S_WMF, S_
 W_IF, W_IE, W_SF, W_SE = W_STATE + S_IF, W_STATE + S_IE, W_STATE + S_SF, W_STATE + S_SE
 W_FF, W_FE, W_CF, W_CE, W_LOAD = W_ROW["FF"], W_ROW["FE"], W_ROW["CF"], W_ROW["CE"], W_ROW[
     "LOAD"]
-W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
-W_ACF, W_ACE, W_ADF, W_ADE = W_ROW["ACF"], W_ROW["ACE"], W_ROW["ADF"], W_ROW["ADE"]
+W_DF, W_DE = W_ROW["DF"], W_ROW["DE"]
+W_ACF, W_ACE = W_ROW["ACF"], W_ROW["ACE"]
 W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
 W_ZIG = W_ROW["ZREJ"]
 N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e
@@ -195,7 +197,7 @@ N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f
 PHYSICS_PARAMS = np.array([
     P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "RA", "RJ", "KT", "BT", "KFS",
                    "INV_VFS", "KRA", "KRJ", "KD0", "BRA", "BRJ", "AJ", "BMJ", "RAJ", "FMJ",
-                   "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ")
+                   "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ", "IVR", "IKE")
 ], dtype=np.int64)
 
 TERM_NONE, TERM_TENSION, TERM_JOINT, TERM_MOTOR, TERM_NONFINITE = 0, 1, 2, 3, 4
@@ -278,6 +280,7 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     p[P_LENJ] = l.length * inv_jj
     p[P_INV_DT] = 1.0 / sim.dt
     p[P_INV_SLACK_BAND] = 1.0 / r.slack_band
+    p[P_IVR], p[P_IKE] = m.bus_voltage * inv_r, m.back_emf * inv_r
     for k, ki in ((P_POT_LSB, P_POT_INV_LSB), (P_F_LSB, P_F_INV_LSB), (P_ENC_RES, P_INV_ENC_RES)):
         p[ki] = 1.0 / p[k] if p[k] > 0.0 else 0.0
     return p

@@ -16,9 +16,11 @@ Each env may have its own plant: pass ``configs=[EnvConfig, ...]`` (one per env)
 each of its resets (``info["randomized"]`` holds every env's current values).
 
 ``num_threads``: from 65 envs on (two lane blocks) the kernel can spread its blocks over
-cores; None (default) uses every core numba has, 1 runs serially (what a process that
-shares the cores with others, such as a second training run or a planner, wants), k
-uses k threads. Results are the same either way.
+cores. None (default) times both and uses whichever is faster at the moment, serial or
+every core (:class:`~tendon_gym.batch.ThreadChooser`: alone on 2 cores the parallel
+kernel is ≈ 2x faster, next to another busy process it collapses); 1 always runs
+serially, k on k threads. Results are bit-identical whatever the setting. Also
+``gym.make_vec(..., vectorization_mode="vector_entry_point", num_threads=1)``.
 """
 
 from __future__ import annotations

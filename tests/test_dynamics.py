@@ -287,16 +287,6 @@ def test_linearize_at_an_operating_point_matches_the_analytic_jacobian():
         linearize(cfg, np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]))
 
 
-def test_smooth_tanh_matches_libm_tanh():
-    from tendon_gym.dynamics import smooth_tanh
-
-    xs = np.concatenate([np.linspace(-25, 25, 20001), np.geomspace(1e-12, 30, 2000)])
-    xs = np.concatenate([xs, -xs])
-    err = max(abs(smooth_tanh(float(x)) - math.tanh(x)) for x in xs)
-    assert err < 1e-13
-    assert smooth_tanh(0.0) == 0.0 and smooth_tanh(40.0) == 1.0 and smooth_tanh(-40.0) == -1.0
-
-
 def test_every_parameter_the_lane_physics_reads_is_copied_into_the_lanes():
     """advance_lanes sees only the parameter rows load_lanes copies (PHYSICS_PARAMS): a
     parameter read in dynamics.py but missing there would silently read stale zeros."""
@@ -334,3 +324,24 @@ def test_step_metrics_match_python_control_step_info():
         assert ours["rise_time_s"] == pytest.approx(ref["RiseTime"], abs=1e-12)
         assert ours["settling_time_s"] == pytest.approx(ref["SettlingTime"], abs=1e-12)
         assert ours["overshoot_pct"] == pytest.approx(ref["Overshoot"], rel=1e-9)
+
+
+def test_winding_current_never_exceeds_the_supply_headroom():
+    """With the current lag, the stored (winding) current is limited to what the supply
+    can drive at the motor's speed, (±V_bus − k_e ω) / R, at every step: a motor spun
+    up against the back-EMF holds only that current, so a reversal starts from it (the
+    lag state used to keep following the command, 1.19 A where 0.17 A was available)."""
+    env = make_env(task="step", sensors=SensorParams.ideal())
+    m = env.config.motor
+    env.reset(seed=0)
+    bound_hit = False
+    for _ in range(150):  # flexor full reverse: its tendon goes slack, the motor spins up
+        env.step(np.array([-1.0, hold(env)]))
+        s = env.state
+        w, i = s[S_WMF], s[S_IF]
+        lo = (-m.bus_voltage - m.back_emf * w) / m.resistance
+        assert i >= lo - 1e-12
+        bound_hit |= i > -m.current_max + 0.05  # well inside the command: limited
+    assert bound_hit and s[S_WMF] < -8.0
+    env.step(np.array([1.0, hold(env)]))  # reversal: from the limited current, up
+    assert env.state[S_IF] > lo

@@ -187,3 +187,39 @@ def test_vector_info_has_every_key_of_the_single_env_info():
             assert list(v_info["_termination_reason"]) == [True, False]
             break
     assert term
+
+
+def test_num_threads_settings_give_identical_trajectories_and_are_validated():
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-0.3, 0.5, (40, 130, 2))
+    outs = []
+    for threads in (None, 1, 2):
+        venv = gym.make_vec("TendonArm-v1", num_envs=130, vectorization_mode="vector_entry_point",
+                            num_threads=threads)
+        venv.reset(seed=3)
+        outs.append(np.array([venv.step(a)[0] for a in acts]))
+    np.testing.assert_array_equal(outs[0], outs[1])
+    np.testing.assert_array_equal(outs[0], outs[2])
+    with pytest.raises(ValueError, match="num_threads"):
+        TendonArmVectorEnv(num_envs=130, num_threads=0)
+
+
+def test_thread_chooser_uses_the_faster_mode_and_notices_a_change():
+    from tendon_gym.batch import ThreadChooser
+
+    tc = ThreadChooser(period=8, probe=3, max_period=64)
+    speed = {0: 1.0, 1: 0.5}  # seconds per call: parallel faster (alone)
+    last, modes = -1, []
+    for _ in range(400):
+        m = tc.pick()
+        tc.record(m, speed[m], m != last)
+        last = m
+        modes.append(m)
+    assert np.mean(modes[-200:]) > 0.95  # parallel nearly always
+    speed[1] = 20.0  # another process arrives: parallel collapses
+    for _ in range(400):
+        m = tc.pick()
+        tc.record(m, speed[m], m != last)
+        last = m
+        modes.append(m)
+    assert np.mean(modes[-200:]) < 0.05  # serial nearly always
