@@ -85,6 +85,8 @@ from tendon_gym.layout import (
     S_TMF,
     W_ACE,
     W_ACF,
+    W_ADE,
+    W_ADF,
     W_CE,
     W_CF,
     W_DE,
@@ -95,6 +97,7 @@ from tendon_gym.layout import (
     W_IF,
     W_LANES,
     W_LOAD,
+    W_PW,
     W_SE,
     W_SF,
     W_STRIDE,
@@ -252,9 +255,12 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
     (rad/s²). Updates the mechanics, amplifier currents and the 100 Hz tension filters
     (exact per substep, zero-order hold on the tension) and leaves the true end tensions
     in ``W_FF, W_FE``.
-    The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage of a
-    substep (stage times 0, h/2, h: q = e^{−h/(2τ)}, a parameter) and limited to the
-    supply's headroom at each substep end (the winding current; :func:`_substep_run`).
+    The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage; its
+    stage times are multiples of h/2, so q = e^{−h/(2τ)} (a parameter) gives all of them.
+    The stored (winding) current at the period's end is limited to what the supply can
+    drive at the motor's speed (the delivered current is limited at every stage): a
+    motor spun up against the back-EMF starts its next period from that current, not
+    from the command it could not reach.
     Envs may differ in ``substeps``: each keeps its state after its own last substep.
     """
     nmin, nmax = 1 << 30, 0
@@ -281,13 +287,26 @@ def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
         de = w[W_IE * L + e] - w[W_CE * L + e] if lag else 0.0
         w[W_DF * L + e], w[W_DE * L + e] = df, de
         w[W_ACF * L + e], w[W_ACE * L + e] = aj * w[W_CF * L + e], aj * w[W_CE * L + e]
+        w[W_ADF * L + e], w[W_ADE * L + e] = aj * df, aj * de
+        w[W_PW * L + e] = 1.0  # q**(2k) at the start of substep k
         w[W_FF * L + e], w[W_FE * L + e] = tensions(
             w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e],
             w[W_TJ * L + e], w[W_WJ * L + e], w, e, fs)
     _substeps(w, m, nmin, nmax, fs)
-    for e in range(m):
-        w[W_IF * L + e] = w[W_CF * L + e] + w[W_DF * L + e]
-        w[W_IE * L + e] = w[W_CE * L + e] + w[W_DE * L + e]
+    for e in range(m):  # the winding currents, within what the supply allows
+        lag = w[P_QLAG * L + e] > 0.0
+        ivr, ike = w[P_IVR * L + e], w[P_IKE * L + e]
+        i_f = w[W_CF * L + e] + w[W_DF * L + e] * w[W_PW * L + e]
+        i_e = w[W_CE * L + e] + w[W_DE * L + e] * w[W_PW * L + e]
+        w[W_IF * L + e] = _supply_limited(i_f, w[W_WMF * L + e], ivr, ike) if lag else i_f
+        w[W_IE * L + e] = _supply_limited(i_e, w[W_WME * L + e], ivr, ike) if lag else i_e
+
+
+@njit(**PHYS_JIT)
+def _supply_limited(i: float, om: float, ivr: float, ike: float) -> float:
+    """A winding current (A) limited to what the supply can drive at motor speed ``om``:
+    R i + k_e ω within ±V_bus."""
+    return max(min(i, ivr - ike * om), -ivr - ike * om)
 
 
 @njit(**PHYS_JIT)
@@ -307,56 +326,35 @@ def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
 
 
 @njit(**PHYS_JIT)
-def _winding(c: float, d: float, q2: float, om: float, ivr: float, ike: float,
-             lag: bool) -> float:
-    """The lag offset i − c (A) after a substep: the winding current c + d q² relaxes
-    towards the command c, and cannot leave what the supply allows at motor speed ``om``,
-    (±V_bus − k_e ω) / R; 0 for an ideal amplifier."""
-    i = c + d * q2
-    i = max(min(i, ivr - ike * om), -ivr - ike * om)
-    return i - c if lag else 0.0
-
-
-@njit(**PHYS_JIT)
 def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
     """Four (``four``, a compile-time constant) or one RK4 substep(s) of every lane: the
     loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
     state and parameters stay in registers between its substeps (≈ 20 % faster than a
     pass over the lanes per substep). ``k``: index of the (first) substep; a lane that
-    takes only k substeps keeps its state (blocks of envs with different counts).
-
-    The lagged current within a substep is exact, i(t) = c + d e^{−t/τ} (d = i − c at the
-    substep start; stage times 0, h/2, h: q = e^{−h/(2τ)}); at the substep end it is
-    limited to the supply's headroom (:func:`_winding`), so the stored current is the
-    winding current, never more than the supply can drive."""
+    takes only k substeps keeps its state (blocks of envs with different counts)."""
     for e in range(m):
         q, decay, load = w[P_QLAG * L + e], w[P_DECAY * L + e], w[W_LOAD * L + e]
-        q2 = q * q
-        lag = q > 0.0
-        aj, ivr, ike = w[P_AJ * L + e], w[P_IVR * L + e], w[P_IKE * L + e]
-        cf, ce = w[W_CF * L + e], w[W_CE * L + e]
-        acf, ace = w[W_ACF * L + e], w[W_ACE * L + e]
-        df, de = w[W_DF * L + e], w[W_DE * L + e]
+        acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
+            W_ADE * L + e]
         x0, x1, x2, x3 = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e]
         x4, x5, ff, fe = w[W_TJ * L + e], w[W_WJ * L + e], w[W_FF * L + e], w[W_FE * L + e]
-        sf, se = w[W_SF * L + e], w[W_SE * L + e]
+        sf, se, pw = w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e]
         for _ in range(4 if four else 1):
-            adf, ade = aj * df, aj * de
+            ph = pw * q
+            p1 = ph * q
             x0, x1, x2, x3, x4, x5, ff, fe = substep(
                 x0, x1, x2, x3, x4, x5, ff, fe,
-                acf + adf, acf + adf * q, acf + adf * q2,
-                ace + ade, ace + ade * q, ace + ade * q2, load, w, e, fs)
+                acf + adf * pw, acf + adf * ph, acf + adf * p1,
+                ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, fs)
             sf = ff + (sf - ff) * decay
             se = fe + (se - fe) * decay
-            df = _winding(cf, df, q2, x1, ivr, ike, lag)
-            de = _winding(ce, de, q2, x3, ivr, ike, lag)
+            pw = p1
         if k < w[P_NSUB * L + e]:  # (masked stores in the SIMD loop)
             w[W_TMF * L + e], w[W_WMF * L + e] = x0, x1
             w[W_TME * L + e], w[W_WME * L + e] = x2, x3
             w[W_TJ * L + e], w[W_WJ * L + e] = x4, x5
             w[W_FF * L + e], w[W_FE * L + e] = ff, fe
-            w[W_SF * L + e], w[W_SE * L + e] = sf, se
-            w[W_DF * L + e], w[W_DE * L + e] = df, de
+            w[W_SF * L + e], w[W_SE * L + e], w[W_PW * L + e] = sf, se, pw
 
 
 @njit(**JIT)

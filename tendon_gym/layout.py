@@ -173,8 +173,8 @@ _W_NAMES = (
     "FF", "FE",  # true tensions at the end of the physics (N)
     "CF", "CE",  # current commands (A)
     "LOAD",  # tip-load torque over the link inertia ℓ (F_ext + f_dist) / J_j (rad/s²)
-    "DF", "DE",  # lag offsets i − i_c of the winding currents (A)
-    "ACF", "ACE",  # current commands × A_t / J_eq (rad/s²)
+    "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
+    "ACF", "ACE", "ADF", "ADE",  # commands and lag offsets × A_t / J_eq (rad/s² per …)
     "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
     "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
     "ZREJ",  # 1 where a lane pass's ziggurat draw was rejected (rng.normal_lanes)
@@ -188,8 +188,8 @@ W_TMF, W_WMF, W_TME, W_WME, W_TJ, W_WJ = (W_STATE + k for k in (S_TMF, S_WMF, S_
 W_IF, W_IE, W_SF, W_SE = W_STATE + S_IF, W_STATE + S_IE, W_STATE + S_SF, W_STATE + S_SE
 W_FF, W_FE, W_CF, W_CE, W_LOAD = W_ROW["FF"], W_ROW["FE"], W_ROW["CF"], W_ROW["CE"], W_ROW[
     "LOAD"]
-W_DF, W_DE = W_ROW["DF"], W_ROW["DE"]
-W_ACF, W_ACE = W_ROW["ACF"], W_ROW["ACE"]
+W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
+W_ACF, W_ACE, W_ADF, W_ADE = W_ROW["ACF"], W_ROW["ACE"], W_ROW["ADF"], W_ROW["ADE"]
 W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
 W_ZIG = W_ROW["ZREJ"]
 N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e

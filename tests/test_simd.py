@@ -57,4 +57,8 @@ def test_the_physics_calls_no_libm_function_and_stays_vectorised():
                   or t.startswith("llvm.cos") or t.startswith("llvm.exp"))
     assert not libm, f"the physics loop calls libm: {libm}"
     packed = len(re.findall(r"\tv?\w+pd\t", asm))  # packed-double (SIMD) instructions
-    assert packed > 1000, f"only {packed} packed double instructions: not vectorised"
+    scalar = len(re.findall(r"\tv?\w+sd\t", asm))  # scalar-double ones
+    # measured: 8638 packed / 6448 scalar vectorised; a lag clip that broke the
+    # vectorisation of the substep loop gave 3365 / 3774 (and half the vector speed)
+    assert packed > scalar, f"{packed} packed vs {scalar} scalar instructions: the " \
+        "physics loop no longer vectorises"
