@@ -58,6 +58,7 @@ from tendon_gym.layout import (
     P_DECAY,
     P_FEXT,
     P_FMJ,
+    P_FOH,
     P_H,
     P_H6,
     P_HFMJ,
@@ -253,7 +254,7 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
     ``w`` (N_WORK · W_STRIDE,), see :mod:`tendon_gym.layout`: parameter rows, state rows,
     current commands ``W_CF, W_CE`` (A) and the tip-load torque / J_j ``W_LOAD``
     (rad/s²). Updates the mechanics, amplifier currents and the 100 Hz tension filters
-    (exact per substep, zero-order hold on the tension) and leaves the true end tensions
+    (exact per substep for a tension linear over it) and leaves the true end tensions
     in ``W_FF, W_FE``.
     The lagged current i(t) = i_c + (i_0 − i_c) e^{−t/τ} is exact at every RK4 stage; its
     stage times are multiples of h/2, so q = e^{−h/(2τ)} (a parameter) gives all of them.
@@ -331,9 +332,15 @@ def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
     loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
     state and parameters stay in registers between its substeps (≈ 20 % faster than a
     pass over the lanes per substep). ``k``: index of the (first) substep; a lane that
-    takes only k substeps keeps its state (blocks of envs with different counts)."""
+    takes only k substeps keeps its state (blocks of envs with different counts).
+
+    The tension filters τ ṡ = F − s are solved exactly for a tension changing linearly
+    over the substep (first-order hold): s ← F₁ + (s − F₀) d − (F₁ − F₀) τ/h (1 − d),
+    d = e^{−h/τ}; a zero-order hold would make the readings, and so any closed loop on
+    them, first-order accurate in h."""
     for e in range(m):
         q, decay, load = w[P_QLAG * L + e], w[P_DECAY * L + e], w[W_LOAD * L + e]
+        foh = w[P_FOH * L + e]
         acf, ace, adf, ade = w[W_ACF * L + e], w[W_ACE * L + e], w[W_ADF * L + e], w[
             W_ADE * L + e]
         x0, x1, x2, x3 = w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e]
@@ -342,12 +349,13 @@ def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
         for _ in range(4 if four else 1):
             ph = pw * q
             p1 = ph * q
+            f0, g0 = ff, fe
             x0, x1, x2, x3, x4, x5, ff, fe = substep(
                 x0, x1, x2, x3, x4, x5, ff, fe,
                 acf + adf * pw, acf + adf * ph, acf + adf * p1,
                 ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, fs)
-            sf = ff + (sf - ff) * decay
-            se = fe + (se - fe) * decay
+            sf = ff + (sf - f0) * decay - (ff - f0) * foh
+            se = fe + (se - g0) * decay - (fe - g0) * foh
             pw = p1
         if k < w[P_NSUB * L + e]:  # (masked stores in the SIMD loop)
             w[W_TMF * L + e], w[W_WMF * L + e] = x0, x1

@@ -44,6 +44,7 @@ _P_NAMES = (
     # exact channel)
     "H", "H6", "QLAG", "DECAY", "INV_VFS", "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
     "INV_SLACK_BAND",  # 1 / slack_band (1/N)
+    "FOH",  # first-order-hold term of the tension filter τ/h (1 − e^{−h/τ}) (-)
     "IVR", "IKE",  # supply headroom of the winding current: V_bus / R (A), k_e / R (A·s/rad)
     # the physics' coefficients, products formed once per plant (dynamics.py):
     # tendon K_t r_a, K_t r_j (N/rad), K_t δ0 (N), B_t r_a, B_t r_j (N s/rad);
@@ -88,7 +89,7 @@ P_INV_DT, P_POT_INV_LSB, P_F_INV_LSB, P_INV_ENC_RES = (
     P["INV_DT"], P["POT_INV_LSB"], P["F_INV_LSB"], P["INV_ENC_RES"]
 )
 P_INV_SLACK_BAND = P["INV_SLACK_BAND"]
-P_IVR, P_IKE = P["IVR"], P["IKE"]
+P_IVR, P_IKE, P_FOH = P["IVR"], P["IKE"], P["FOH"]
 DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
 
@@ -197,7 +198,7 @@ N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f
 PHYSICS_PARAMS = np.array([
     P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "RA", "RJ", "KT", "BT", "KFS",
                    "INV_VFS", "KRA", "KRJ", "KD0", "BRA", "BRJ", "AJ", "BMJ", "RAJ", "FMJ",
-                   "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ", "IVR", "IKE")
+                   "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ", "IVR", "IKE", "FOH")
 ], dtype=np.int64)
 
 TERM_NONE, TERM_TENSION, TERM_JOINT, TERM_MOTOR, TERM_NONFINITE = 0, 1, 2, 3, 4
@@ -265,6 +266,7 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     p[P_H], p[P_H6] = h, h / 6.0
     p[P_QLAG] = math.exp(-0.5 * h / m.current_lag) if m.current_lag > 0.0 else 0.0
     p[P_DECAY] = math.exp(-h / p[P_TAU_F])
+    p[P_FOH] = p[P_TAU_F] / h * -math.expm1(-h / p[P_TAU_F])
     p[P_INV_VFS] = 1.0 / t.friction_velocity
     p[P_KRA], p[P_KRJ], p[P_KD0] = t.stiffness * t.drive_radius, t.stiffness * t.joint_radius, (
         t.pretension)
