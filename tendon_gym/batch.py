@@ -51,7 +51,7 @@ from tendon_gym.layout import (
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import Delays, EpisodeVariation
-from tendon_gym.rng import bitgen_addresses, seed_from
+from tendon_gym.rng import seed_from
 from tendon_gym.snapshot import Snapshot, generator_state, set_generator_state
 
 #: From this many envs on (two chunks of W_LANES), the kernel spreads its chunks over all
@@ -164,9 +164,11 @@ class KernelBatch:
         self.flags = np.zeros((3, n), dtype=bool)
         self.code = np.zeros(n, dtype=np.int8)
         # next-step autoreset in the kernel (see enable_autoreset): the envs its next call
-        # restarts, and their generators' addresses
+        # restarts, the seed each env's next episode takes (drawn ahead from its
+        # generator), and the generator states before those draws
         self.pending = np.zeros(n, dtype=bool)
-        self._gens = np.zeros((n, 2), dtype=np.uint64)
+        self.next_seed = np.zeros(n, dtype=np.uint64)
+        self._logical = np.zeros((n, 6), dtype=np.uint64)
         self._gen_refs: list[np.random.Generator | None] = [None] * n
         self._autoreset = False
         self.delays = Delays(n, variation)
@@ -181,30 +183,46 @@ class KernelBatch:
 
     def enable_autoreset(self, generators: list[np.random.Generator]) -> None:
         """Let the kernel restart each env in the step after it finished (Gymnasium's
-        next-step autoreset), seeding it from ``generators[i]`` (PCG64; the same draw as
-        :meth:`reset_rows`). Only without episode variation (which draws in Python)."""
+        next-step autoreset). Only without episode variation (which draws in Python).
+
+        Each env's episode seeds still come from its own ``generators[i]``, in order, as
+        :meth:`reset_rows` draws them, with no call into NumPy from compiled code: the
+        batch keeps every env's *next* seed drawn ahead in ``next_seed`` (and the
+        generator's state before that draw, which snapshots record), the kernel takes it
+        when it restarts an env, and the batch draws the one after once the step is
+        back. Every seed an env takes is therefore the same draw, in the same order, as
+        a single env's ``reset()`` would make."""
         if self._varied:
             raise ValueError("in-kernel autoreset needs a batch without episode variation")
-        self.set_generators(np.arange(self.n), generators)
         self._autoreset = True
+        self.set_generators(np.arange(self.n), generators)
 
     def set_generators(self, rows: np.ndarray, generators: list[np.random.Generator]) -> None:
-        """The generators the kernel's autoreset draws from for ``rows`` (kept alive here)."""
+        """The generators the episode seeds of ``rows`` come from (kept here)."""
         for r, g in zip(rows, generators, strict=True):
             self._gen_refs[r] = g
-            self._gens[r] = bitgen_addresses(g)
+        if self._autoreset:
+            self._draw_ahead(rows)
 
-    def __getstate__(self) -> dict[str, Any]:
-        d = self.__dict__.copy()
-        d["_gens"] = None  # addresses of this process's generators
-        return d
+    def _draw_ahead(self, rows: Any) -> None:
+        """Draw the next episode seed of ``rows`` from their generators."""
+        for r in np.asarray(rows).reshape(-1):
+            g = self._gen_refs[r]
+            self._logical[r] = generator_state(g)
+            self.next_seed[r] = seed_from(g)
 
-    def __setstate__(self, d: dict[str, Any]) -> None:
-        self.__dict__.update(d)
-        self._gens = np.zeros((self.n, 2), dtype=np.uint64)
-        for r, g in enumerate(self._gen_refs):
-            if g is not None:
-                self._gens[r] = bitgen_addresses(g)
+    def _take_seeds(self, rows: np.ndarray) -> np.ndarray:
+        """The seeds ``rows`` start their episodes with now (drawn ahead), and the next."""
+        seeds = self.next_seed[rows].copy()
+        self._draw_ahead(rows)
+        return seeds
+
+    def generator_states(self, generators: list[np.random.Generator]) -> np.ndarray:
+        """(n, 6) states of the envs' generators as a snapshot records them: before any
+        seed drawn ahead."""
+        if self._autoreset:
+            return self._logical.copy()
+        return np.stack([generator_state(g) for g in generators])
 
     @property
     def terminated(self) -> np.ndarray:
@@ -262,7 +280,7 @@ class KernelBatch:
                 kw[f"{name}_hist"] = line.buf[back].transpose(1, 0, 2).copy()
                 kw[f"{name}_delay"] = line.delay.copy()
         return Snapshot(state=self.state, params=self.params, rng=self.rng.copy(),
-                        generator=np.stack([generator_state(g) for g in generators]),
+                        generator=self.generator_states(generators),
                         obs=self.obs.copy(), pending=np.array(pending, dtype=bool),
                         episode_configs=tuple(self.episode_configs), **kw)
 
@@ -290,6 +308,8 @@ class KernelBatch:
             self.episode_configs[rows[j]] = snap.episode_configs[j]
         self.rng[rows] = snap.rng
         self.obs[rows] = snap.obs
+        if self._autoreset:
+            self._draw_ahead(rows)
         for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
             if line is not None:
                 size = line.buf.shape[0]
@@ -304,6 +324,11 @@ class KernelBatch:
         episode variation (plant, delays), then the kernel seed. Returns each row's extra
         reset info (drawn values and delays)."""
         rows = np.asarray(rows, dtype=np.int64)
+        if self._autoreset:  # the seeds drawn ahead (the same draws, see enable_autoreset)
+            seeds = self._take_seeds(rows)
+            reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux, self.flags,
+                       self.code)
+            return [{} for _ in range(len(rows))]
         if not self._varied:  # the common case: only the kernel seeds
             seeds = np.array([seed_from(g) for g in generators], dtype=np.uint64)
             reset_rows(self.lanes, self.rng, seeds, rows, self.obs, self.aux, self.flags,
@@ -352,7 +377,8 @@ class KernelBatch:
             flags, code = np.empty((3, n), dtype=bool), np.empty(n, dtype=np.int8)
         else:
             obs, aux, flags, code = self.obs, self.aux, self.flags, self.code
-        args = (self.lanes, self.rng, self.action, obs, aux, self.pending, self._gens,
+        restarting = self.pending.nonzero()[0] if self._autoreset else None
+        args = (self.lanes, self.rng, self.action, obs, aux, self.pending, self.next_seed,
                 self.max_steps, self._autoreset, flags, code)
         if self._chooser is not None:
             mode = self._chooser.pick()
@@ -366,6 +392,8 @@ class KernelBatch:
             done = self._kernel(*args)
         if done < 0:
             raise ValueError("actions must be finite (got NaN or inf)")
+        if restarting is not None and len(restarting):  # they took their seeds
+            self._draw_ahead(restarting)
         self.obs, self.aux, self.flags, self.code = obs, aux, flags, code
         if delays:
             self.delays.delay_obs(obs)

@@ -101,7 +101,6 @@ from tendon_gym.layout import (
     W_STRIDE,
 )
 from tendon_gym.reward import reward_terms
-from tendon_gym.rng import seed_from_bitgen
 from tendon_gym.sensors import dropouts_lanes, sense, sensor_noise_lanes
 from tendon_gym.tasks import reference_lanes
 
@@ -217,7 +216,7 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
 
 @njit(**JIT)
 def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
-                obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, gens: np.ndarray,
+                obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
                 max_steps: float, autoreset: bool, flags: np.ndarray,
                 code: np.ndarray) -> int:
     """One control period for the envs of lane block ``c`` (see :func:`step_batch`);
@@ -235,7 +234,7 @@ def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
     _finish_lanes(w, m)
     for e in range(m):
         if reset[lo + e]:  # stepped for nothing (SIMD), now started afresh
-            _reset_lane(w, e, rng, lo + e, seed_from_bitgen(gens[lo + e, 0], gens[lo + e, 1]))
+            _reset_lane(w, e, rng, lo + e, seeds[lo + e])
     _copy_out(w, lo, m, obs, aux)
     done = 0
     for e in range(m):
@@ -267,7 +266,7 @@ def finite_actions(action: np.ndarray) -> bool:
 
 @njit(**JIT)
 def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
-               aux: np.ndarray, reset: np.ndarray, gens: np.ndarray, max_steps: float,
+               aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: float,
                autoreset: bool, flags: np.ndarray, code: np.ndarray) -> int:
     """One control period for every env of the batch (all arrays updated in place);
     returns the number of envs done, or −1 (and changes nothing) if an action is not
@@ -279,23 +278,23 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
     terms. ``flags`` (3, n) bool receive terminated, truncated (``max_steps`` steps
     reached without terminating) and slack (rows ``layout.F_*``), ``code`` (n,) int8 the
     termination code.
-    Next-step autoreset: envs with ``reset[i]`` (bool) start a new episode instead, seeded
-    from the PCG64 generator at ``gens[i]`` (addresses from
-    :func:`tendon_gym.rng.bitgen_addresses`); with ``autoreset`` the step marks the envs
-    it finds done in ``reset`` (else it clears ``reset``).
+    Next-step autoreset: envs with ``reset[i]`` (bool) start a new episode instead, their
+    kernel generator seeded with ``seeds[i]`` (uint64, drawn ahead by the caller from the
+    env's own generator: ``KernelBatch.enable_autoreset``); with ``autoreset`` the step
+    marks the envs it finds done in ``reset`` (else it clears ``reset``).
     """
     if not finite_actions(action):
         return -1
     done = 0
     for c in range(lanes.shape[0]):
-        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, gens, max_steps,
+        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, seeds, max_steps,
                             autoreset, flags, code)
     return done
 
 
 @njit(**JIT, parallel=True)
 def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
-                        obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, gens: np.ndarray,
+                        obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
                         max_steps: float, autoreset: bool, flags: np.ndarray,
                         code: np.ndarray) -> int:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
@@ -304,7 +303,7 @@ def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
         return -1
     done = 0
     for c in prange(lanes.shape[0]):
-        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, gens, max_steps,
+        done += _step_chunk(lanes, c, rng, action, obs, aux, reset, seeds, max_steps,
                             autoreset, flags, code)
     return done
 

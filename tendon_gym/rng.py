@@ -8,21 +8,17 @@ formulation (ZIGNOR, 128 layers; Doornik 2005, "An Improved Ziggurat Method to G
 Normal Random Samples"): one 64-bit draw and a multiply 99 % of the time (its low 7 bits
 pick the layer, its top 53 bits the abscissa), exact rejection otherwise.
 
-Episode seeds come from each env's Gymnasium generator (PCG64): :func:`seed_from` in
-Python, :func:`seed_from_bitgen` inside the kernel (the vector env's next-step autoreset),
-which calls the generator's own C ``next_uint64`` through the addresses NumPy publishes
-in ``BitGenerator.ctypes`` (the same draw, without a Python call per reset).
+Episode seeds come from each env's Gymnasium generator (PCG64) through :func:`seed_from`,
+always in Python and through NumPy's public interface; the vector env's in-kernel
+autoreset takes seeds drawn ahead (``KernelBatch.enable_autoreset``).
 """
 
 from __future__ import annotations
 
-import ctypes
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.extending import intrinsic
+from numba import njit
 
 from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import W_STRIDE
@@ -157,52 +153,3 @@ def seed_from(np_random: np.random.Generator) -> int:
     while (x & _LOW64) < _LEMIRE_THRESHOLD:  # (2 in 2**64: essentially never)
         x = bits.random_raw() * _SEED_SPAN
     return x >> 64
-
-
-@intrinsic
-def _call_next_uint64(typingctx, fn, state):  # noqa: ARG001 (numba's signature)
-    """``fn(state)`` for the addresses (uint64) of a NumPy BitGenerator's C function
-    ``next_uint64`` and of its state (``BitGenerator.ctypes``): a raw 64-bit draw."""
-    if fn != types.uint64 or state != types.uint64:
-        return None
-
-    def codegen(context, builder, signature, args):  # noqa: ARG001
-        fnty = ir.FunctionType(ir.IntType(64), [ir.IntType(8).as_pointer()])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        return builder.call(f, [builder.inttoptr(args[1], ir.IntType(8).as_pointer())])
-
-    return types.uint64(types.uint64, types.uint64), codegen
-
-
-_ONE = np.uint64(1)
-_TWO = np.uint64(2)
-_S63 = np.uint64(63)
-
-
-@njit(**JIT)
-def span_product(raw: np.uint64) -> tuple[np.uint64, np.uint64]:
-    """(high, low) 64-bit halves of raw · (2**63 − 1), the product Lemire's method takes
-    for ``integers(0, 2**63 - 1)``: raw · 2**63 − raw in 64-bit pieces."""
-    lo0 = (raw & _ONE) << _S63
-    return (raw >> _ONE) - (_ONE if lo0 < raw else np.uint64(0)), lo0 - raw
-
-
-@njit(**JIT)
-def seed_from_bitgen(fn: np.uint64, state: np.uint64) -> np.uint64:
-    """:func:`seed_from` inside compiled code, for a PCG64 generator given by the
-    addresses of :func:`bitgen_addresses`: the same value and generator state."""
-    hi, lo = span_product(_call_next_uint64(fn, state))
-    while lo < _TWO:  # (2 in 2**64: essentially never)
-        hi, lo = span_product(_call_next_uint64(fn, state))
-    return hi
-
-
-def bitgen_addresses(np_random: np.random.Generator) -> tuple[int, int]:
-    """(address of ``next_uint64``, address of the state) of a PCG64 ``np_random``, for
-    :func:`seed_from_bitgen`. The addresses stay valid while ``np_random`` lives; the
-    caller keeps it. PCG64 only: its raw draw (``random_raw``) is ``next_uint64``."""
-    bits = np_random.bit_generator
-    if not isinstance(bits, np.random.PCG64):
-        raise TypeError(f"need a PCG64 generator, got {type(bits).__name__}")
-    c = bits.ctypes
-    return ctypes.cast(c.next_uint64, ctypes.c_void_p).value, c.state_address

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from numba import njit
 from scipy import stats
 
@@ -53,24 +52,37 @@ def test_seed_from_is_numpys_integers_draw():
         assert a.random() == b.random()
 
 
-def test_compiled_seed_draw_is_seed_from():
-    """The kernel's autoreset seed (PCG64 drawn through its C function, Lemire in 64-bit
-    pieces) equals seed_from: the same values and generator state; the product's pieces
-    are exact, rejection cases (low half < 2) included."""
-    from tendon_gym.rng import bitgen_addresses, seed_from, seed_from_bitgen, span_product
+def test_autoreset_seeds_are_drawn_ahead_in_order_from_each_envs_generator():
+    """The in-kernel autoreset takes seeds drawn ahead in Python: env i's k-th episode
+    seed is the k-th seed_from draw of its generator (so it matches a single env seeded
+    the same), and a snapshot records the generator state before the draw ahead."""
+    from tendon_gym.rng import seed_from
+    from tendon_gym.vector import TendonArmVectorEnv
 
-    for raw in (0, 1, 2, 3, 2**62, 2**63 - 1, 2**63, 2**63 + 1, 2**64 - 1, 0x9E3779B97F4A7C15):
-        p = raw * (2**63 - 1)
-        assert tuple(int(v) for v in span_product(np.uint64(raw))) == (p >> 64, p % 2**64)
-    assert int(span_product(np.uint64(2**63 - 1))[1]) < 2  # a value Lemire rejects
-    for s in (0, 7):
-        a, b = np.random.default_rng(s), np.random.default_rng(s)
-        fn, state = (np.uint64(v) for v in bitgen_addresses(b))
-        for _ in range(5_000):
-            assert seed_from(a) == int(seed_from_bitgen(fn, state))
-        assert a.bit_generator.state == b.bit_generator.state
-    with pytest.raises(TypeError, match="PCG64"):
-        bitgen_addresses(np.random.Generator(np.random.MT19937(0)))
+    venv = TendonArmVectorEnv(num_envs=2, task="step", max_episode_steps=3)
+    venv.reset(seed=11)
+    ref = [np.random.default_rng(11), np.random.default_rng(12)]
+    expect = [[seed_from(g) for _ in range(4)] for g in ref]
+    batch = venv._batch
+    taken = [[], []]
+    for _ in range(12):  # episodes of 3 steps, restarted in the 4th
+        for i in range(2):
+            if batch.pending[i]:
+                taken[i].append(int(batch.next_seed[i]))
+        venv.step(np.zeros((2, 2)))
+    assert [t[:3] for t in taken] == [e[1:4] for e in expect]
+    g = np.random.default_rng(12)
+    for _ in range(4):
+        seed_from(g)  # the reset's draw and the three autoresets
+    assert (venv.get_state().generator[1] == np.array(
+        [int(x) for x in _pcg_words(g)], dtype=np.uint64)).all()
+
+
+def _pcg_words(g: np.random.Generator) -> list[int]:
+    st = g.bit_generator.state
+    s, inc = st["state"]["state"], st["state"]["inc"]
+    m = 2**64 - 1
+    return [s >> 64, s & m, inc >> 64, inc & m, st["has_uint32"], st["uinteger"]]
 
 
 def test_lane_normals_are_the_scalar_normals():
