@@ -9,6 +9,7 @@ Prints one Markdown table:
 
     python benchmarks/bench_speed.py            # full run (~2 min)
     python benchmarks/bench_speed.py --quick    # smoke run (seconds, numbers are noisy)
+    python benchmarks/bench_speed.py --check    # exit 1 if a speed guard fails
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ import numpy as np
 
 import tendon_gym  # noqa: F401
 
+#: the speed guard (``--check``): paired-median ratios that must hold on a quiet machine
+GUARD_SINGLE = 1.0
+GUARD_VECTOR = 1.0
+
 
 def steps_per_s(env: gym.Env, actions: np.ndarray) -> float:
     env.reset(seed=0)
@@ -38,7 +43,7 @@ def steps_per_s(env: gym.Env, actions: np.ndarray) -> float:
     return len(actions) / (time.perf_counter() - t0)
 
 
-def single_env(n: int) -> list[tuple[str, float, float]]:
+def single_env(n: int) -> list[tuple[str, float, float, float]]:
     rng = np.random.default_rng(0)
     rows = []
     for label, make_actions in (
@@ -50,9 +55,11 @@ def single_env(n: int) -> list[tuple[str, float, float]]:
         pend = gym.make("Pendulum-v1")
         a_ours = make_actions(ours.action_space)
         a_pend = make_actions(pend.action_space)
-        best_ours = max(steps_per_s(ours, a_ours) for _ in range(3))
-        best_pend = max(steps_per_s(pend, a_pend) for _ in range(3))
-        rows.append((label, best_ours, best_pend))
+        # paired blocks (ours, then Pendulum's), medians: a slow spell hits both sides
+        pairs = np.array([(steps_per_s(ours, a_ours), steps_per_s(pend, a_pend))
+                          for _ in range(5)])
+        rows.append((label, float(np.median(pairs[:, 0])), float(np.median(pairs[:, 1])),
+                     float(np.median(pairs[:, 0] / pairs[:, 1]))))
     return rows
 
 
@@ -171,6 +178,10 @@ def main() -> int:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--quick", action="store_true", help="tiny budgets (smoke test)")
     p.add_argument("--no-ppo", action="store_true", help="skip the SB3 PPO comparison")
+    p.add_argument("--check", action="store_true",
+                   help=f"exit 1 unless the single env is >= {GUARD_SINGLE}x Pendulum-v1 and "
+                        f"the 1024-env vector env >= {GUARD_VECTOR}x CartPole's (paired "
+                        "medians; the speed guard of issue #13)")
     args = p.parse_args()
     n_single = 2_000 if args.quick else 50_000
     counts = [1, 16, 256] if args.quick else [1, 16, 256, 1024, 8192]
@@ -182,12 +193,17 @@ def main() -> int:
           f"numpy {np.__version__}, gymnasium {gym.__version__}\n")
     print("| benchmark | TendonArm | anchor | anchor value | ratio |")
     print("|---|---|---|---|---|")
-    for label, ours, pend in single_env(n_single):
+    failures = []
+    for label, ours, pend, ratio in single_env(n_single):
         print(f"| single env, {label} (steps/s) | {ours:,.0f} | Pendulum-v1 | {pend:,.0f} "
-              f"| {ours / pend:.2f}x |")
+              f"| {ratio:.2f}x |")
+        if ratio < GUARD_SINGLE:
+            failures.append(f"single env ({label}) {ratio:.2f}x Pendulum-v1 < {GUARD_SINGLE}x")
     for n, ours, cart, ratio in vector_envs(counts, budget, 4 if args.quick else 16):
         print(f"| vector env, {n} envs (env-steps/s) | {ours:,.0f} | CartPoleVectorEnv "
               f"| {cart:,.0f} | {ratio:.2f}x |")
+        if n == 1024 and ratio < GUARD_VECTOR:
+            failures.append(f"1024-env vector env {ratio:.2f}x CartPole's < {GUARD_VECTOR}x")
     if not args.no_ppo:
         ours, pend, ratio = ppo_pair(ppo_steps, 2 if args.quick else 8)
         print(f"| SB3 PPO, 1 env DummyVecEnv (timesteps/s) | {ours:,.0f} | Pendulum-v1 "
@@ -201,6 +217,10 @@ def main() -> int:
         peak, added = peak_rss_mb(8192)
         print(f"| 8192 envs: peak RSS of the process / RSS the envs add (MB) | {peak:.0f} / "
               f"{added:.1f} | | | |")
+    if args.check:
+        print("\nspeed guard: " + ("passed" if not failures else "FAILED: " + "; ".join(
+            failures)))
+        return 1 if failures else 0
     return 0
 
 
