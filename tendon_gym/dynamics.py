@@ -446,7 +446,8 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
 def linear_matrices(cfg, include_path_friction: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Linearisation ẋ = A x + B i of the mechanics with both tendons taut, motors
     slipping (Coulomb friction left out, current headroom inactive), input = motor
-    currents [i_f, i_e] (A). Independent, hand-derived Jacobian of the equations above.
+    currents [i_f, i_e] (A). Independent, hand-derived Jacobian of the equations above:
+    a test oracle for :func:`linearize` (which differentiates the right-hand side itself).
 
     With ``include_path_friction`` the smoothed path friction adds K_fs / v_fs to the
     tendon damping (its slope at δ̇ = 0), which sets the stiffest mode for stability checks.
@@ -492,29 +493,11 @@ def colocated_joint_estimate(theta_mf, theta_me, f_f, f_e, cfg):
     )
 
 
-def linearize(cfg, x: np.ndarray | None = None, current: np.ndarray | None = None,
-              eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of ẋ = f(x, i) about an operating point, by central differences of the
-    nonlinear model (Coulomb friction left out: it has no derivative at rest).
-
-    ``x`` (6,) defaults to rest at θ = 0, ``current`` (2,) to the holding currents. Both
-    tendons must be taut there (``ValueError`` otherwise). For model-based baselines.
-    """
-    from tendon_gym.layout import pack_params
-    from tendon_gym.params import EnvConfig
-
-    cfg0 = EnvConfig(**{**{f: getattr(cfg, f) for f in cfg.__dataclass_fields__},
-                        "motor": cfg.motor.replace(coulomb=0.0)})
-    p = pack_params(cfg0, 1)
-    t = cfg.tendon
-    x = np.zeros(N_MECH) if x is None else np.asarray(x, dtype=np.float64)
-    if current is None:
-        current = np.full(2, t.drive_radius * t.pretension / cfg.motor.torque_constant)
-    current = np.asarray(current, dtype=np.float64)
-    d0 = t.pretension / t.stiffness
-    if (t.drive_radius * x[0] - t.joint_radius * x[4] + d0 <= 0
-            or t.drive_radius * x[2] + t.joint_radius * x[4] + d0 <= 0):
-        raise ValueError("linearize: both tendons must be taut at the operating point")
+def jacobian(p: np.ndarray, x: np.ndarray, current: np.ndarray,
+             eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ẋ = f(x, i) at (``x``, ``current``) by central differences of
+    :func:`mech_derivative`, the plant's one right-hand side (the function the RK4 stages
+    evaluate), for the parameter row ``p``."""
     a = np.empty((N_MECH, N_MECH))
     b = np.empty((N_MECH, 2))
     for k in range(N_MECH):
@@ -528,3 +511,29 @@ def linearize(cfg, x: np.ndarray | None = None, current: np.ndarray | None = Non
         b[:, k] = (mech_derivative(x, current + di, p) - mech_derivative(x, current - di, p)) / (
             2 * eps)
     return a, b
+
+
+def linearize(cfg, x: np.ndarray | None = None, current: np.ndarray | None = None,
+              eps: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ẋ = f(x, i) about an operating point, from the plant's right-hand side
+    (:func:`jacobian`; Coulomb friction left out: it has no derivative at rest; the
+    smoothed path friction's slope K_fs / v_fs at δ̇ = 0 is in). Also what
+    :func:`tendon_gym.params.check_stability` bounds.
+
+    ``x`` (6,) defaults to rest at θ = 0, ``current`` (2,) to the holding currents. Both
+    tendons must be taut there (``ValueError`` otherwise). For model-based baselines.
+    """
+    from tendon_gym.layout import P_FMJ, P_HFMJ, pack_params
+
+    p = pack_params(cfg, 1)
+    p[P_FMJ] = p[P_HFMJ] = 0.0  # Coulomb friction left out
+    t = cfg.tendon
+    x = np.zeros(N_MECH) if x is None else np.asarray(x, dtype=np.float64)
+    if current is None:
+        current = np.full(2, t.drive_radius * t.pretension / cfg.motor.torque_constant)
+    current = np.asarray(current, dtype=np.float64)
+    d0 = t.pretension / t.stiffness
+    if (t.drive_radius * x[0] - t.joint_radius * x[4] + d0 <= 0
+            or t.drive_radius * x[2] + t.joint_radius * x[4] + d0 <= 0):
+        raise ValueError("linearize: both tendons must be taut at the operating point")
+    return jacobian(p, x, current, eps)

@@ -374,15 +374,17 @@ def _build_sections(sections: dict[str, Any], base: EnvConfig | None) -> dict[st
 def check_stability(cfg: EnvConfig) -> None:
     """Reject parameter sets the fixed-step RK4 cannot integrate stably.
 
-    The stiffest behaviour is the linearised plant with both tendons taut, plus the
-    smoothed path-friction law (an extra damping K_fs / v on each tendon). Every
-    eigenvalue λ of that linearisation must satisfy |λ h| < 2.5 (inside RK4's stability
-    region, |λ h| ≤ 2.78 on the real axis and ≤ 2.83 on the imaginary axis).
+    The stiffest behaviour is the plant linearised with both tendons taut, the smoothed
+    path-friction law included (an extra damping K_fs / v on each tendon):
+    :func:`tendon_gym.dynamics.linearize`, the Jacobian of the same right-hand side the
+    RK4 stages evaluate, so a new force term is in the check as soon as it is in the
+    plant. Every eigenvalue λ must satisfy |λ h| < 2.5 (inside RK4's stability region,
+    |λ h| ≤ 2.78 on the real axis and ≤ 2.83 on the imaginary axis).
     """
-    from tendon_gym.dynamics import linear_matrices  # local: dynamics imports params
+    from tendon_gym.dynamics import linearize  # local: dynamics imports params
 
     h = cfg.sim.dt / cfg.sim.substeps
-    a, _ = linear_matrices(cfg, include_path_friction=True)
+    a, _ = linearize(cfg)
     lam = np.linalg.eigvals(a)
     worst = float(np.max(np.abs(lam))) * h
     if not worst < 2.5:

@@ -27,7 +27,7 @@ from tendon_gym.layout import (
     S_WMF,
     pack_params,
 )
-from tendon_gym.params import EnvConfig, SensorParams
+from tendon_gym.params import EnvConfig, SensorParams, TendonParams
 
 from .conftest import hold, make_env
 
@@ -285,6 +285,21 @@ def test_linearize_at_an_operating_point_matches_the_analytic_jacobian():
     assert np.allclose(b_num, b_lin, rtol=1e-6)
     with pytest.raises(ValueError, match="taut"):
         linearize(cfg, np.array([0.0, 0.0, -0.5, 0.0, 0.0, 0.0]))
+
+
+def test_the_stability_guard_differentiates_the_plant_itself():
+    """check_stability bounds the eigenvalues of linearize (the right-hand side's own
+    Jacobian), which at rest with path friction equals the hand-derived oracle with the
+    friction's slope K_fs / v_fs added to the tendon damping; and it rejects a plant
+    whose path friction alone makes the RK4 substep unstable."""
+    from tendon_gym.dynamics import linearize
+
+    cfg = EnvConfig(tendon=TendonParams(path_friction=0.5, friction_velocity=0.02))
+    a_num, _ = linearize(cfg)
+    a_lin, _ = linear_matrices(cfg, include_path_friction=True)
+    assert np.allclose(a_num, a_lin, rtol=1e-5, atol=1e-6 * np.abs(a_lin).max())
+    with pytest.raises(ValueError, match="substeps"):
+        EnvConfig(tendon=TendonParams(path_friction=5.0, friction_velocity=1e-5))
 
 
 def test_every_parameter_the_lane_physics_reads_is_copied_into_the_lanes():
