@@ -360,3 +360,39 @@ def test_winding_current_never_exceeds_the_supply_headroom():
     assert bound_hit and s[S_WMF] < -8.0
     env.step(np.array([1.0, hold(env)]))  # reversal: from the limited current, up
     assert env.state[S_IF] > lo
+
+
+def test_power_balance_of_the_right_hand_side():
+    """The plant's one right-hand side (mech_derivative, what the RK4 stages evaluate)
+    changes the stored energy exactly by the input power minus every dissipation:
+    dE/dt = ∇E · f(x) = Σ A_t i_k ω_k − B_m Σ ω_k² − B_j ω_j² − Σ F_k^diss δ̇_k
+    − ℓ F_ext ω_j, with F^diss = B_t δ̇ + K_fs tanh(δ̇ / v_fs) (taut tendons), at random
+    states with every smooth term on (Coulomb friction, which has no derivative, off)."""
+    from dataclasses import replace
+
+    cfg = EnvConfig()
+    cfg = replace(cfg, motor=cfg.motor.replace(coulomb=0.0),
+                  tendon=cfg.tendon.replace(path_friction=0.5, friction_velocity=0.02),
+                  link=cfg.link.replace(external_force=1.0, stiffness=0.5))
+    m, t, lk = cfg.motor, cfg.tendon, cfg.link
+    p = pack_params(cfg, 1)
+    rng = np.random.default_rng(0)
+    d0 = t.pretension / t.stiffness
+    for _ in range(50):
+        x = rng.uniform(-1, 1, 6) * np.array([1e-3, 2.0, 1e-3, 2.0, 1e-3, 2.0])
+        cur = rng.uniform(0.0, 0.4, 2)
+        f = mech_derivative(x, cur, p)
+        grad = np.empty(6)
+        for k in range(6):
+            dx = np.zeros(6)
+            dx[k] = 1e-7
+            grad[k] = (mechanical_energy(x + dx, cfg) - mechanical_energy(x - dx, cfg)) / 2e-7
+        dd_f = t.drive_radius * x[1] - t.joint_radius * x[5]
+        dd_e = t.drive_radius * x[3] + t.joint_radius * x[5]
+        assert t.drive_radius * x[0] - t.joint_radius * x[4] + d0 > 0  # taut
+        diss = sum(t.damping * d * d + t.path_friction * math.tanh(d / t.friction_velocity) * d
+                   for d in (dd_f, dd_e))
+        expect = (m.torque_constant * (cur[0] * x[1] + cur[1] * x[3])
+                  - m.damping * (x[1] ** 2 + x[3] ** 2) - lk.damping * x[5] ** 2 - diss
+                  - lk.length * lk.external_force * x[5])
+        assert grad @ f == pytest.approx(expect, rel=1e-5, abs=1e-6)
