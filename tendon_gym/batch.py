@@ -177,6 +177,7 @@ class KernelBatch:
         self._kernel = step_batch_parallel if parallel else step_batch
         self._chooser = ThreadChooser() if parallel and self.num_threads is None else None
         self._mode = -1
+        self._last_end = 0.0
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
         self.max_steps = math.inf  # truncation after this many steps (vector env's limit)
@@ -384,8 +385,12 @@ class KernelBatch:
             mode = self._chooser.pick()
             t0 = time.perf_counter()
             done = (step_batch_parallel if mode else step_batch)(*args)
-            self._chooser.record(mode, time.perf_counter() - t0, mode != self._mode)
-            self._mode = mode
+            t1 = time.perf_counter()
+            # after a switch or a pause (the caller busy elsewhere: the threads slept,
+            # the caches went cold) a call is slow for reasons of its own: not timed
+            idle = t0 - self._last_end > max(1e-3, 10.0 * (t1 - t0))
+            self._chooser.record(mode, t1 - t0, mode != self._mode or idle)
+            self._mode, self._last_end = mode, t1
         else:
             if self.num_threads is not None and self._kernel is step_batch_parallel:
                 numba.set_num_threads(self.num_threads)  # (this thread's launches only)
