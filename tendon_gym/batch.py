@@ -76,11 +76,12 @@ class ThreadChooser:
     """``num_threads=None``: run the kernel serially or on every core, whichever is
     faster *now*. Alone on the machine the parallel kernel is ≈ 2x faster on 2 cores;
     next to another busy process its threads spin against that process and it collapses
-    (two 1024-env processes side by side: 0.28 M env-steps/s together against 7.1 M for
-    one alone, benchmarks/bench_threads.py). So the batch times its kernel calls (an EMA
-    per mode), uses the faster mode, and re-times the other for ``probe`` calls after
-    ``period`` calls; the period doubles (up to ``max_period``) while the choice stands
-    and starts again at ``period`` when it changes. Both kernels give the same results,
+    (two 1024-env processes side by side: 0.3-8 M env-steps/s together against 13-14 M
+    for one alone, benchmarks/bench_threads.py). So the batch times its kernel calls (an EMA
+    per mode), uses the faster mode (switching as soon as the one in use gets slower than
+    the other was), and re-times the other for ``probe`` calls after ``period`` calls;
+    the period doubles (up to ``max_period``) while the choice stands and starts again
+    at ``period`` when it changes. Both kernels give the same results,
     so the choice never changes a trajectory."""
 
     def __init__(self, period: int = 64, probe: int = 3, max_period: int = 8192) -> None:
@@ -94,15 +95,19 @@ class ThreadChooser:
         """The mode (0 serial, 1 parallel) for the next call."""
         if self.cost[0] == 0.0 or self.cost[1] == 0.0:  # time each mode first
             return 0 if self.cost[0] == 0.0 else 1
+        faster = 0 if self.cost[0] <= self.cost[1] else 1
+        if faster != self.best and self.cost[self.best] < 1.25 * self.cost[faster]:
+            faster = self.best  # within 25 %: no switch on noise (hysteresis)
         if self.probing:
             self.probing -= 1
-            if self.probing == 0:  # probe over: keep or switch
-                best = 0 if self.cost[0] <= self.cost[1] else 1
-                self.period = (min(2 * self.period, self.max_period) if best == self.best
+            if self.probing == 0:  # probe over: keep (and wait longer) or switch
+                self.period = (min(2 * self.period, self.max_period) if faster == self.best
                                else self.period0)
-                self.best, self.left = best, self.period
-                return best
+                self.best, self.left = faster, self.period
+                return faster
             return 1 - self.best
+        if faster != self.best:  # the mode in use got slower than the other's last time
+            self.best, self.period, self.left = faster, self.period0, self.period0
         self.left -= 1
         if self.left <= 0:
             self.probing = self.probe
@@ -112,8 +117,9 @@ class ThreadChooser:
         """Time of a call in ``mode``; the first call after a switch (threads waking up,
         caches cold) does not count."""
         if not first:
-            c = self.cost[mode]
-            self.cost[mode] = seconds if c == 0.0 else c + 0.3 * (seconds - c)
+            c = self.cost[mode]  # (a sample counts at most twice the mean: one slow
+            # spell of a shared machine does not flip the choice)
+            self.cost[mode] = seconds if c == 0.0 else c + 0.3 * (min(seconds, 2 * c) - c)
 
 
 def check_threads(num_threads: int | None) -> int | None:
