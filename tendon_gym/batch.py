@@ -174,7 +174,7 @@ class KernelBatch:
         # generator), and the generator states before those draws
         self.pending = np.zeros(n, dtype=bool)
         self.next_seed = np.zeros(n, dtype=np.uint64)
-        self._logical = np.zeros((n, 6), dtype=np.uint64)
+        self._ahead = np.zeros(n, dtype=np.int64)  # raw draws the seed drawn ahead took
         self._gen_refs: list[np.random.Generator | None] = [None] * n
         self._autoreset = False
         self.delays = Delays(n, variation)
@@ -194,8 +194,8 @@ class KernelBatch:
 
         Each env's episode seeds still come from its own ``generators[i]``, in order, as
         :meth:`reset_rows` draws them, with no call into NumPy from compiled code: the
-        batch keeps every env's *next* seed drawn ahead in ``next_seed`` (and the
-        generator's state before that draw, which snapshots record), the kernel takes it
+        batch keeps every env's *next* seed drawn ahead in ``next_seed`` (snapshots record
+        the generator's state from before that draw), the kernel takes it
         when it restarts an env, and the batch draws the one after once the step is
         back. Every seed an env takes is therefore the same draw, in the same order, as
         a single env's ``reset()`` would make."""
@@ -214,9 +214,7 @@ class KernelBatch:
     def _draw_ahead(self, rows: Any) -> None:
         """Draw the next episode seed of ``rows`` from their generators."""
         for r in np.asarray(rows).reshape(-1):
-            g = self._gen_refs[r]
-            self._logical[r] = generator_state(g)
-            self.next_seed[r] = seed_from(g)
+            self.next_seed[r], self._ahead[r] = seed_from(self._gen_refs[r], count=True)
 
     def _take_seeds(self, rows: np.ndarray) -> np.ndarray:
         """The seeds ``rows`` start their episodes with now (drawn ahead), and the next."""
@@ -227,9 +225,15 @@ class KernelBatch:
     def generator_states(self, generators: list[np.random.Generator]) -> np.ndarray:
         """(n, 6) states of the envs' generators as a snapshot records them: before any
         seed drawn ahead."""
-        if self._autoreset:
-            return self._logical.copy()
-        return np.stack([generator_state(g) for g in generators])
+        if not self._autoreset:
+            return np.stack([generator_state(g) for g in generators])
+        out = np.empty((self.n, 6), dtype=np.uint64)
+        for r, g in enumerate(generators):  # a copy of each, stepped back over the draw
+            back = np.random.PCG64()
+            back.state = g.bit_generator.state
+            back.advance(2**128 - int(self._ahead[r]))  # (PCG64 advances modulo 2**128)
+            out[r] = generator_state(np.random.Generator(back))
+        return out
 
     @property
     def terminated(self) -> np.ndarray:

@@ -16,6 +16,7 @@ autoreset takes seeds drawn ahead (``KernelBatch.enable_autoreset``).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -143,13 +144,16 @@ _LOW64 = 2**64 - 1
 _LEMIRE_THRESHOLD = (2**64 - _SEED_SPAN) % _SEED_SPAN
 
 
-def seed_from(np_random: np.random.Generator) -> int:
+def seed_from(np_random: np.random.Generator, count: bool = False) -> Any:
     """Draw a kernel seed from a Gymnasium ``np_random`` generator: the value (and the
     generator state after it) of ``np_random.integers(0, 2**63 - 1, dtype=np.int64)``,
     computed as NumPy does (Lemire's multiply-and-reject on one raw 64-bit draw) at a
-    third of the cost of the call; a test holds it to ``integers``."""
+    third of the cost of the call; a test holds it to ``integers``. With ``count``:
+    (seed, raw draws taken), the draws almost always 1."""
     bits = np_random.bit_generator
     x = bits.random_raw() * _SEED_SPAN
+    k = 1
     while (x & _LOW64) < _LEMIRE_THRESHOLD:  # (2 in 2**64: essentially never)
         x = bits.random_raw() * _SEED_SPAN
-    return x >> 64
+        k += 1
+    return (x >> 64, k) if count else x >> 64
