@@ -108,8 +108,10 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         "over the episodes. The ratio column divides each policy's mean cost by the "
         "colocated baseline's on the same episodes; its CI is a paired bootstrap, which is "
         "why it is much narrower than the cost's own CI: the episodes differ far more from "
-        "each other than the policies do on one episode. Bold rows pool the three training "
-        "seeds of a family.", "",
+        "each other than the policies do on one episode. The next column divides it by the "
+        "LQR's (`agents/lqr.py`, the model-based baseline; the MPC oracle is too slow for "
+        "the demo: `make results` runs it): the gap to a controller that knows the model. "
+        "Bold rows pool the three training seeds of a family.", "",
     ]
     for task in ("random_steps", "step", "sine"):
         lines += [x for x in (sentence_for(s, task, n) for n in ("ppo", "ppo_residual", "sac",
@@ -161,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     models = shipped_models()
     print(f"[3/3] evaluating it, {len(models)} shipped models and the baselines on "
           f"{args.episodes} held-out episodes per task ...", flush=True)
-    policies = [str(run), *models, "baseline-colocated", "baseline-noncolocated", "zero"]
+    policies = [str(run), *models, "baseline-colocated", "baseline-noncolocated", "lqr",
+                "zero"]
     results = compare(policies, ["random_steps", "step", "sine"], args.episodes, args.seed,
                       out / "eval")
     summary = pd.DataFrame(results["summary"])
