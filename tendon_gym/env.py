@@ -14,13 +14,12 @@ from tendon_gym.layout import (
     A_REWARD,
     A_SLACK,
     A_TERM,
-    N_OBS,
     OBS_NAMES,
     TERMINATION_REASONS,
+    observation_high,
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
-from tendon_gym.sensors import ENCODER_SPAN
 from tendon_gym.snapshot import Snapshot
 
 #: Default episode length (control steps of 2 ms) per task, used for the registered
@@ -29,16 +28,9 @@ DEFAULT_HORIZON = {"step": 500, "sine": 1000, "random_steps": 2000, "chirp": 250
 
 
 def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) float32 bounds of the observation; every sensor saturates inside them."""
-    s, m, lk = cfg.sensors, cfg.motor, cfg.link
-    enc = ENCODER_SPAN * m.travel_limit
-    v = s.velocity_limit
-    high = np.array(
-        [s.pot_span / 2, v, enc, enc, v, v, s.tension_range, s.tension_range,
-         lk.joint_limit, v, 1.0, 1.0],
-        dtype=np.float32,
-    )
-    assert high.shape == (N_OBS,)
+    """(low, high) float32 bounds of the observation (declared with each entry in
+    :data:`tendon_gym.layout.OBS`); every sensor saturates inside them."""
+    high = observation_high(cfg)
     return -high, high
 
 

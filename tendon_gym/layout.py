@@ -12,6 +12,8 @@ the columns of ``KernelBatch.state``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -128,15 +130,64 @@ S_HOLD_FF, S_HOLD_FE = S["HOLD_FF"], S["HOLD_FE"]
 N_MECH = 6
 
 # ---------------------------------------------------------------- observation row
-OBS_NAMES = (
-    "joint_angle_pot", "joint_rate_pot", "motor_angle_flexor", "motor_angle_extensor",
-    "motor_rate_flexor", "motor_rate_extensor", "tension_flexor", "tension_extensor",
-    "reference", "reference_rate", "last_action_flexor", "last_action_extensor",
+@dataclass(frozen=True)
+class ObsEntry:
+    """One observation entry, declared once: its name, unit, bound (a function of the
+    EnvConfig: the value the sensor saturates inside) and whether a sensor gives it
+    (sensor entries come first; the observation delay delays exactly those)."""
+
+    name: str
+    unit: str
+    bound: Callable[[EnvConfig], float]
+    sensor: bool
+    what: str
+
+
+def _enc_bound(c: EnvConfig) -> float:
+    from tendon_gym.sensors import ENCODER_SPAN  # (sensors imports this module)
+
+    return ENCODER_SPAN * c.motor.travel_limit
+
+
+OBS = (
+    ObsEntry("joint_angle_pot", "rad", lambda c: c.sensors.pot_span / 2, True,
+             "joint angle, potentiometer"),
+    ObsEntry("joint_rate_pot", "rad/s", lambda c: c.sensors.velocity_limit, True,
+             "its backward-difference rate"),
+    ObsEntry("motor_angle_flexor", "rad", _enc_bound, True, "flexor motor angle, encoder"),
+    ObsEntry("motor_angle_extensor", "rad", _enc_bound, True, "extensor motor angle, encoder"),
+    ObsEntry("motor_rate_flexor", "rad/s", lambda c: c.sensors.velocity_limit, True,
+             "its backward-difference rate"),
+    ObsEntry("motor_rate_extensor", "rad/s", lambda c: c.sensors.velocity_limit, True,
+             "its backward-difference rate"),
+    ObsEntry("tension_flexor", "N", lambda c: c.sensors.tension_range, True,
+             "flexor tension, 100 Hz filtered"),
+    ObsEntry("tension_extensor", "N", lambda c: c.sensors.tension_range, True,
+             "extensor tension, 100 Hz filtered"),
+    ObsEntry("reference", "rad", lambda c: c.link.joint_limit, False, "reference θ_ref"),
+    ObsEntry("reference_rate", "rad/s", lambda c: c.sensors.velocity_limit, False,
+             "reference rate"),
+    ObsEntry("last_action_flexor", "-", lambda c: 1.0, False, "last applied action"),
+    ObsEntry("last_action_extensor", "-", lambda c: 1.0, False, "last applied action"),
 )
+OBS_NAMES = tuple(o.name for o in OBS)
 O = {name: i for i, name in enumerate(OBS_NAMES)}
 N_OBS = len(OBS_NAMES)
-O_POT, O_POT_RATE, O_ENCF, O_ENCE, O_ENCF_RATE, O_ENCE_RATE = range(6)
-O_FF, O_FE, O_REF, O_REF_RATE, O_AF, O_AE = range(6, 12)
+#: the observation entries that come from the sensors (the first ones)
+N_SENSOR_OBS = sum(o.sensor for o in OBS)
+assert all(o.sensor for o in OBS[:N_SENSOR_OBS])
+O_POT, O_POT_RATE = O["joint_angle_pot"], O["joint_rate_pot"]
+O_ENCF, O_ENCE = O["motor_angle_flexor"], O["motor_angle_extensor"]
+O_ENCF_RATE, O_ENCE_RATE = O["motor_rate_flexor"], O["motor_rate_extensor"]
+O_FF, O_FE, O_REF, O_REF_RATE = (O["tension_flexor"], O["tension_extensor"], O["reference"],
+                                 O["reference_rate"])
+O_AF, O_AE = O["last_action_flexor"], O["last_action_extensor"]
+
+
+def observation_high(cfg: EnvConfig) -> np.ndarray:
+    """The upper bounds of the observation entries (float32; the lower ones are −these)."""
+    return np.array([o.bound(cfg) for o in OBS], dtype=np.float32)
+
 
 # ---------------------------------------------------------------- aux row (true values)
 AUX_NAMES = (  # the rows every step hands out (the vector env's) come first

@@ -25,11 +25,11 @@ from typing import Any
 
 import numpy as np
 
+from tendon_gym.layout import N_SENSOR_OBS
 from tendon_gym.params import SECTIONS, EnvConfig
 
 RANDOMIZABLE_SECTIONS = ("motor", "tendon", "link")
 FIXED_FIELDS = {"motor.travel_limit", "motor.gear_ratio", "link.joint_limit"}
-N_SENSOR_OBS = 8  # observation entries that come from the sensors
 
 
 @dataclass(frozen=True)
