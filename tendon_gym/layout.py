@@ -22,16 +22,18 @@ from tendon_gym.params import DISTURBANCE_KINDS, TASK_KINDS, TERMINATION_FORMS, 
 # ---------------------------------------------------------------- parameter row
 _P_NAMES = (
     "DT", "NSUB",
+    # (only the rows some kernel reads: the other constants enter through the derived rows
+    # below, formed here once per plant)
     # motor + amplifier
-    "AT", "KAMP", "VMAX", "IMAX", "TAUA", "KE", "RW", "VBUS", "JM", "BM", "FM", "MTRAVEL",
+    "AT", "KAMP", "VMAX", "IMAX", "MTRAVEL",
     # tendon
-    "KT", "BT", "KFS", "VFS", "DELTA0", "FSAFE", "RA", "RJ",
+    "KT", "BT", "KFS", "DELTA0", "FSAFE", "RA", "RJ",
     # link
-    "JJ", "BJ", "KJ", "LEN", "JLIM", "FEXT",
+    "JLIM", "FEXT",
     # sensors
-    "POT_HALF", "POT_LSB", "POT_NOISE", "ENC_RES", "TAU_F", "F_RANGE", "F_LSB", "F_NOISE", "VLIM",
+    "POT_HALF", "POT_LSB", "POT_NOISE", "ENC_RES", "F_RANGE", "F_LSB", "F_NOISE", "VLIM",
     # reward
-    "W_TRACK", "W_FLUCT", "W_SLACK", "SLACK_BAND", "W_EFFORT", "W_RATE", "TERM_COST",
+    "W_TRACK", "W_FLUCT", "W_SLACK", "W_EFFORT", "W_RATE", "TERM_COST",
     "SURVIVAL",  # 1 for RewardParams.termination == "survival", 0 for "lump"
     # task
     "TASK", "STEP_SIZE", "STEP_TIME", "AMP", "FREQ", "CF0", "CF1", "CDUR", "TRANGE",
@@ -60,19 +62,16 @@ P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
 
 P_DT, P_NSUB = P["DT"], P["NSUB"]
-P_AT, P_KAMP, P_VMAX, P_IMAX, P_TAUA = P["AT"], P["KAMP"], P["VMAX"], P["IMAX"], P["TAUA"]
-P_KE, P_RW, P_VBUS, P_JM, P_BM, P_FM = P["KE"], P["RW"], P["VBUS"], P["JM"], P["BM"], P["FM"]
+P_AT, P_KAMP, P_VMAX, P_IMAX = P["AT"], P["KAMP"], P["VMAX"], P["IMAX"]
 P_MTRAVEL = P["MTRAVEL"]
-P_KT, P_BT, P_KFS, P_VFS, P_DELTA0 = P["KT"], P["BT"], P["KFS"], P["VFS"], P["DELTA0"]
+P_KT, P_BT, P_KFS, P_DELTA0 = P["KT"], P["BT"], P["KFS"], P["DELTA0"]
 P_FSAFE, P_RA, P_RJ = P["FSAFE"], P["RA"], P["RJ"]
-P_JJ, P_BJ, P_KJ, P_LEN, P_JLIM, P_FEXT = (
-    P["JJ"], P["BJ"], P["KJ"], P["LEN"], P["JLIM"], P["FEXT"]
-)
+P_JLIM, P_FEXT = P["JLIM"], P["FEXT"]
 P_POT_HALF, P_POT_LSB, P_POT_NOISE = P["POT_HALF"], P["POT_LSB"], P["POT_NOISE"]
-P_ENC_RES, P_TAU_F, P_F_RANGE, P_F_LSB = P["ENC_RES"], P["TAU_F"], P["F_RANGE"], P["F_LSB"]
+P_ENC_RES, P_F_RANGE, P_F_LSB = P["ENC_RES"], P["F_RANGE"], P["F_LSB"]
 P_F_NOISE, P_VLIM = P["F_NOISE"], P["VLIM"]
 P_W_TRACK, P_W_FLUCT, P_W_SLACK = P["W_TRACK"], P["W_FLUCT"], P["W_SLACK"]
-P_SLACK_BAND, P_W_EFFORT, P_TERM_COST = P["SLACK_BAND"], P["W_EFFORT"], P["TERM_COST"]
+P_W_EFFORT, P_TERM_COST = P["W_EFFORT"], P["TERM_COST"]
 P_W_RATE, P_SURVIVAL = P["W_RATE"], P["SURVIVAL"]
 P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIME"], P["AMP"]
 P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
@@ -277,26 +276,22 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     p[P_AT], p[P_KAMP], p[P_VMAX], p[P_IMAX] = (
         m.torque_constant, m.amp_gain, m.voltage_max, m.current_max
     )
-    p[P_TAUA], p[P_KE], p[P_RW], p[P_VBUS] = m.current_lag, m.back_emf, m.resistance, m.bus_voltage
-    p[P_JM], p[P_BM], p[P_FM], p[P_MTRAVEL] = m.inertia, m.damping, m.coulomb, m.travel_limit
-    p[P_KT], p[P_BT], p[P_KFS], p[P_VFS] = (
-        t.stiffness, t.damping, t.path_friction, t.friction_velocity
-    )
+    p[P_MTRAVEL] = m.travel_limit
+    p[P_KT], p[P_BT], p[P_KFS] = t.stiffness, t.damping, t.path_friction
     p[P_DELTA0], p[P_FSAFE] = t.pretension / t.stiffness, t.safe_tension
     p[P_RA], p[P_RJ] = t.drive_radius, t.joint_radius
-    p[P_JJ], p[P_BJ], p[P_KJ], p[P_LEN] = l.inertia, l.damping, l.stiffness, l.length
     p[P_JLIM], p[P_FEXT] = l.joint_limit, l.external_force
     p[P_POT_HALF] = s.pot_span / 2
     p[P_POT_LSB] = _lsb(s.pot_span, s.pot_bits)
     p[P_POT_NOISE] = s.pot_noise
     counts_per_rev = s.encoder_ppr * 4 * m.gear_ratio
     p[P_ENC_RES] = 0.0 if s.encoder_ppr == 0 else 2 * math.pi / counts_per_rev
-    p[P_TAU_F] = 1.0 / (2 * math.pi * s.tension_cutoff)
+    tau_f = 1.0 / (2 * math.pi * s.tension_cutoff)  # tension filter time constant (s)
     p[P_F_RANGE] = s.tension_range
     p[P_F_LSB] = _lsb(2 * s.tension_range, s.tension_bits)
     p[P_F_NOISE], p[P_VLIM] = s.tension_noise, s.velocity_limit
     p[P_W_TRACK], p[P_W_FLUCT], p[P_W_SLACK] = r.w_track, r.w_fluct, r.w_slack
-    p[P_SLACK_BAND], p[P_W_EFFORT], p[P_TERM_COST] = r.slack_band, r.w_effort, r.terminal_step_cost
+    p[P_W_EFFORT], p[P_TERM_COST] = r.w_effort, r.terminal_step_cost
     p[P_W_RATE], p[P_SURVIVAL] = r.w_rate, float(r.termination == "survival")
     p[P_TASK] = TASK_KINDS.index(k.kind)
     p[P_STEP_SIZE], p[P_STEP_TIME], p[P_AMP], p[P_FREQ] = (
@@ -316,8 +311,8 @@ def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
     h = sim.dt / sim.substeps
     p[P_H], p[P_H6] = h, h / 6.0
     p[P_QLAG] = math.exp(-0.5 * h / m.current_lag) if m.current_lag > 0.0 else 0.0
-    p[P_DECAY] = math.exp(-h / p[P_TAU_F])
-    p[P_FOH] = p[P_TAU_F] / h * -math.expm1(-h / p[P_TAU_F])
+    p[P_DECAY] = math.exp(-h / tau_f)
+    p[P_FOH] = tau_f / h * -math.expm1(-h / tau_f)
     p[P_INV_VFS] = 1.0 / t.friction_velocity
     p[P_KRA], p[P_KRJ], p[P_KD0] = t.stiffness * t.drive_radius, t.stiffness * t.joint_radius, (
         t.pretension)

@@ -76,3 +76,21 @@ def test_unknown_section_or_field_raises():
         EnvConfig.from_overrides(gearbox={})
     with pytest.raises(ValueError, match="stifness"):
         EnvConfig.from_overrides(tendon={"stifness": 1.0})
+
+
+def test_every_packed_parameter_row_is_read_by_some_kernel():
+    """A row of the packed parameter array that no code reads would be silently dead
+    (changing it through the params would change nothing): every name in the layout
+    must be read outside it (as ``P_NAME``), or be one of the physics rows copied into
+    the lanes."""
+    import re
+    from pathlib import Path
+
+    from tendon_gym import layout
+
+    root = Path(layout.__file__).parent
+    src = "\n".join(p.read_text() for p in root.glob("*.py") if p.name != "layout.py")
+    physics = {layout._P_NAMES[i] for i in layout.PHYSICS_PARAMS}
+    dead = [n for n in layout._P_NAMES
+            if n not in physics and not re.search(r"\bP_" + n + r"\b", src)]
+    assert not dead, f"packed but never read: {dead}"
