@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.rollout import as_rows
 from tendon_gym.layout import (
     O_ENCE,
     O_ENCE_RATE,
@@ -108,9 +109,7 @@ class BaselineController:
     def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
                 episode_start: np.ndarray | None = None,
                 deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        obs2 = obs[None, :] if single else obs
+        obs2, single = as_rows(observation)
         n = obs2.shape[0]
         if state is None:
             state = self._state

@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from agents.baseline import _config_of
+from agents.rollout import as_rows
 from tendon_gym.dynamics import linearize
 from tendon_gym.layout import O_AE, O_AF, O_ENCE, O_ENCF, O_POT, O_REF, O_REF_RATE, S_IE, S_IF
 from tendon_gym.params import NONNEG, EnvConfig, _f, _Validated
@@ -263,9 +264,7 @@ class LQRController:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        obs2 = obs[None, :] if single else obs
+        obs2, single = as_rows(observation)
         n = obs2.shape[0]
         start = (np.zeros(n, dtype=bool) if episode_start is None
                  else np.asarray(episode_start, dtype=bool).reshape(n))

@@ -27,6 +27,7 @@ per episode).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,6 +35,7 @@ import numpy as np
 
 from agents.baseline import _config_of
 from agents.lqr import LQRController, LQRSettings, true_state
+from agents.rollout import as_rows
 from tendon_gym.params import INT_NONNEG, INT_POS, NONNEG, _f, _Validated
 
 PREVIEWS = ("auto", "task")
@@ -155,11 +157,7 @@ class MPCPolicy:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
-        import time
-
-        obs = np.asarray(observation, dtype=np.float64)
-        single = obs.ndim == 1
-        obs2 = obs[None, :] if single else obs
+        obs2, single = as_rows(observation)
         n = obs2.shape[0]
         h = self.s.horizon
         if self._plans is None or self._plans.shape[0] != n:

@@ -133,6 +133,13 @@ def run_episodes(venv: Any, policy: Any, seeds: list[int], deterministic: bool =
     return out
 
 
+def as_rows(observation: Any) -> tuple[np.ndarray, bool]:
+    """(observations as float64 rows (n, obs_dim), whether one observation was given):
+    the batch form a controller's ``predict`` works on."""
+    obs = np.asarray(observation, dtype=np.float64)
+    return (obs[None, :], True) if obs.ndim == 1 else (obs, False)
+
+
 class ConstantPolicy:
     """Always the same action (``zero``: both amplifiers off)."""
 

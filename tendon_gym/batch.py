@@ -90,6 +90,22 @@ class ThreadChooser:
         self.best = 1
         self.left = period  # calls until the next probe of the other mode
         self.probing = 0
+        self._mode = -1  # mode of the last call
+        self._last_end = 0.0  # when it returned (perf_counter s)
+
+    def call(self, kernels: tuple[Any, Any], args: tuple[Any, ...]) -> Any:
+        """Run ``kernels[mode](*args)`` (serial, parallel) in the mode :meth:`pick`
+        gives, and time it. After a switch or a pause (the caller busy elsewhere: the
+        threads slept, the caches went cold) a call is slow for reasons of its own and
+        is not timed."""
+        mode = self.pick()
+        t0 = time.perf_counter()
+        out = kernels[mode](*args)
+        t1 = time.perf_counter()
+        idle = t0 - self._last_end > max(1e-3, 10.0 * (t1 - t0))
+        self.record(mode, t1 - t0, mode != self._mode or idle)
+        self._mode, self._last_end = mode, t1
+        return out
 
     def pick(self) -> int:
         """The mode (0 serial, 1 parallel) for the next call."""
@@ -182,8 +198,6 @@ class KernelBatch:
         parallel = n >= PARALLEL_MIN_ENVS and self.num_threads != 1
         self._kernel = step_batch_parallel if parallel else step_batch
         self._chooser = ThreadChooser() if parallel and self.num_threads is None else None
-        self._mode = -1
-        self._last_end = 0.0
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
         self.max_steps = math.inf  # truncation after this many steps (vector env's limit)
@@ -284,12 +298,9 @@ class KernelBatch:
         """A :class:`~tendon_gym.snapshot.Snapshot` of every env; ``generators[i]`` is env
         i's ``np_random``, ``pending`` (n,) whether it restarts at the next step."""
         kw: dict[str, Any] = {}
-        for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
+        for name, line in self.delays.lines():
             if line is not None:
-                size = line.buf.shape[0]
-                back = (line.pos - np.arange(size)) % size  # newest first
-                kw[f"{name}_hist"] = line.buf[back].transpose(1, 0, 2).copy()
-                kw[f"{name}_delay"] = line.delay.copy()
+                kw[f"{name}_hist"], kw[f"{name}_delay"] = line.history()
         return Snapshot(state=self.state, params=self.params, rng=self.rng.copy(),
                         generator=self.generator_states(generators),
                         obs=self.obs.copy(), pending=np.array(pending, dtype=bool),
@@ -302,7 +313,7 @@ class KernelBatch:
         rows = np.asarray(rows, dtype=np.int64)
         if len(snap) != len(rows):
             raise ValueError(f"snapshot has {len(snap)} rows for {len(rows)} envs")
-        for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
+        for name, line in self.delays.lines():
             hist = getattr(snap, f"{name}_hist")
             if (line is None) != (hist is None) or (
                     line is not None and hist.shape[1] != line.buf.shape[0]):
@@ -321,13 +332,10 @@ class KernelBatch:
         self.obs[rows] = snap.obs
         if self._autoreset:
             self._draw_ahead(rows)
-        for name, line in (("action", self.delays.actions), ("obs", self.delays.obs)):
+        for name, line in self.delays.lines():
             if line is not None:
-                size = line.buf.shape[0]
-                back = (line.pos - np.arange(size)) % size
-                line.buf[back[:, None], rows[None, :]] = getattr(
-                    snap, f"{name}_hist").transpose(1, 0, 2)
-                line.delay[rows] = getattr(snap, f"{name}_delay")
+                line.set_history(rows, getattr(snap, f"{name}_hist"),
+                                 getattr(snap, f"{name}_delay"))
 
     def reset_rows(self, rows: np.ndarray, generators: list[np.random.Generator]) -> list[
             dict[str, Any]]:
@@ -392,15 +400,7 @@ class KernelBatch:
         args = (self.lanes, self.rng, self.action, obs, aux, self.pending, self.next_seed,
                 self.max_steps, self._autoreset, flags, code)
         if self._chooser is not None:
-            mode = self._chooser.pick()
-            t0 = time.perf_counter()
-            done = (step_batch_parallel if mode else step_batch)(*args)
-            t1 = time.perf_counter()
-            # after a switch or a pause (the caller busy elsewhere: the threads slept,
-            # the caches went cold) a call is slow for reasons of its own: not timed
-            idle = t0 - self._last_end > max(1e-3, 10.0 * (t1 - t0))
-            self._chooser.record(mode, t1 - t0, mode != self._mode or idle)
-            self._mode, self._last_end = mode, t1
+            done = self._chooser.call((step_batch, step_batch_parallel), args)
         else:
             if self.num_threads is not None and self._kernel is step_batch_parallel:
                 numba.set_num_threads(self.num_threads)  # (this thread's launches only)

@@ -192,6 +192,19 @@ class DelayLine:
         self.buf[self.pos] = x
         return self.buf[(self.pos - self.delay) % size, self._cols]
 
+    def _back(self) -> np.ndarray:
+        """Buffer slots from the newest entry back to the oldest."""
+        return (self.pos - np.arange(self.buf.shape[0])) % self.buf.shape[0]
+
+    def history(self) -> tuple[np.ndarray, np.ndarray]:
+        """(every row's history, newest first (n, max_delay + 1, width), delays (n,))."""
+        return self.buf[self._back()].transpose(1, 0, 2).copy(), self.delay.copy()
+
+    def set_history(self, rows: np.ndarray, hist: np.ndarray, delays: np.ndarray) -> None:
+        """Write :meth:`history` rows (len(rows), max_delay + 1, width) into ``rows``."""
+        self.buf[self._back()[:, None], rows[None, :]] = hist.transpose(1, 0, 2)
+        self.delay[rows] = delays
+
 
 class Delays:
     """The action and observation delay lines of a batch of ``n`` envs."""
@@ -214,6 +227,10 @@ class Delays:
             self.actions.reset(rows, actions, d[:, 0])
         if self.obs is not None:
             self.obs.reset(rows, obs[rows, :N_SENSOR_OBS], d[:, 1])
+
+    def lines(self) -> tuple[tuple[str, DelayLine | None], ...]:
+        """(name, line or None) of the action and observation delay lines."""
+        return (("action", self.actions), ("obs", self.obs))
 
     def delay_actions(self, action: np.ndarray) -> None:
         """Replace ``action`` (n, 2) in place by the delayed one."""

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from tendon_gym.layout import P_STEP_SIZE, P_STEP_TIME, P_TASK, S_REF, S_STEP, TASK_STEP
 from tendon_gym.params import EnvConfig
 
 _MASK64 = (1 << 64) - 1
@@ -64,15 +65,7 @@ class Snapshot:
         i = int(i)
         if not -len(self) <= i < len(self):
             raise IndexError(f"snapshot row {i} out of range for {len(self)} rows")
-        rows = slice(i, i + 1 if i != -1 else None)
-        kw: dict[str, Any] = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "episode_configs":
-                kw[f.name] = (v[i],)
-            else:
-                kw[f.name] = None if v is None else v[rows].copy()
-        return Snapshot(**kw)
+        return self.take([i % len(self)])
 
     def take(self, idx: np.ndarray) -> Snapshot:
         """Rows ``idx`` (ints; repeats allowed, e.g. ``np.zeros(k, int)`` broadcasts
@@ -91,8 +84,6 @@ class Snapshot:
         """A copy whose reference stays at its current value from now on (rate 0): a
         planner's model of a piecewise-constant reference it cannot foresee (the task
         becomes a step to the current value, already taken)."""
-        from tendon_gym.layout import P_STEP_SIZE, P_STEP_TIME, P_TASK, S_REF, TASK_STEP
-
         params = self.params.copy()
         params[:, P_TASK] = TASK_STEP
         params[:, P_STEP_SIZE] = self.state[:, S_REF]
@@ -131,8 +122,6 @@ def restore(env: Any, snapshot: Snapshot, **kwargs: Any) -> np.ndarray:
     comes at the same step as in the original) and telling ``OrderEnforcing`` and the
     passive env checker that the env has been started. Returns the observation."""
     from gymnasium.wrappers import OrderEnforcing, TimeLimit
-
-    from tendon_gym.layout import S_STEP
 
     obs = env.unwrapped.set_state(snapshot, **kwargs)
     e = env

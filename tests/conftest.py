@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -33,6 +35,47 @@ def rollout(env: gym.Env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, n
         if term or trunc:
             obs.append(env.reset()[0])
     return np.array(obs), np.array(rews)
+
+
+def reference_rhs(cfg, i_cmd: np.ndarray, f_dist: float = 0.0):
+    """The corrected equations (docs/model.md) written out again for scipy, every term
+    but Coulomb friction: unilateral tendons with damping and path friction, the lagged
+    winding current (the command itself for an ideal amplifier) delivered within the
+    supply's headroom, the tip load F_ext + ``f_dist``. ``i_cmd`` (2,) current commands
+    (A). State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
+    m, t, lk = cfg.motor, cfg.tendon, cfg.link
+    d0 = t.pretension / t.stiffness
+    tau = m.current_lag
+
+    def tension(d, dd):
+        if d <= 0:
+            return 0.0
+        return max(0.0, t.stiffness * d + t.damping * dd
+                   + t.path_friction * math.tanh(dd / t.friction_velocity))
+
+    def delivered(i, w):
+        return min(max(i, (-m.bus_voltage - m.back_emf * w) / m.resistance),
+                   (m.bus_voltage - m.back_emf * w) / m.resistance)
+
+    def rhs(_t, y):
+        tmf, wmf, tme, wme, tj, wj, i_f, i_e = y
+        if tau == 0.0:
+            i_f, i_e = i_cmd
+        ff = tension(t.drive_radius * tmf - t.joint_radius * tj + d0,
+                     t.drive_radius * wmf - t.joint_radius * wj)
+        fe = tension(t.drive_radius * tme + t.joint_radius * tj + d0,
+                     t.drive_radius * wme + t.joint_radius * wj)
+        dwmf = (m.torque_constant * delivered(i_f, wmf) - m.damping * wmf
+                - t.drive_radius * ff) / m.inertia
+        dwme = (m.torque_constant * delivered(i_e, wme) - m.damping * wme
+                - t.drive_radius * fe) / m.inertia
+        dwj = (t.joint_radius * (ff - fe) - lk.damping * wj - lk.stiffness * tj
+               - lk.length * (lk.external_force + f_dist)) / lk.inertia
+        if tau == 0.0:
+            return [wmf, dwmf, wme, dwme, wj, dwj, 0.0, 0.0]
+        return [wmf, dwmf, wme, dwme, wj, dwj, (i_cmd[0] - i_f) / tau, (i_cmd[1] - i_e) / tau]
+
+    return rhs
 
 
 def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:

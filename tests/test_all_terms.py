@@ -9,18 +9,16 @@ test_dynamics.py, and its first-order error is measured by benchmarks/accuracy.p
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from tendon_gym.env import TendonArmEnv
 from tendon_gym.layout import S_FDIST, S_IE, S_IF, S_TJ, S_TME, S_TMF, S_WJ, S_WME, S_WMF
-from tendon_gym.params import EnvConfig, SensorParams
+from tendon_gym.params import SensorParams
 from tendon_gym.vector import TendonArmVectorEnv
 
-from .conftest import assert_vector_matches_singles
+from .conftest import assert_vector_matches_singles, reference_rhs
 
 MECH = [S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ]
 
@@ -31,42 +29,6 @@ def all_terms(kind: str) -> dict:
                 link={"external_force": 1.0}, motor={"coulomb": 0.0},
                 randomize={"tendon.stiffness": (0.7, 1.2), "link.inertia": (0.8, 1.3),
                            "motor.back_emf": (0.9, 1.1)})
-
-
-def reference_rhs(cfg: EnvConfig, i_cmd: np.ndarray, f_dist: float):
-    """The corrected equations (docs/model.md) written out again for scipy, every term
-    but Coulomb friction: unilateral tendons with damping and path friction, the lagged
-    winding current delivered within the supply's headroom, the tip load. State:
-    [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
-    m, t, lk = cfg.motor, cfg.tendon, cfg.link
-    d0 = t.pretension / t.stiffness
-
-    def tension(d, dd):
-        if d <= 0:
-            return 0.0
-        return max(0.0, t.stiffness * d + t.damping * dd
-                   + t.path_friction * math.tanh(dd / t.friction_velocity))
-
-    def delivered(i, w):
-        return min(max(i, (-m.bus_voltage - m.back_emf * w) / m.resistance),
-                   (m.bus_voltage - m.back_emf * w) / m.resistance)
-
-    def rhs(_t, y):
-        tmf, wmf, tme, wme, tj, wj, i_f, i_e = y
-        ff = tension(t.drive_radius * tmf - t.joint_radius * tj + d0,
-                     t.drive_radius * wmf - t.joint_radius * wj)
-        fe = tension(t.drive_radius * tme + t.joint_radius * tj + d0,
-                     t.drive_radius * wme + t.joint_radius * wj)
-        dwmf = (m.torque_constant * delivered(i_f, wmf) - m.damping * wmf
-                - t.drive_radius * ff) / m.inertia
-        dwme = (m.torque_constant * delivered(i_e, wme) - m.damping * wme
-                - t.drive_radius * fe) / m.inertia
-        dwj = (t.joint_radius * (ff - fe) - lk.damping * wj - lk.stiffness * tj
-               - lk.length * (lk.external_force + f_dist)) / lk.inertia
-        return [wmf, dwmf, wme, dwme, wj, dwj, (i_cmd[0] - i_f) / m.current_lag,
-                (i_cmd[1] - i_e) / m.current_lag]
-
-    return rhs
 
 
 def _actions(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -29,45 +29,9 @@ from tendon_gym.layout import (
 )
 from tendon_gym.params import EnvConfig, SensorParams, TendonParams
 
-from .conftest import hold, make_env
+from .conftest import hold, make_env, reference_rhs
 
 MECH = [S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ]
-
-
-def _reference_rhs(cfg: EnvConfig, icf: float, ice: float):
-    """The corrected equations of docs/model.md written out again, without friction,
-    for scipy. State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
-    m, t, lk = cfg.motor, cfg.tendon, cfg.link
-    d0 = t.pretension / t.stiffness
-
-    def tension(d, dd):
-        return max(0.0, t.stiffness * d + t.damping * dd) if d > 0 else 0.0
-
-    def current(i, w):
-        hi = (m.bus_voltage - m.back_emf * w) / m.resistance
-        lo = (-m.bus_voltage - m.back_emf * w) / m.resistance
-        return min(max(i, lo), hi)
-
-    def rhs(_t, y):
-        tmf, wmf, tme, wme, tj, wj, i_f, i_e = y
-        if m.current_lag == 0.0:
-            i_f, i_e = icf, ice
-        ff = tension(t.drive_radius * tmf - t.joint_radius * tj + d0,
-                     t.drive_radius * wmf - t.joint_radius * wj)
-        fe = tension(t.drive_radius * tme + t.joint_radius * tj + d0,
-                     t.drive_radius * wme + t.joint_radius * wj)
-        dwmf = (m.torque_constant * current(i_f, wmf) - m.damping * wmf
-                - t.drive_radius * ff) / m.inertia
-        dwme = (m.torque_constant * current(i_e, wme) - m.damping * wme
-                - t.drive_radius * fe) / m.inertia
-        dwj = (t.joint_radius * (ff - fe) - lk.damping * wj - lk.stiffness * tj
-               - lk.length * lk.external_force) / lk.inertia
-        tau = m.current_lag
-        if tau == 0.0:
-            return [wmf, dwmf, wme, dwme, wj, dwj, 0.0, 0.0]
-        return [wmf, dwmf, wme, dwme, wj, dwj, (icf - i_f) / tau, (ice - i_e) / tau]
-
-    return rhs
 
 
 # With the ideal amplifier the RK4 error is far below 1e-9; the 0.5 ms current lag is a
@@ -88,7 +52,7 @@ def test_matches_solve_ivp_without_friction_or_slack(lag, tol):
         assert not term
         assert min(info["tension_flexor"], info["tension_extensor"]) > 1.0  # stays taut
         i_cmd = cfg.motor.amp_gain * cfg.motor.voltage_max * a
-        sol = solve_ivp(_reference_rhs(cfg, *i_cmd), (0.0, env.dt), y, method="DOP853",
+        sol = solve_ivp(reference_rhs(cfg, i_cmd), (0.0, env.dt), y, method="DOP853",
                         rtol=1e-11, atol=1e-13)
         y = sol.y[:, -1]
         worst = max(worst, float(np.max(np.abs(env.state[MECH] - y[:6]))))
