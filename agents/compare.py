@@ -240,7 +240,8 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             mpc_episodes: int | None = None) -> dict[str, Any]:
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
-    (every episode), results.md, PNGs, and timing.csv (wall seconds per episode)."""
+    (every episode), results.md, targets.md (the pooled families against issue #12's
+    targets), PNGs, and timing.csv (wall seconds per episode)."""
     df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes)
     # wall time is the one number that changes from run to run: kept apart
     timing = df.groupby(["task", "policy"], sort=False).agg(
@@ -255,6 +256,7 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     atomic_write_bytes(out / "episodes.csv", df.to_csv(index=False).encode())
     atomic_write_bytes(out / "timing.csv", timing.reset_index().to_csv(index=False).encode())
     atomic_write_bytes(out / "results.md", markdown_table(summary, episodes, seed).encode())
+    atomic_write_bytes(out / "targets.md", targets_table(summary).encode())
     for task in tasks:
         plot_task(first[task], task, out / f"{task}.png")
     plot_ratios(summary, out / "cost_ratios.png")
@@ -310,6 +312,40 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
                   f"{seed + episodes - 1})", "", pd.DataFrame(rows).to_markdown(index=False),
                   ""]
     return "\n".join(lines)
+
+
+#: issue #12's targets: family -> task -> highest pooled cost ratio to the reference;
+#: families in STRICT must also have 0 slack steps and an action rate ≤ 2x the reference's
+TARGETS = {"ppo": {"random_steps": 0.90, "step": 1.0, "sine": 1.0},
+           "ppo_residual": {"random_steps": 0.80, "step": 1.0, "sine": 0.80},
+           "sac": {"random_steps": 1.0}}
+STRICT = ("ppo", "ppo_residual")
+
+
+def targets_table(summary: pd.DataFrame) -> str:
+    """The pooled families against :data:`TARGETS`: ratio with CI, slack steps, action
+    rate against the reference's, and whether the target is met."""
+    rows = []
+    for fam, tasks in TARGETS.items():
+        for task, target in tasks.items():
+            f = summary[(summary.task == task) & (summary.policy == fam)
+                        & (summary.pooled_seeds > 0)]
+            ref = summary[(summary.task == task) & (summary.policy == REFERENCE)]
+            if f.empty or ref.empty:
+                continue
+            r, rate_ref = f.iloc[0], float(ref.iloc[0].action_rate)
+            met = r.ratio_to_reference <= target
+            if fam in STRICT:
+                met = met and r.slack_steps == 0 and r.action_rate <= 2 * rate_ref
+            rows.append({
+                "family (seeds pooled)": f"{fam} ({r.pooled_seeds})", "task": task,
+                "cost ratio [95 % CI]": _fmt_ci(r.ratio_to_reference, r.ratio_ci_low,
+                                                r.ratio_ci_high, 3),
+                "target": f"≤ {target:.2f}x", "slack steps / episode": f"{r.slack_steps:.1f}",
+                "action rate (reference's)": f"{r.action_rate:.4f} ({rate_ref:.4f}): "
+                                             f"{r.action_rate / rate_ref:.1f}x",
+                "terminated": f"{r.terminated:.2f}", "met": "**yes**" if met else "no"})
+    return pd.DataFrame(rows).to_markdown(index=False) if rows else ""
 
 
 def plot_task(first: dict[str, Episode], task: str, path: Path) -> None:

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.batch import REWARD_TERM_COLUMNS
+from tendon_gym.layout import REWARD_TERM_COLUMNS
 
 #: per-step ``info`` values an Episode records (true quantities; see the env docstring)
 RECORDED = ("joint_angle", "reference", "tension_flexor", "tension_extensor",

@@ -22,18 +22,6 @@ from tendon_gym.kernel import (
     step_batch_parallel,
 )
 from tendon_gym.layout import (
-    A_COST,
-    A_EFFORT,
-    A_FE,
-    A_FF,
-    A_FLUCT,
-    A_RATE,
-    A_REF,
-    A_SLACKTERM,
-    A_THETA,
-    A_TRACK,
-    A_VE,
-    A_VF,
     F_SLACK,
     F_TERMINATED,
     F_TRUNCATED,
@@ -57,17 +45,6 @@ from tendon_gym.snapshot import Snapshot, generator_state, set_generator_state
 #: From this many envs on (two chunks of W_LANES), the kernel spreads its chunks over all
 #: cores (numba prange); a single chunk cannot be split.
 PARALLEL_MIN_ENVS = W_LANES + 1
-
-#: ``info`` key -> aux row, shared by the single env (floats) and the vector env (arrays).
-INFO_COLUMNS = {
-    "joint_angle": A_THETA, "reference": A_REF, "tension_flexor": A_FF,
-    "tension_extensor": A_FE, "voltage_flexor": A_VF, "voltage_extensor": A_VE,
-    "cost": A_COST,
-}
-#: ``info["reward_terms"]``: the unweighted terms of the cost (tendon_gym.reward)
-REWARD_TERM_COLUMNS = {"track": A_TRACK, "fluct": A_FLUCT, "slack": A_SLACKTERM,
-                       "effort": A_EFFORT, "rate": A_RATE}
-
 
 _NO_EXTRAS: list[dict[str, Any]] = []
 
@@ -157,7 +134,7 @@ class KernelBatch:
 
     Parameters and state live in the kernel's lane blocks (``lanes``, see
     :mod:`tendon_gym.layout`); :attr:`state` and :attr:`params` give row-per-env copies,
-    :meth:`set_state` and :meth:`set_params` write single envs.
+    :meth:`set_state` and :meth:`set_config` write single envs.
     """
 
     def __init__(self, configs: list[EnvConfig], horizon: int,
@@ -289,10 +266,11 @@ class KernelBatch:
         c, e = divmod(int(env), W_LANES)
         self._blocks[c, W_STATE + np.asarray(index), e] = value
 
-    def set_params(self, env: int, row: np.ndarray) -> None:
-        """Replace env ``env``'s parameter row (from ``layout.pack_params``)."""
+    def set_config(self, env: int, cfg: EnvConfig) -> None:
+        """Give env ``env`` the plant, sensors, reward and task of ``cfg`` (packed by
+        ``layout.pack_params``; the only way parameters change)."""
         c, e = divmod(int(env), W_LANES)
-        self._blocks[c, :N_PARAMS, e] = row
+        self._blocks[c, :N_PARAMS, e] = pack_params(cfg, self.horizon)
 
     def snapshot(self, generators: list[np.random.Generator], pending: np.ndarray) -> Snapshot:
         """A :class:`~tendon_gym.snapshot.Snapshot` of every env; ``generators[i]`` is env
@@ -359,7 +337,7 @@ class KernelBatch:
         for j, (r, gen) in enumerate(zip(rows, generators, strict=True)):
             cfg, da, do, extra = self.variation.draw(self.configs[r], gen)
             self.episode_configs[r] = cfg
-            self.set_params(r, pack_params(cfg, self.horizon))
+            self.set_config(r, cfg)
             extras.append(extra)
             delays.append((da, do))
             seeds[j] = seed_from(gen)

@@ -9,12 +9,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tendon_gym.batch import INFO_COLUMNS, REWARD_TERM_COLUMNS, KernelBatch
+from tendon_gym.batch import KernelBatch
 from tendon_gym.layout import (
     A_REWARD,
     A_SLACK,
     A_TERM,
+    INFO_COLUMNS,
     OBS_NAMES,
+    REWARD_TERM_COLUMNS,
     TERMINATION_REASONS,
     observation_high,
 )

@@ -19,47 +19,185 @@ import numpy as np
 
 from tendon_gym.params import DISTURBANCE_KINDS, TASK_KINDS, TERMINATION_FORMS, EnvConfig
 
+
 # ---------------------------------------------------------------- parameter row
-_P_NAMES = (
-    "DT", "NSUB",
-    # (only the rows some kernel reads: the other constants enter through the derived rows
-    # below, formed here once per plant)
+@dataclass(frozen=True)
+class Row:
+    """One packed parameter row, declared once: its name (``P_<name>`` is its index), unit,
+    value from the EnvConfig ``c`` and the episode horizon ``n`` (steps), what it is, and
+    whether the physics reads it (``physics``: copied into the lanes
+    :func:`tendon_gym.dynamics.advance_lanes` works on). Only rows some kernel reads are
+    declared; the other constants enter through the derived rows, formed here once per
+    plant so a step needs no division or exp for them."""
+
+    name: str
+    unit: str
+    value: Callable[[EnvConfig, int], float]
+    what: str
+    physics: bool = False
+
+
+def _h(c: EnvConfig) -> float:
+    """The RK4 substep h = dt / substeps (s)."""
+    return c.sim.dt / c.sim.substeps
+
+
+def _tau_f(c: EnvConfig) -> float:
+    """The tension filter's time constant 1 / (2π f_c) (s)."""
+    return 1.0 / (2 * math.pi * c.sensors.tension_cutoff)
+
+
+def _lsb(span: float, bits: int) -> float:
+    """Quantisation step of an A/D channel over ``span``; 0 for an exact channel."""
+    return 0.0 if bits == 0 else span / (2**bits)
+
+
+def _pot_lsb(c: EnvConfig) -> float:
+    return _lsb(c.sensors.pot_span, c.sensors.pot_bits)
+
+
+def _f_lsb(c: EnvConfig) -> float:
+    return _lsb(2 * c.sensors.tension_range, c.sensors.tension_bits)
+
+
+def _enc_res(c: EnvConfig) -> float:
+    """Encoder resolution at the gear output: 2π / (ppr × 4 quadrature × gear) (rad)."""
+    s = c.sensors
+    return 0.0 if s.encoder_ppr == 0 else 2 * math.pi / (s.encoder_ppr * 4 * c.motor.gear_ratio)
+
+
+def _recip(x: float) -> float:
+    """1 / x, 0 for x = 0 (an exact channel)."""
+    return 1.0 / x if x > 0.0 else 0.0
+
+
+def _per_jm(c: EnvConfig, x: float) -> float:
+    return x * (1.0 / c.motor.inertia)
+
+
+def _per_jj(c: EnvConfig, x: float) -> float:
+    return x * (1.0 / c.link.inertia)
+
+
+def _at_jm(c: EnvConfig) -> float:
+    """A_t / J_eq: torque constant over the motor-side inertia (1/(A s²))."""
+    return _per_jm(c, c.motor.torque_constant)
+
+
+PARAMS = (
+    Row("DT", "s", lambda c, n: c.sim.dt, "control period"),
+    Row("NSUB", "-", lambda c, n: c.sim.substeps, "RK4 substeps per period", True),
     # motor + amplifier
-    "AT", "KAMP", "VMAX", "IMAX", "MTRAVEL",
+    Row("AT", "N·m/A", lambda c, n: c.motor.torque_constant, "torque constant A_t"),
+    Row("KAMP", "A/V", lambda c, n: c.motor.amp_gain, "amplifier gain"),
+    Row("VMAX", "V", lambda c, n: c.motor.voltage_max, "command voltage range"),
+    Row("IMAX", "A", lambda c, n: c.motor.current_max, "amplifier current limit"),
+    Row("MTRAVEL", "rad", lambda c, n: c.motor.travel_limit, "motor travel limit"),
     # tendon
-    "KT", "BT", "KFS", "DELTA0", "FSAFE", "RA", "RJ",
+    Row("KT", "N/m", lambda c, n: c.tendon.stiffness, "tendon stiffness K_t", True),
+    Row("BT", "N·s/m", lambda c, n: c.tendon.damping, "tendon damping B_t", True),
+    Row("KFS", "N", lambda c, n: c.tendon.path_friction, "path friction K_fs", True),
+    Row("DELTA0", "m", lambda c, n: c.tendon.pretension / c.tendon.stiffness,
+        "rest stretch δ0 = F_0 / K_t"),
+    Row("FSAFE", "N", lambda c, n: c.tendon.safe_tension, "safe tension limit"),
+    Row("RA", "m", lambda c, n: c.tendon.drive_radius, "drive pulley radius r_a", True),
+    Row("RJ", "m", lambda c, n: c.tendon.joint_radius, "joint pulley radius r_j", True),
     # link
-    "JLIM", "FEXT",
+    Row("JLIM", "rad", lambda c, n: c.link.joint_limit, "joint limit"),
+    Row("FEXT", "N", lambda c, n: c.link.external_force, "tip force F_ext"),
     # sensors
-    "POT_HALF", "POT_LSB", "POT_NOISE", "ENC_RES", "F_RANGE", "F_LSB", "F_NOISE", "VLIM",
+    Row("POT_HALF", "rad", lambda c, n: c.sensors.pot_span / 2, "pot saturation"),
+    Row("POT_LSB", "rad", lambda c, n: _pot_lsb(c), "pot A/D step (0: exact)"),
+    Row("POT_NOISE", "rad", lambda c, n: c.sensors.pot_noise, "pot noise σ"),
+    Row("ENC_RES", "rad", lambda c, n: _enc_res(c), "encoder count at the output (0: exact)"),
+    Row("F_RANGE", "N", lambda c, n: c.sensors.tension_range, "tension A/D range"),
+    Row("F_LSB", "N", lambda c, n: _f_lsb(c), "tension A/D step (0: exact)"),
+    Row("F_NOISE", "N", lambda c, n: c.sensors.tension_noise, "tension noise σ"),
+    Row("VLIM", "rad/s", lambda c, n: c.sensors.velocity_limit, "clip of the rates"),
     # reward
-    "W_TRACK", "W_FLUCT", "W_SLACK", "W_EFFORT", "W_RATE", "TERM_COST",
-    "SURVIVAL",  # 1 for RewardParams.termination == "survival", 0 for "lump"
+    Row("W_TRACK", "1/rad²", lambda c, n: c.reward.w_track, "tracking weight"),
+    Row("W_FLUCT", "1/N²", lambda c, n: c.reward.w_fluct, "tension-change weight"),
+    Row("W_SLACK", "-", lambda c, n: c.reward.w_slack, "slack weight"),
+    Row("W_EFFORT", "-", lambda c, n: c.reward.w_effort, "effort weight"),
+    Row("W_RATE", "-", lambda c, n: c.reward.w_rate, "action-change weight"),
+    Row("TERM_COST", "-", lambda c, n: c.reward.terminal_step_cost,
+        "cost cap C and cost of a step not lived"),
+    Row("SURVIVAL", "-", lambda c, n: float(c.reward.termination == "survival"),
+        "1 for termination 'survival', 0 for 'lump'"),
     # task
-    "TASK", "STEP_SIZE", "STEP_TIME", "AMP", "FREQ", "CF0", "CF1", "CDUR", "TRANGE",
-    "HOLD_MIN", "HOLD_MAX",
-    # episode horizon in control steps (for the terminal cost)
-    "HORIZON",
+    Row("TASK", "-", lambda c, n: TASK_KINDS.index(c.task.kind), "task kind (TASK_*)"),
+    Row("STEP_SIZE", "rad", lambda c, n: c.task.step_size, "step size"),
+    Row("STEP_TIME", "s", lambda c, n: c.task.step_time, "time of the step"),
+    Row("AMP", "rad", lambda c, n: c.task.amplitude, "sine/chirp amplitude"),
+    Row("FREQ", "Hz", lambda c, n: c.task.frequency, "sine frequency"),
+    Row("CF0", "Hz", lambda c, n: c.task.chirp_f0, "chirp start frequency"),
+    Row("CF1", "Hz", lambda c, n: c.task.chirp_f1, "chirp end frequency"),
+    Row("CDUR", "s", lambda c, n: c.task.chirp_duration, "chirp sweep time"),
+    Row("TRANGE", "rad", lambda c, n: c.task.target_range, "random targets in ±this"),
+    Row("HOLD_MIN", "s", lambda c, n: c.task.hold_min, "shortest hold"),
+    Row("HOLD_MAX", "s", lambda c, n: c.task.hold_max, "longest hold"),
+    Row("HORIZON", "step", lambda c, n: n, "episode horizon (for the terminal cost)"),
     # disturbance force and sensor faults
-    "DIST_KIND", "DIST_MAG", "DIST_RATE", "DIST_DUR", "DIST_BW", "DROP_PROB", "DROP_STEPS",
-    # derived once per plant, so a step needs no division or exp for them: substep h (s),
-    # h/6, e^{-h/(2 tau_a)} (0 for an ideal amplifier), filter decay e^{-h/tau_f},
-    # 1/v_fs (s/m); 1/dt (1/s) and the reciprocal A/D steps of the sensors (0 for an
-    # exact channel)
-    "H", "H6", "QLAG", "DECAY", "INV_VFS", "INV_DT", "POT_INV_LSB", "F_INV_LSB", "INV_ENC_RES",
-    "INV_SLACK_BAND",  # 1 / slack_band (1/N)
-    "FOH",  # first-order-hold term of the tension filter τ/h (1 − e^{−h/τ}) (-)
-    "IVR", "IKE",  # supply headroom of the winding current: V_bus / R (A), k_e / R (A·s/rad)
-    # the physics' coefficients, products formed once per plant (dynamics.py):
-    # tendon K_t r_a, K_t r_j (N/rad), K_t δ0 (N), B_t r_a, B_t r_j (N s/rad);
-    # motor / J_eq: A_t (1/(A s²)), B_m (1/s), r_a (rad/(N s²)), K_fm (rad/s²), h K_fm (rad/s),
-    # A_t V_bus/R (rad/s²), A_t k_e/R (1/s); link / J_j: r_j (rad/(N s²)), B_j (1/s),
-    # K_j (1/s²), ℓ (rad/(N s²))
-    "KRA", "KRJ", "KD0", "BRA", "BRJ",
-    "AJ", "BMJ", "RAJ", "FMJ", "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ", "LENJ",
+    Row("DIST_KIND", "-", lambda c, n: DISTURBANCE_KINDS.index(c.disturbance.kind),
+        "disturbance kind (DIST_*)"),
+    Row("DIST_MAG", "N", lambda c, n: c.disturbance.magnitude, "disturbance magnitude"),
+    Row("DIST_RATE", "1/s", lambda c, n: c.disturbance.rate, "disturbance events per second"),
+    Row("DIST_DUR", "s", lambda c, n: c.disturbance.duration, "impulse length"),
+    Row("DIST_BW", "Hz", lambda c, n: c.disturbance.bandwidth, "noise bandwidth"),
+    Row("DROP_PROB", "1/step", lambda c, n: c.sensors.dropout_prob, "dropout chance"),
+    Row("DROP_STEPS", "step", lambda c, n: c.sensors.dropout_steps, "dropout length"),
+    # derived once per plant
+    Row("H", "s", lambda c, n: _h(c), "substep h = dt / substeps", True),
+    Row("H6", "s", lambda c, n: _h(c) / 6.0, "h / 6", True),
+    Row("QLAG", "-", lambda c, n: (math.exp(-0.5 * _h(c) / c.motor.current_lag)
+                                   if c.motor.current_lag > 0.0 else 0.0),
+        "e^{-h/(2 τ_a)} of the current lag (0: ideal amplifier)", True),
+    Row("DECAY", "-", lambda c, n: math.exp(-_h(c) / _tau_f(c)),
+        "tension filter decay e^{-h/τ_f}", True),
+    Row("INV_VFS", "s/m", lambda c, n: 1.0 / c.tendon.friction_velocity,
+        "1 / v_fs of the path-friction law", True),
+    Row("INV_DT", "1/s", lambda c, n: 1.0 / c.sim.dt, "1 / dt"),
+    Row("POT_INV_LSB", "1/rad", lambda c, n: _recip(_pot_lsb(c)), "1 / pot A/D step (0: exact)"),
+    Row("F_INV_LSB", "1/N", lambda c, n: _recip(_f_lsb(c)), "1 / tension A/D step (0: exact)"),
+    Row("INV_ENC_RES", "1/rad", lambda c, n: _recip(_enc_res(c)),
+        "1 / encoder count (0: exact)"),
+    Row("INV_SLACK_BAND", "1/N", lambda c, n: 1.0 / c.reward.slack_band, "1 / slack band"),
+    Row("FOH", "-", lambda c, n: _tau_f(c) / _h(c) * -math.expm1(-_h(c) / _tau_f(c)),
+        "first-order-hold term of the tension filter τ_f/h (1 − e^{−h/τ_f})", True),
+    Row("IVR", "A", lambda c, n: c.motor.bus_voltage * (1.0 / c.motor.resistance),
+        "supply headroom V_bus / R", True),
+    Row("IKE", "A·s/rad", lambda c, n: c.motor.back_emf * (1.0 / c.motor.resistance),
+        "back-EMF current k_e / R", True),
+    # the physics' coefficients (dynamics.py): tendon
+    Row("KRA", "N/rad", lambda c, n: c.tendon.stiffness * c.tendon.drive_radius, "K_t r_a", True),
+    Row("KRJ", "N/rad", lambda c, n: c.tendon.stiffness * c.tendon.joint_radius, "K_t r_j", True),
+    Row("KD0", "N", lambda c, n: c.tendon.pretension, "K_t δ0 = pretension", True),
+    Row("BRA", "N·s/rad", lambda c, n: c.tendon.damping * c.tendon.drive_radius, "B_t r_a",
+        True),
+    Row("BRJ", "N·s/rad", lambda c, n: c.tendon.damping * c.tendon.joint_radius, "B_t r_j",
+        True),
+    # motor / J_eq
+    Row("AJ", "1/(A·s²)", lambda c, n: _at_jm(c), "A_t / J_eq", True),
+    Row("BMJ", "1/s", lambda c, n: _per_jm(c, c.motor.damping), "B_m / J_eq", True),
+    Row("RAJ", "rad/(N·s²)", lambda c, n: _per_jm(c, c.tendon.drive_radius), "r_a / J_eq", True),
+    Row("FMJ", "rad/s²", lambda c, n: _per_jm(c, c.motor.coulomb), "K_fm / J_eq", True),
+    Row("HFMJ", "rad/s", lambda c, n: _h(c) * _per_jm(c, c.motor.coulomb), "h K_fm / J_eq",
+        True),
+    Row("AVR", "rad/s²", lambda c, n: _at_jm(c) * c.motor.bus_voltage * (1.0 / c.motor.resistance),
+        "A_t V_bus / (R J_eq)", True),
+    Row("AKE", "1/s", lambda c, n: _at_jm(c) * c.motor.back_emf * (1.0 / c.motor.resistance),
+        "A_t k_e / (R J_eq)", True),
+    # link / J_j
+    Row("RJJ", "rad/(N·s²)", lambda c, n: _per_jj(c, c.tendon.joint_radius), "r_j / J_j", True),
+    Row("BJJ", "1/s", lambda c, n: _per_jj(c, c.link.damping), "B_j / J_j", True),
+    Row("KJJ", "1/s²", lambda c, n: _per_jj(c, c.link.stiffness), "K_j / J_j", True),
+    Row("LENJ", "rad/(N·s²)", lambda c, n: _per_jj(c, c.link.length), "ℓ / J_j"),
 )
+_P_NAMES = tuple(r.name for r in PARAMS)
 P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
+#: the parameter rows the physics reads (``dynamics.load_lanes`` copies them)
+PHYSICS_PARAMS = np.array([i for i, r in enumerate(PARAMS) if r.physics], dtype=np.int64)
 
 P_DT, P_NSUB = P["DT"], P["NSUB"]
 P_AT, P_KAMP, P_VMAX, P_IMAX = P["AT"], P["KAMP"], P["VMAX"], P["IMAX"]
@@ -98,25 +236,76 @@ assert TERMINATION_FORMS == ("survival", "lump")
 TASK_STEP, TASK_SINE, TASK_RANDOM_STEPS, TASK_CHIRP = 0, 1, 2, 3
 assert TASK_KINDS == ("step", "sine", "random_steps", "chirp")
 
-# ---------------------------------------------------------------- state row
-_S_NAMES = (
-    # mechanics (integrated): motor angles/speeds at the gear output, joint angle/speed
-    "TMF", "WMF", "TME", "WME", "TJ", "WJ",
-    # amplifier currents (A) and tension-filter outputs (N)
-    "IF", "IE", "SF", "SE",
-    # last sensor readings (for finite-difference rates)
-    "PREV_POT", "PREV_ENCF", "PREV_ENCE",
-    # true tensions at the end of the last step (N), last action
-    "FF", "FE", "AF", "AE",
-    # step counter, random-step reference state, current reference and its rate
-    "STEP", "REF_TARGET", "REF_NEXT", "REF", "REF_RATE",
-    # disturbance force (N) and the time left of an impulse (s)
-    "FDIST", "DIST_LEFT",
-    # sensor faults: steps left of a dropout per channel, held tension readings
-    "DROP_POT", "DROP_ENCF", "DROP_ENCE", "DROP_FF", "DROP_FE", "HOLD_FF", "HOLD_FE",
+# ---------------------------------------------------------------- sensor channels
+@dataclass(frozen=True)
+class Channel:
+    """A sensor channel that can drop out (hold its last reading): its tag (the state row
+    ``DROP_<tag>`` counts the steps its dropout has left) and what it is."""
+
+    tag: str
+    what: str
+
+
+CHANNELS = (
+    Channel("POT", "joint potentiometer"),
+    Channel("ENCF", "flexor motor encoder"),
+    Channel("ENCE", "extensor motor encoder"),
+    Channel("FF", "flexor tension sensor"),
+    Channel("FE", "extensor tension sensor"),
 )
+N_CHANNELS = len(CHANNELS)
+CH_POT, CH_ENCF, CH_ENCE, CH_FF, CH_FE = range(N_CHANNELS)
+assert tuple(ch.tag for ch in CHANNELS) == ("POT", "ENCF", "ENCE", "FF", "FE")
+
+
+# ---------------------------------------------------------------- state row
+@dataclass(frozen=True)
+class StateRow:
+    """One row of an env's state, declared once: name (``S_<name>`` is its index), unit
+    and what it is. The first :data:`N_MECH` rows are the integrated mechanics."""
+
+    name: str
+    unit: str
+    what: str
+
+
+STATE = (
+    # mechanics (integrated by RK4), at the gear output
+    StateRow("TMF", "rad", "flexor motor angle"),
+    StateRow("WMF", "rad/s", "flexor motor speed"),
+    StateRow("TME", "rad", "extensor motor angle"),
+    StateRow("WME", "rad/s", "extensor motor speed"),
+    StateRow("TJ", "rad", "joint angle"),
+    StateRow("WJ", "rad/s", "joint speed"),
+    # amplifier and tension filters (solved exactly over each substep)
+    StateRow("IF", "A", "flexor winding current"),
+    StateRow("IE", "A", "extensor winding current"),
+    StateRow("SF", "N", "flexor tension-filter output"),
+    StateRow("SE", "N", "extensor tension-filter output"),
+    # last sensor readings (for the finite-difference rates)
+    StateRow("PREV_POT", "rad", "last pot reading"),
+    StateRow("PREV_ENCF", "rad", "last flexor encoder reading"),
+    StateRow("PREV_ENCE", "rad", "last extensor encoder reading"),
+    StateRow("FF", "N", "flexor true tension at the end of the last step"),
+    StateRow("FE", "N", "extensor true tension at the end of the last step"),
+    StateRow("AF", "-", "last applied flexor action"),
+    StateRow("AE", "-", "last applied extensor action"),
+    StateRow("STEP", "step", "step counter"),
+    StateRow("REF_TARGET", "rad", "current random-step target"),
+    StateRow("REF_NEXT", "s", "time of the next random target"),
+    StateRow("REF", "rad", "reference θ_ref"),
+    StateRow("REF_RATE", "rad/s", "reference rate"),
+    StateRow("FDIST", "N", "disturbance force at the tip"),
+    StateRow("DIST_LEFT", "s", "time left of an impulse"),
+    # sensor faults: steps left of each channel's dropout, the held tension readings
+    *(StateRow(f"DROP_{ch.tag}", "step", f"dropout steps left, {ch.what}") for ch in CHANNELS),
+    StateRow("HOLD_FF", "N", "held flexor tension reading"),
+    StateRow("HOLD_FE", "N", "held extensor tension reading"),
+)
+_S_NAMES = tuple(r.name for r in STATE)
 S = {name: i for i, name in enumerate(_S_NAMES)}
 N_STATE = len(_S_NAMES)
+N_MECH = S["WJ"] + 1
 S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ = (S[k] for k in ("TMF", "WMF", "TME", "WME", "TJ", "WJ"))
 S_IF, S_IE, S_SF, S_SE = S["IF"], S["IE"], S["SF"], S["SE"]
 S_PREV_POT, S_PREV_ENCF, S_PREV_ENCE = S["PREV_POT"], S["PREV_ENCF"], S["PREV_ENCE"]
@@ -124,9 +313,8 @@ S_FF, S_FE, S_AF, S_AE = S["FF"], S["FE"], S["AF"], S["AE"]
 S_STEP, S_REF_TARGET, S_REF_NEXT = S["STEP"], S["REF_TARGET"], S["REF_NEXT"]
 S_REF, S_REF_RATE = S["REF"], S["REF_RATE"]
 S_FDIST, S_DIST_LEFT = S["FDIST"], S["DIST_LEFT"]
-S_DROP_POT = S["DROP_POT"]  # then ENCF, ENCE, FF, FE in order
+S_DROP_POT = S["DROP_POT"]  # then the other CHANNELS in order
 S_HOLD_FF, S_HOLD_FE = S["HOLD_FF"], S["HOLD_FE"]
-N_MECH = 6
 
 # ---------------------------------------------------------------- observation row
 @dataclass(frozen=True)
@@ -150,22 +338,24 @@ def _enc_bound(c: EnvConfig) -> float:
 
 OBS = (
     ObsEntry("joint_angle_pot", "rad", lambda c: c.sensors.pot_span / 2, True,
-             "joint angle, potentiometer"),
+             "joint angle: potentiometer + N(0, pot_noise), pot_bits A/D over pot_span"),
     ObsEntry("joint_rate_pot", "rad/s", lambda c: c.sensors.velocity_limit, True,
-             "its backward-difference rate"),
-    ObsEntry("motor_angle_flexor", "rad", _enc_bound, True, "flexor motor angle, encoder"),
-    ObsEntry("motor_angle_extensor", "rad", _enc_bound, True, "extensor motor angle, encoder"),
+             "backward difference of the pot reading / dt"),
+    ObsEntry("motor_angle_flexor", "rad", _enc_bound, True,
+             "flexor motor angle at the gear output: encoder, ppr × 4 × gear counts/rev"),
+    ObsEntry("motor_angle_extensor", "rad", _enc_bound, True, "extensor motor angle, likewise"),
     ObsEntry("motor_rate_flexor", "rad/s", lambda c: c.sensors.velocity_limit, True,
-             "its backward-difference rate"),
+             "backward difference of the encoder reading / dt"),
     ObsEntry("motor_rate_extensor", "rad/s", lambda c: c.sensors.velocity_limit, True,
-             "its backward-difference rate"),
+             "likewise"),
     ObsEntry("tension_flexor", "N", lambda c: c.sensors.tension_range, True,
-             "flexor tension, 100 Hz filtered"),
+             "flexor tension: strain gauge → first-order low-pass at tension_cutoff → "
+             "+ N(0, tension_noise) → tension_bits A/D over ±tension_range"),
     ObsEntry("tension_extensor", "N", lambda c: c.sensors.tension_range, True,
-             "extensor tension, 100 Hz filtered"),
-    ObsEntry("reference", "rad", lambda c: c.link.joint_limit, False, "reference θ_ref"),
+             "extensor tension, likewise"),
+    ObsEntry("reference", "rad", lambda c: c.link.joint_limit, False, "the task's reference θ_ref"),
     ObsEntry("reference_rate", "rad/s", lambda c: c.sensors.velocity_limit, False,
-             "reference rate"),
+             "its rate"),
     ObsEntry("last_action_flexor", "-", lambda c: 1.0, False, "last applied action"),
     ObsEntry("last_action_extensor", "-", lambda c: 1.0, False, "last applied action"),
 )
@@ -189,18 +379,56 @@ def observation_high(cfg: EnvConfig) -> np.ndarray:
 
 
 # ---------------------------------------------------------------- aux row (true values)
-AUX_NAMES = (  # the rows every step hands out (the vector env's) come first
-    "joint_angle", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
-    "voltage_extensor", "cost", "track", "fluct", "slack_term", "effort", "rate", "reward",
-    "slack", "termination", "step",
+@dataclass(frozen=True)
+class AuxEntry:
+    """One true quantity the kernels hand out per step, declared once: name, unit, what
+    it is, and where ``info`` carries it as a float (``key``: ``info[key]``, or
+    ``reward_terms.K`` for ``info["reward_terms"][K]``; empty: not as a float)."""
+
+    name: str
+    unit: str
+    what: str
+    key: str = ""
+
+
+AUX = (  # the rows every step hands out (the vector env's) come first
+    AuxEntry("joint_angle", "rad", "true joint angle", "joint_angle"),
+    AuxEntry("reference", "rad", "reference θ_ref", "reference"),
+    AuxEntry("tension_flexor", "N", "true flexor tension", "tension_flexor"),
+    AuxEntry("tension_extensor", "N", "true extensor tension", "tension_extensor"),
+    AuxEntry("voltage_flexor", "V", "applied flexor command voltage", "voltage_flexor"),
+    AuxEntry("voltage_extensor", "V", "applied extensor command voltage", "voltage_extensor"),
+    AuxEntry("cost", "-", "the step's cost min(c, C) (+ C × steps left on termination)",
+             "cost"),
+    AuxEntry("track", "rad²", "cost term (θ − θ_ref)²", "reward_terms.track"),
+    AuxEntry("fluct", "N²", "cost term ΔF_f² + ΔF_e²", "reward_terms.fluct"),
+    AuxEntry("slack_term", "-", "cost term Σ clip(1 − F / slack_band, 0, 1)²",
+             "reward_terms.slack"),
+    AuxEntry("effort", "-", "cost term a_f² + a_e²", "reward_terms.effort"),
+    AuxEntry("rate", "-", "cost term Δa_f² + Δa_e²", "reward_terms.rate"),
+    AuxEntry("reward", "-", "the step's reward (returned by step)"),
+    AuxEntry("slack", "-", "1 when a tendon carries zero tension (info['slack'], a bool)"),
+    AuxEntry("termination", "-", "termination code TERM_* (info['termination_reason'] / "
+             "the vector env's info['termination_code'])"),
+    AuxEntry("step", "step", "step counter"),
 )
+AUX_NAMES = tuple(a.name for a in AUX)
 A = {name: i for i, name in enumerate(AUX_NAMES)}
 N_AUX = len(AUX_NAMES)
 #: the float info rows (values, cost, reward terms) and the reward (the vector env's aux;
 #: slack and termination reach it as the kernel's bool / int8 outputs)
 N_AUX_STEP = A["reward"] + 1
-(A_THETA, A_REF, A_FF, A_FE, A_VF, A_VE, A_COST, A_TRACK, A_FLUCT, A_SLACKTERM, A_EFFORT,
- A_RATE, A_REWARD, A_SLACK, A_TERM, A_STEP) = range(N_AUX)
+A_THETA, A_REF, A_FF, A_FE = A["joint_angle"], A["reference"], A["tension_flexor"], A[
+    "tension_extensor"]
+A_VF, A_VE, A_COST = A["voltage_flexor"], A["voltage_extensor"], A["cost"]
+A_TRACK, A_FLUCT, A_SLACKTERM = A["track"], A["fluct"], A["slack_term"]
+A_EFFORT, A_RATE, A_REWARD = A["effort"], A["rate"], A["reward"]
+A_SLACK, A_TERM, A_STEP = A["slack"], A["termination"], A["step"]
+#: ``info`` key -> aux row, shared by the single env (floats) and the vector env (arrays)
+INFO_COLUMNS = {a.key: i for i, a in enumerate(AUX) if a.key and "." not in a.key}
+#: ``info["reward_terms"]`` key -> aux row: the unweighted terms of the cost (reward.py)
+REWARD_TERM_COLUMNS = {a.key.split(".", 1)[1]: i for i, a in enumerate(AUX)
+                       if a.key.startswith("reward_terms.")}
 F_TERMINATED, F_TRUNCATED, F_SLACK = range(3)  # rows of the kernel's bool flags output
 
 # ---------------------------------------------------------------- lane blocks
@@ -227,7 +455,7 @@ _W_NAMES = (
     "DF", "DE", "PW",  # lag offsets i_0 − i_c (A) and q^(2k) of the current-lag solution
     "ACF", "ACE", "ADF", "ADE",  # commands and lag offsets × A_t / J_eq (rad/s² per …)
     "NPOT", "NFF", "NFE",  # this step's sensor noise (rad, N, N; 0 for an exact channel)
-    "HOLD0", "HOLD1", "HOLD2", "HOLD3", "HOLD4",  # 1 where a channel repeats its reading
+    *(f"HOLD{i}" for i in range(N_CHANNELS)),  # 1 where a channel repeats its reading
     "ZREJ",  # 1 where a lane pass's ziggurat draw was rejected (rng.normal_lanes)
 )
 W_ROW = {name: W_STATE + N_STATE + i for i, name in enumerate(_W_NAMES)}
@@ -243,13 +471,6 @@ W_DF, W_DE, W_PW = W_ROW["DF"], W_ROW["DE"], W_ROW["PW"]
 W_ACF, W_ACE, W_ADF, W_ADE = W_ROW["ACF"], W_ROW["ACE"], W_ROW["ADF"], W_ROW["ADE"]
 W_NPOT, W_NFF, W_NFE, W_HOLD0 = W_ROW["NPOT"], W_ROW["NFF"], W_ROW["NFE"], W_ROW["HOLD0"]
 W_ZIG = W_ROW["ZREJ"]
-N_CHANNELS = 5  # sensor channels that can drop out: pot, encoder f/e, tension f/e
-#: the parameter rows the physics reads (``dynamics.load_lanes`` copies them)
-PHYSICS_PARAMS = np.array([
-    P[k] for k in ("NSUB", "H", "H6", "QLAG", "DECAY", "RA", "RJ", "KT", "BT", "KFS",
-                   "INV_VFS", "KRA", "KRJ", "KD0", "BRA", "BRJ", "AJ", "BMJ", "RAJ", "FMJ",
-                   "HFMJ", "AVR", "AKE", "RJJ", "BJJ", "KJJ", "IVR", "IKE", "FOH")
-], dtype=np.int64)
 
 TERM_NONE, TERM_TENSION, TERM_JOINT, TERM_MOTOR, TERM_NONFINITE = 0, 1, 2, 3, 4
 TERMINATION_REASONS = {
@@ -261,74 +482,6 @@ TERMINATION_REASONS = {
 }
 
 
-def _lsb(span: float, bits: int) -> float:
-    """Quantisation step of an A/D channel over ``span``; 0 for an exact channel."""
-    return 0.0 if bits == 0 else span / (2**bits)
-
-
 def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
-    """One float64 parameter row for the kernels (see ``_P_NAMES``)."""
-    m, t, l, s, sim, r, k = cfg.motor, cfg.tendon, cfg.link, cfg.sensors, cfg.sim, cfg.reward, (
-        cfg.task
-    )
-    p = np.zeros(N_PARAMS, dtype=np.float64)
-    p[P_DT], p[P_NSUB] = sim.dt, sim.substeps
-    p[P_AT], p[P_KAMP], p[P_VMAX], p[P_IMAX] = (
-        m.torque_constant, m.amp_gain, m.voltage_max, m.current_max
-    )
-    p[P_MTRAVEL] = m.travel_limit
-    p[P_KT], p[P_BT], p[P_KFS] = t.stiffness, t.damping, t.path_friction
-    p[P_DELTA0], p[P_FSAFE] = t.pretension / t.stiffness, t.safe_tension
-    p[P_RA], p[P_RJ] = t.drive_radius, t.joint_radius
-    p[P_JLIM], p[P_FEXT] = l.joint_limit, l.external_force
-    p[P_POT_HALF] = s.pot_span / 2
-    p[P_POT_LSB] = _lsb(s.pot_span, s.pot_bits)
-    p[P_POT_NOISE] = s.pot_noise
-    counts_per_rev = s.encoder_ppr * 4 * m.gear_ratio
-    p[P_ENC_RES] = 0.0 if s.encoder_ppr == 0 else 2 * math.pi / counts_per_rev
-    tau_f = 1.0 / (2 * math.pi * s.tension_cutoff)  # tension filter time constant (s)
-    p[P_F_RANGE] = s.tension_range
-    p[P_F_LSB] = _lsb(2 * s.tension_range, s.tension_bits)
-    p[P_F_NOISE], p[P_VLIM] = s.tension_noise, s.velocity_limit
-    p[P_W_TRACK], p[P_W_FLUCT], p[P_W_SLACK] = r.w_track, r.w_fluct, r.w_slack
-    p[P_W_EFFORT], p[P_TERM_COST] = r.w_effort, r.terminal_step_cost
-    p[P_W_RATE], p[P_SURVIVAL] = r.w_rate, float(r.termination == "survival")
-    p[P_TASK] = TASK_KINDS.index(k.kind)
-    p[P_STEP_SIZE], p[P_STEP_TIME], p[P_AMP], p[P_FREQ] = (
-        k.step_size, k.step_time, k.amplitude, k.frequency
-    )
-    p[P_CF0], p[P_CF1], p[P_CDUR], p[P_TRANGE] = (
-        k.chirp_f0, k.chirp_f1, k.chirp_duration, k.target_range
-    )
-    p[P_HOLD_MIN], p[P_HOLD_MAX] = k.hold_min, k.hold_max
-    p[P_HORIZON] = horizon_steps
-    d = cfg.disturbance
-    p[P_DIST_KIND] = DISTURBANCE_KINDS.index(d.kind)
-    p[P_DIST_MAG], p[P_DIST_RATE], p[P_DIST_DUR], p[P_DIST_BW] = (
-        d.magnitude, d.rate, d.duration, d.bandwidth
-    )
-    p[P_DROP_PROB], p[P_DROP_STEPS] = s.dropout_prob, s.dropout_steps
-    h = sim.dt / sim.substeps
-    p[P_H], p[P_H6] = h, h / 6.0
-    p[P_QLAG] = math.exp(-0.5 * h / m.current_lag) if m.current_lag > 0.0 else 0.0
-    p[P_DECAY] = math.exp(-h / tau_f)
-    p[P_FOH] = tau_f / h * -math.expm1(-h / tau_f)
-    p[P_INV_VFS] = 1.0 / t.friction_velocity
-    p[P_KRA], p[P_KRJ], p[P_KD0] = t.stiffness * t.drive_radius, t.stiffness * t.joint_radius, (
-        t.pretension)
-    p[P_BRA], p[P_BRJ] = t.damping * t.drive_radius, t.damping * t.joint_radius
-    inv_jm, inv_jj, inv_r = 1.0 / m.inertia, 1.0 / l.inertia, 1.0 / m.resistance
-    p[P_AJ], p[P_BMJ], p[P_RAJ] = m.torque_constant * inv_jm, m.damping * inv_jm, (
-        t.drive_radius * inv_jm)
-    p[P_FMJ] = m.coulomb * inv_jm
-    p[P_HFMJ] = h * p[P_FMJ]
-    p[P_AVR], p[P_AKE] = p[P_AJ] * m.bus_voltage * inv_r, p[P_AJ] * m.back_emf * inv_r
-    p[P_RJJ], p[P_BJJ], p[P_KJJ] = t.joint_radius * inv_jj, l.damping * inv_jj, (
-        l.stiffness * inv_jj)
-    p[P_LENJ] = l.length * inv_jj
-    p[P_INV_DT] = 1.0 / sim.dt
-    p[P_INV_SLACK_BAND] = 1.0 / r.slack_band
-    p[P_IVR], p[P_IKE] = m.bus_voltage * inv_r, m.back_emf * inv_r
-    for k, ki in ((P_POT_LSB, P_POT_INV_LSB), (P_F_LSB, P_F_INV_LSB), (P_ENC_RES, P_INV_ENC_RES)):
-        p[ki] = 1.0 / p[k] if p[k] > 0.0 else 0.0
-    return p
+    """One float64 parameter row for the kernels (the :data:`PARAMS` declarations)."""
+    return np.array([r.value(cfg, horizon_steps) for r in PARAMS], dtype=np.float64)

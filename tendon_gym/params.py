@@ -410,21 +410,5 @@ def parameter_table() -> str:
     return "\n".join(rows)
 
 
-def update_readme(path: str) -> None:
-    """Replace the table between ``<!-- params:start -->`` and ``<!-- params:end -->``."""
-    from pathlib import Path
-
-    text = Path(path).read_text()
-    a, b = "<!-- params:start -->", "<!-- params:end -->"
-    head, rest = text.split(a, 1)
-    _, tail = rest.split(b, 1)
-    Path(path).write_text(f"{head}{a}\n{parameter_table()}\n{b}{tail}")
-
-
 if __name__ == "__main__":  # pragma: no cover
-    import sys
-
-    if len(sys.argv) == 3 and sys.argv[1] == "--readme":
-        update_readme(sys.argv[2])
-    else:
-        print(parameter_table())
+    print(parameter_table())

@@ -28,6 +28,11 @@ from numba import njit
 
 from tendon_gym._jit_cache import JIT
 from tendon_gym.layout import (
+    CH_ENCE,
+    CH_ENCF,
+    CH_FE,
+    CH_FF,
+    CH_POT,
     N_CHANNELS,
     O_AE,
     O_AF,
@@ -166,11 +171,11 @@ def sense(w: np.ndarray, e: int, first: bool) -> None:
             w[(S0 + S_DROP_POT + c) * L + e] = 0.0
     p_pot, p_encf = w[(S0 + S_PREV_POT) * L + e], w[(S0 + S_PREV_ENCF) * L + e]
     p_ence = w[(S0 + S_PREV_ENCE) * L + e]
-    pot = p_pot if w[W_HOLD0 * L + e] > 0.0 else pot
-    encf = p_encf if w[(W_HOLD0 + 1) * L + e] > 0.0 else encf
-    ence = p_ence if w[(W_HOLD0 + 2) * L + e] > 0.0 else ence
-    ff = w[(S0 + S_HOLD_FF) * L + e] if w[(W_HOLD0 + 3) * L + e] > 0.0 else ff
-    fe = w[(S0 + S_HOLD_FE) * L + e] if w[(W_HOLD0 + 4) * L + e] > 0.0 else fe
+    pot = p_pot if w[(W_HOLD0 + CH_POT) * L + e] > 0.0 else pot
+    encf = p_encf if w[(W_HOLD0 + CH_ENCF) * L + e] > 0.0 else encf
+    ence = p_ence if w[(W_HOLD0 + CH_ENCE) * L + e] > 0.0 else ence
+    ff = w[(S0 + S_HOLD_FF) * L + e] if w[(W_HOLD0 + CH_FF) * L + e] > 0.0 else ff
+    fe = w[(S0 + S_HOLD_FE) * L + e] if w[(W_HOLD0 + CH_FE) * L + e] > 0.0 else fe
     inv_dt, vlim = w[P_INV_DT * L + e], w[P_VLIM * L + e]
     w[(W_OBS + O_POT) * L + e] = pot
     w[(W_OBS + O_POT_RATE) * L + e] = saturate((pot - p_pot) * inv_dt, vlim)

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.layout import P_STEP_SIZE, P_STEP_TIME, P_TASK, S_REF, S_STEP, TASK_STEP
+from tendon_gym.layout import P_HORIZON, S_REF, S_STEP, pack_params
 from tendon_gym.params import EnvConfig
 
 _MASK64 = (1 << 64) - 1
@@ -82,13 +82,15 @@ class Snapshot:
 
     def with_held_reference(self) -> Snapshot:
         """A copy whose reference stays at its current value from now on (rate 0): a
-        planner's model of a piecewise-constant reference it cannot foresee (the task
-        becomes a step to the current value, already taken)."""
-        params = self.params.copy()
-        params[:, P_TASK] = TASK_STEP
-        params[:, P_STEP_SIZE] = self.state[:, S_REF]
-        params[:, P_STEP_TIME] = 0.0
-        return replace(self, params=params)
+        planner's model of a piecewise-constant reference it cannot foresee (each row's
+        task becomes a step to the current value, already taken; repacked from its
+        episode config)."""
+        configs = tuple(
+            replace(c, task=replace(c.task, kind="step", step_size=float(ref), step_time=0.0))
+            for c, ref in zip(self.episode_configs, self.state[:, S_REF], strict=True))
+        params = np.stack([pack_params(c, int(h)) for c, h in
+                           zip(configs, self.params[:, P_HORIZON], strict=True)])
+        return replace(self, params=params, episode_configs=configs)
 
     def with_rng(self, rng: np.ndarray) -> Snapshot:
         """A copy with other kernel generator states (n,) uint64: the same plant state

@@ -33,9 +33,16 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from tendon_gym.batch import INFO_COLUMNS, REWARD_TERM_COLUMNS, KernelBatch
+from tendon_gym.batch import KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
-from tendon_gym.layout import A_REWARD, F_SLACK, N_AUX_STEP, TERMINATION_REASONS
+from tendon_gym.layout import (
+    A_REWARD,
+    F_SLACK,
+    INFO_COLUMNS,
+    N_AUX_STEP,
+    REWARD_TERM_COLUMNS,
+    TERMINATION_REASONS,
+)
 from tendon_gym.params import EnvConfig
 from tendon_gym.snapshot import Snapshot
 

@@ -84,8 +84,7 @@ def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
     and flags, the same ``info`` values and the same full simulator state (filters and
     all, which the quantised observations may hide). Returns the number of episode ends
     seen."""
-    from tendon_gym.batch import INFO_COLUMNS
-    from tendon_gym.layout import TERMINATION_REASONS
+    from tendon_gym.layout import INFO_COLUMNS, TERMINATION_REASONS
 
     codes = {reason: code for code, reason in TERMINATION_REASONS.items()}
     done = np.zeros(len(singles), dtype=bool)

@@ -48,3 +48,22 @@ def test_ci_of_the_mean_covers_the_truth_about_95_percent_of_the_time():
         s = summarize(df).iloc[0]
         hits += s.cost_ci_low < 10.0 < s.cost_ci_high
     assert 33 <= hits <= 40
+
+
+def test_targets_table_needs_the_ratio_no_slack_and_a_calm_voltage():
+    """A pooled family meets its target only with the ratio at or below it, and (PPO and
+    residual PPO) no slack step and at most twice the reference's action rate."""
+    from agents.compare import targets_table
+
+    base = np.linspace(50, 150, 20)
+    df = _frame({REFERENCE: list(base), "ppo_s0": list(0.9 * base), "ppo_s1": list(0.9 * base),
+                 "ppo_residual_s0": list(1.1 * base), "ppo_residual_s1": list(1.1 * base)})
+    df["action_rate"] = np.where(df.policy == REFERENCE, 0.01, 0.015)
+    row = lambda t, fam: next(ln for ln in t.splitlines() if f"| {fam} (2)" in ln)  # noqa: E731
+    t = targets_table(summarize(df))
+    assert "**yes**" in row(t, "ppo") and "| no" in row(t, "ppo_residual")  # ratio 1.1 > 1.0
+    df.loc[df.policy == "ppo_s0", "action_rate"] = 0.03  # pooled 2.25x the reference's
+    assert "**yes**" not in row(targets_table(summarize(df)), "ppo")
+    df.loc[df.policy == "ppo_s0", "action_rate"] = 0.015
+    df.loc[df.policy == "ppo_s1", "slack_steps"] = 1.0
+    assert "**yes**" not in row(targets_table(summarize(df)), "ppo")

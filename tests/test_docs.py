@@ -4,17 +4,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tendon_gym.params import parameter_table
+from tendon_gym.doc_tables import TABLES, blocks
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_parameter_table_is_the_generated_one():
-    text = README.read_text()
-    start = text.index("<!-- params:start -->") + len("<!-- params:start -->")
-    end = text.index("<!-- params:end -->")
-    assert text[start:end].strip() == parameter_table().strip(), (
-        "README parameter table is stale: paste `python -m tendon_gym.params`")
+def test_readme_tables_are_the_generated_ones():
+    """Every table generated from the declarations (config fields, observation, info,
+    kernel parameter and state rows) is in the README and equal to what the code gives."""
+    found = blocks(README.read_text())
+    assert set(found) == set(TABLES), f"README lacks generated blocks {set(TABLES) - set(found)}"
+    for name, make in TABLES.items():
+        assert found[name] == make().strip(), (
+            f"README table {name!r} is stale: run `python -m tendon_gym.doc_tables --readme "
+            "README.md`")
 
 
 def test_readme_gives_the_two_commands():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from tendon_gym.params import (
@@ -94,3 +95,26 @@ def test_every_packed_parameter_row_is_read_by_some_kernel():
     dead = [n for n in layout._P_NAMES
             if n not in physics and not re.search(r"\bP_" + n + r"\b", src)]
     assert not dead, f"packed but never read: {dead}"
+
+
+def test_every_numeric_config_field_reaches_the_packed_row():
+    """Changing any numeric field of any section changes the kernels' parameter row: no
+    constant is declared in the config and then silently ignored (a field the kernels
+    never see, or a derived row whose formula forgot it)."""
+    from tendon_gym.layout import pack_params
+    from tendon_gym.params import SECTIONS
+
+    base = EnvConfig()
+    p0 = pack_params(base, 2000)
+    checked = 0
+    for sname, cls in SECTIONS.items():
+        sec = getattr(base, sname)
+        for f in dataclasses.fields(cls):
+            v = getattr(sec, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                continue
+            nv = v + 1 if isinstance(v, int) else v * 1.1 + 0.01
+            cfg = dataclasses.replace(base, **{sname: dataclasses.replace(sec, **{f.name: nv})})
+            assert not np.array_equal(pack_params(cfg, 2000), p0), f"{sname}.{f.name} is dead"
+            checked += 1
+    assert checked > 50

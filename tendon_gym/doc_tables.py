@@ -1,0 +1,109 @@
+"""The README's tables of every declared quantity, generated from the declarations
+(:mod:`tendon_gym.params` for the config fields, :mod:`tendon_gym.layout` for the
+observation, ``info``, kernel parameter rows and state rows), so the docs cannot drift
+from the code: ``python -m tendon_gym.doc_tables --readme README.md`` rewrites every
+block between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->``; a test keeps them equal.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable
+from pathlib import Path
+
+from tendon_gym import layout
+from tendon_gym.params import EnvConfig, parameter_table
+
+
+def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def observation_table() -> str:
+    """Index, name, unit, bound at the defaults and sensor model of each observation."""
+    high = layout.observation_high(EnvConfig())
+    return _table(
+        ("idx", "name", "unit", "bound (defaults)", "what"),
+        [(str(i), f"`{o.name}`", o.unit, f"±{float(high[i]):.4g}", o.what)
+         for i, o in enumerate(layout.OBS)],
+    )
+
+
+def info_table() -> str:
+    """The true per-step quantities the kernels hand out (``info``)."""
+    return _table(("name", "unit", "info key", "what"),
+                  [(f"`{a.name}`", a.unit, f"`{a.key}`" if a.key else "", a.what)
+                   for a in layout.AUX])
+
+
+def _formula(value: Callable[[EnvConfig, int], float]) -> str:
+    """The source text of a row's value: the lambda's body."""
+    src = inspect.getsource(value).strip()
+    body = src.split("lambda c, n:", 1)[1]
+    depth, out = 0, []
+    for ch in body:  # cut at the comma that ends the lambda's expression
+        depth += ch in "([{"
+        depth -= ch in ")]}"
+        if depth < 0 or (depth == 0 and ch == ","):
+            break
+        out.append(ch)
+    return " ".join("".join(out).split())
+
+
+def kernel_parameter_table() -> str:
+    """Every packed parameter row: index, name, unit, formula from the EnvConfig ``c``
+    (and the horizon ``n``), whether the physics reads it, what it is."""
+    return _table(
+        ("row", "name", "unit", "value (c = EnvConfig, n = horizon)", "physics", "what"),
+        [(str(i), f"`{r.name}`", r.unit, f"`{_formula(r.value)}`", "✓" if r.physics else "",
+          r.what) for i, r in enumerate(layout.PARAMS)],
+    )
+
+
+def state_table() -> str:
+    """Every state row of an env: index, name, unit, what it is."""
+    return _table(("row", "name", "unit", "what"),
+                  [(str(i), f"`{r.name}`", r.unit, r.what) for i, r in enumerate(layout.STATE)])
+
+
+TABLES: dict[str, Callable[[], str]] = {
+    "params": parameter_table,
+    "observation": observation_table,
+    "info": info_table,
+    "kernel-params": kernel_parameter_table,
+    "state": state_table,
+}
+
+
+def blocks(text: str) -> dict[str, str]:
+    """The text of each generated block ``NAME`` found in ``text``."""
+    out = {}
+    for name in TABLES:
+        a, b = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+        if a in text:
+            out[name] = text.split(a, 1)[1].split(b, 1)[0].strip()
+    return out
+
+
+def update_readme(path: str | Path) -> None:
+    """Rewrite every generated block of the file at ``path``."""
+    text = Path(path).read_text()
+    for name, make in TABLES.items():
+        a, b = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+        if a in text:
+            head, rest = text.split(a, 1)
+            _, tail = rest.split(b, 1)
+            text = f"{head}{a}\n{make()}\n{b}{tail}"
+    Path(path).write_text(text)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "--readme":
+        update_readme(sys.argv[2])
+    else:
+        for name, make in TABLES.items():
+            print(f"## {name}\n\n{make()}\n")
