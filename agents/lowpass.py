@@ -27,9 +27,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from tendon_gym.dynamics import lane_params
-from tendon_gym.kernel import holding_action as _lane_holding_action
-from tendon_gym.layout import O_AE, O_AF, pack_params
+from tendon_gym.layout import O_AE, O_AF
 
 
 def lowpass_alpha(cutoff_hz: float, dt: float) -> float:
@@ -37,12 +35,6 @@ def lowpass_alpha(cutoff_hz: float, dt: float) -> float:
     if not (cutoff_hz > 0 and math.isfinite(cutoff_hz)):
         raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {cutoff_hz!r}")
     return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
-
-
-def holding_action(cfg: Any) -> float:
-    """The normalised command whose motor torque balances the pretension at rest (the
-    kernel's :func:`tendon_gym.kernel.holding_action`, for an EnvConfig)."""
-    return float(_lane_holding_action(lane_params(pack_params(cfg, 1)), 0))
 
 
 def filter_settings(config: dict[str, Any], residual: bool) -> tuple[float | None, bool]:

@@ -65,9 +65,12 @@ class LQRSettings(_Validated):
                               "below this (no wind-up in big transients)")
     min_action: float = _w(0.05, "-", "common-mode guard: no motor command below this "
                            "(≈ 6.7 N of tension at rest)")
-    process_noise: float = _w(25.0, "rad/s²", "Kalman process noise of the motor "
-                              "accelerations: Coulomb friction / J_eq = 0.1 / 4e-3")
-    joint_noise: float = _w(5.0, "rad/s²", "Kalman process noise of the joint acceleration")
+    process_noise: float = _w(5.0, "rad/s²", "Kalman process noise of the motor "
+                              "accelerations: measured against 25 (= Coulomb friction / "
+                              "J_eq): the same cost on step and random steps (±0.1 %), "
+                              "+1 % on the sine, 16-22 % calmer voltages")
+    joint_noise: float = _w(2.0, "rad/s²", "Kalman process noise of the joint acceleration "
+                            "(5 before, as above)")
 
 
 def design_model(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -28,13 +28,19 @@ MODEL_BASED = ("lqr", "lqr-true", "mpc")
 
 
 class SB3Policy:
-    """An SB3 model plus its frozen VecNormalize observation statistics."""
+    """An SB3 model plus its observation features (``agents.features``) and frozen
+    VecNormalize observation statistics."""
 
-    def __init__(self, model: Any, obs_norm: Any = None) -> None:
+    def __init__(self, model: Any, obs_norm: Any = None, features: str | None = None) -> None:
         self.model = model
         self.obs_norm = obs_norm
+        self.features = features
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
+        if self.features == "error":
+            from agents.features import error_features
+
+            obs = error_features(obs)
         if self.obs_norm is None:
             return obs
         rms, clip, eps = self.obs_norm
@@ -119,19 +125,22 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
     from agents.lowpass import filter_settings
 
     cutoff, offset = filter_settings(config, residual is not None)
-    return as_policy(model, norm, env, residual, cutoff, offset)
+    return as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"))
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
               residual: tuple[str, float] | None = None,
-              cutoff_hz: float | None = None, offset: bool = False) -> Any:
+              cutoff_hz: float | None = None, offset: bool = False,
+              features: str | None = None) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
     its output passes the action low-pass (:mod:`agents.lowpass`), with ``offset`` added to
     the holding command; with ``residual`` = (sensing, scale) it is added to the baseline
-    controller's action."""
-    policy: Any = SB3Policy(model, obs_norm)
+    controller's action; ``features`` names the observation features the model was
+    trained with."""
+    policy: Any = SB3Policy(model, obs_norm, features)
     if cutoff_hz is not None:
-        from agents.lowpass import LowPassPolicy, holding_action, lowpass_alpha
+        from agents.lowpass import LowPassPolicy, lowpass_alpha
+        from tendon_gym.layout import holding_action
 
         cfg = _config_of(env)
         policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, cfg.sim.dt),

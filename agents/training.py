@@ -22,11 +22,13 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
+from agents.features import FEATURES, ErrorFeaturesVecEnv
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
-from agents.lowpass import LowPassVecEnv, filter_settings, holding_action
+from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
 from agents.residual import BASES, ResidualVecEnv
 from agents.rollout import run_episodes
+from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
 #: the recipes shipped in agents/configs/ (``--config NAME`` finds them by name)
@@ -52,6 +54,8 @@ CONFIG_KEYS = {
     "residual_scale": "scale of the residual action (fraction of full voltage)",
     "sensing": "base controller of a residual policy: colocated, noncolocated (the "
                "paper's controller) or lqr",
+    "obs_features": "error: append the sensed tracking error and its rate to the "
+                    "policy's observation (agents/features.py), or null",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -121,6 +125,8 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         c = filt["cutoff_hz"]
         if not _positive(c):
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
+    if config.get("obs_features") not in (None, *FEATURES):
+        raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
     if config.get("action_offset") not in (None, "hold"):
         raise ValueError("config key 'action_offset' must be null or hold")
     if config.get("action_offset") == "hold" and not config.get("action_filter"):
@@ -213,8 +219,8 @@ def env_kwargs_for(spec: RunSpec, n: int) -> dict[str, Any]:
 
 def make_train_env(spec: RunSpec) -> VecEnv:
     """Vectorised training env: native batched env where possible, else DummyVecEnv;
-    then VecMonitor, the residual wrapper, the action low-pass and VecNormalize as
-    configured."""
+    then VecMonitor, the residual wrapper, the action low-pass, the observation features
+    and VecNormalize as configured."""
     use_native = spec.vec == "native" or (spec.vec == "auto" and is_tendon_env(spec.env_id))
     if use_native:
         from agents.sb3_vec import TendonArmSB3VecEnv
@@ -232,6 +238,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         cfg = venv.get_attr("config")[0]
         offset = holding_action(cfg) if spec.offset else 0.0
         venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset)
+    if spec.config.get("obs_features"):
+        venv = ErrorFeaturesVecEnv(venv)
     if spec.config.get("normalize", True):
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                             gamma=spec.config["hyperparameters"].get("gamma", 0.99))
@@ -244,7 +252,8 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
     if isinstance(venv, VecNormalize):
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
     residual = (spec.sensing, spec.residual_scale) if spec.residual else None
-    return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset)
+    return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset,
+                     spec.config.get("obs_features"))
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 
 import tendon_gym  # noqa: F401  (registers the envs)
-from tendon_gym.dynamics import lane_params
 from tendon_gym.env import TendonArmEnv
-from tendon_gym.kernel import holding_action
+from tendon_gym.layout import P_AHOLD
 
 
 def make_env(**kwargs) -> TendonArmEnv:
@@ -20,8 +19,8 @@ def make_env(**kwargs) -> TendonArmEnv:
 
 
 def hold(env: TendonArmEnv) -> float:
-    """The normalised action that holds the pretension at rest."""
-    return float(holding_action(lane_params(env.unwrapped._batch.params[0]), 0))
+    """The normalised action that holds the pretension at rest (as the env packed it)."""
+    return float(env.unwrapped._batch.params[0, P_AHOLD])
 
 
 def rollout(env: gym.Env, actions: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from agents.baseline import BaselineController
-from agents.lowpass import LowPass, LowPassPolicy, holding_action, lowpass_alpha
+from agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha
 from agents.rollout import ConstantPolicy, run_episode, run_episodes
 from agents.training import (
     RunSpec,
@@ -20,6 +20,7 @@ from agents.training import (
     split,
     validate_config,
 )
+from tendon_gym.layout import holding_action
 from tendon_gym.vector import TendonArmVectorEnv
 
 
@@ -113,3 +114,36 @@ def test_shipped_recipes_validate(name):
 
     cfg = yaml.safe_load(config_path(name).read_text())
     validate_config(cfg, cfg["algo"])
+
+
+def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
+    """``obs_features: error``: the training wrapper appends θ_ref − θ_pot and its rate to
+    every observation (terminal ones included), within the declared bounds, and the
+    evaluation policy hands the model the same 14 numbers."""
+    from agents.features import ErrorFeaturesVecEnv, error_features
+    from agents.policies import SB3Policy
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
+
+    venv = ErrorFeaturesVecEnv(TendonArmSB3VecEnv(4, max_episode_steps=30, task="step"))
+    venv.seed(0)
+    obs = venv.reset()
+    assert obs.shape == (4, 14) and venv.observation_space.shape == (14,)
+    for _ in range(30):
+        obs, _, done, infos = venv.step(np.full((4, 2), 0.3, dtype=np.float32))
+        assert venv.observation_space.contains(obs[0])
+    assert done.all() and infos[0]["terminal_observation"].shape == (14,)
+    o = obs[1]
+    assert o[12] == pytest.approx(o[O_REF] - o[O_POT]) and o[13] == pytest.approx(
+        o[O_REF_RATE] - o[O_POT_RATE])
+
+    class Recorder:
+        def predict(self, x, deterministic=True):
+            self.seen = x
+            return np.zeros(2, dtype=np.float32), None
+
+    rec = Recorder()
+    SB3Policy(rec, None, "error").predict(obs[1, :12])
+    np.testing.assert_array_equal(rec.seen, error_features(obs[1, :12]))
+    with pytest.raises(ValueError, match="obs_features"):
+        validate_config({**default_config("ppo"), "obs_features": "errors"}, "ppo")
