@@ -50,18 +50,16 @@ from tendon_gym.layout import (
     N_OBS,
     N_STATE,
     N_WORK,
-    P_AT,
-    P_DELTA0,
+    P_AHOLD,
+    P_F0,
     P_FEXT,
     P_FSAFE,
     P_HORIZON,
     P_IMAX,
     P_JLIM,
     P_KAMP,
-    P_KT,
     P_LENJ,
     P_MTRAVEL,
-    P_RA,
     P_SURVIVAL,
     P_TERM_COST,
     P_VMAX,
@@ -119,13 +117,6 @@ def _current_command(a: float, w: np.ndarray, e: int) -> float:
     i = w[P_KAMP * L + e] * w[P_VMAX * L + e] * a
     imax = w[P_IMAX * L + e]
     return -imax if i < -imax else (imax if i > imax else i)
-
-
-@njit(**JIT)
-def holding_action(w: np.ndarray, e: int) -> float:
-    """Normalised action whose motor torque balances lane ``e``'s pretension at rest."""
-    f0 = w[P_KT * L + e] * w[P_DELTA0 * L + e]
-    return w[P_RA * L + e] * f0 / w[P_AT * L + e] / (w[P_KAMP * L + e] * w[P_VMAX * L + e])
 
 
 @njit(**JIT)
@@ -316,8 +307,7 @@ def _reset_lane(w: np.ndarray, e: int, rng: np.ndarray, b: int, seed: np.uint64)
     rng[b] = seed
     for k in range(N_STATE):
         w[(S0 + k) * L + e] = 0.0
-    f0 = w[P_KT * L + e] * w[P_DELTA0 * L + e]
-    a_hold = holding_action(w, e)
+    f0, a_hold = w[P_F0 * L + e], w[P_AHOLD * L + e]
     i_hold = _current_command(a_hold, w, e)
     w[(S0 + S_IF) * L + e], w[(S0 + S_IE) * L + e] = i_hold, i_hold
     w[(S0 + S_SF) * L + e], w[(S0 + S_SE) * L + e] = f0, f0

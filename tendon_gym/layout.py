@@ -66,6 +66,19 @@ def _enc_res(c: EnvConfig) -> float:
     return 0.0 if s.encoder_ppr == 0 else 2 * math.pi / (s.encoder_ppr * 4 * c.motor.gear_ratio)
 
 
+def rest_tension(c: EnvConfig) -> float:
+    """Each tendon's tension at rest at θ = 0: K_t δ0 with the rest stretch
+    δ0 = F_0 / K_t (N)."""
+    return c.tendon.stiffness * (c.tendon.pretension / c.tendon.stiffness)
+
+
+def holding_action(c: EnvConfig) -> float:
+    """The normalised action whose motor torque r_a F_0 balances the rest tension (-)."""
+    m = c.motor
+    return c.tendon.drive_radius * rest_tension(c) / m.torque_constant / (
+        m.amp_gain * m.voltage_max)
+
+
 def _recip(x: float) -> float:
     """1 / x, 0 for x = 0 (an exact channel)."""
     return 1.0 / x if x > 0.0 else 0.0
@@ -97,8 +110,9 @@ PARAMS = (
     Row("KT", "N/m", lambda c, n: c.tendon.stiffness, "tendon stiffness K_t", True),
     Row("BT", "N·s/m", lambda c, n: c.tendon.damping, "tendon damping B_t", True),
     Row("KFS", "N", lambda c, n: c.tendon.path_friction, "path friction K_fs", True),
-    Row("DELTA0", "m", lambda c, n: c.tendon.pretension / c.tendon.stiffness,
-        "rest stretch δ0 = F_0 / K_t"),
+    Row("F0", "N", lambda c, n: rest_tension(c), "tension at rest, θ = 0, motors holding"),
+    Row("AHOLD", "-", lambda c, n: holding_action(c),
+        "normalised action whose motor torque holds the rest tension"),
     Row("FSAFE", "N", lambda c, n: c.tendon.safe_tension, "safe tension limit"),
     Row("RA", "m", lambda c, n: c.tendon.drive_radius, "drive pulley radius r_a", True),
     Row("RJ", "m", lambda c, n: c.tendon.joint_radius, "joint pulley radius r_j", True),
@@ -202,7 +216,7 @@ PHYSICS_PARAMS = np.array([i for i, r in enumerate(PARAMS) if r.physics], dtype=
 P_DT, P_NSUB = P["DT"], P["NSUB"]
 P_AT, P_KAMP, P_VMAX, P_IMAX = P["AT"], P["KAMP"], P["VMAX"], P["IMAX"]
 P_MTRAVEL = P["MTRAVEL"]
-P_KT, P_BT, P_KFS, P_DELTA0 = P["KT"], P["BT"], P["KFS"], P["DELTA0"]
+P_KT, P_BT, P_KFS, P_F0, P_AHOLD = P["KT"], P["BT"], P["KFS"], P["F0"], P["AHOLD"]
 P_FSAFE, P_RA, P_RJ = P["FSAFE"], P["RA"], P["RJ"]
 P_JLIM, P_FEXT = P["JLIM"], P["FEXT"]
 P_POT_HALF, P_POT_LSB, P_POT_NOISE = P["POT_HALF"], P["POT_LSB"], P["POT_NOISE"]
