@@ -4,7 +4,8 @@ A policy spec is one of ``baseline-colocated``, ``baseline-noncolocated``, ``zer
 ``random``, the model-based ``lqr`` (Kalman estimate from the sensors), ``lqr-true``
 and ``mpc`` (privileged: the true state; :mod:`agents.lqr`, :mod:`agents.mpc`), or a
 path to a trained model: its run folder (``model.zip`` there, or
-``best_model.zip`` with ``--best``) or a ``.zip`` inside one. The run folder's
+``best_model.zip`` with ``--best``, which a shipped ``models/`` folder's ``model.zip``
+already is) or a ``.zip`` inside one. The run folder's
 ``run.json`` says the algorithm, and whether the model is a residual on the baseline;
 ``vecnormalize.pkl`` next to the model supplies the observation normalisation.
 """
@@ -72,10 +73,12 @@ def find_model(path: Path, best: bool = False) -> tuple[Path, Path]:
     """(model zip, run folder) for a run folder or a zip path."""
     path = Path(path)
     if path.is_dir():
-        zip_path = path / ("best_model.zip" if best else "model.zip")
-        if not zip_path.exists():
-            ckpt = path / "checkpoints" / "latest.zip"
-            zip_path = ckpt if ckpt.exists() else zip_path
+        # with ``best``: a shipped folder (agents.ship) has no best_model.zip, its
+        # model.zip is the run's best; without: a run stopped before its end has only
+        # its latest checkpoint
+        order = ["best_model.zip", "model.zip"] if best else ["model.zip",
+                                                              "checkpoints/latest.zip"]
+        zip_path = next((path / n for n in order if (path / n).exists()), path / order[0])
         run_dir = path
     else:
         zip_path = path

@@ -28,6 +28,7 @@ from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
 from agents.residual import BASES, ResidualVecEnv
 from agents.rollout import run_episodes
+from agents.shaping import ActionRateShaping
 from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
@@ -54,6 +55,8 @@ CONFIG_KEYS = {
     "residual_scale": "scale of the residual action (fraction of full voltage)",
     "sensing": "base controller of a residual policy: colocated, noncolocated (the "
                "paper's controller) or lqr",
+    "rate_shaping": "k (per unit action): train on r − k Σ|Δa| of the applied action "
+                    "(agents/shaping.py; evaluation keeps the env's cost), or null",
     "obs_features": "error: append the sensed tracking error and its rate to the "
                     "policy's observation (agents/features.py), or null",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
@@ -125,6 +128,9 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         c = filt["cutoff_hz"]
         if not _positive(c):
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
+    k = config.get("rate_shaping")
+    if k is not None and (isinstance(k, bool) or not isinstance(k, int | float) or k < 0):
+        raise ValueError(f"config key 'rate_shaping' must be null or a number >= 0, got {k!r}")
     if config.get("obs_features") not in (None, *FEATURES):
         raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
     if config.get("action_offset") not in (None, "hold"):
@@ -219,8 +225,8 @@ def env_kwargs_for(spec: RunSpec, n: int) -> dict[str, Any]:
 
 def make_train_env(spec: RunSpec) -> VecEnv:
     """Vectorised training env: native batched env where possible, else DummyVecEnv;
-    then VecMonitor, the residual wrapper, the action low-pass, the observation features
-    and VecNormalize as configured."""
+    then VecMonitor, the residual wrapper, the action low-pass, the action-rate shaping,
+    the observation features and VecNormalize as configured."""
     use_native = spec.vec == "native" or (spec.vec == "auto" and is_tendon_env(spec.env_id))
     if use_native:
         from agents.sb3_vec import TendonArmSB3VecEnv
@@ -238,6 +244,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         cfg = venv.get_attr("config")[0]
         offset = holding_action(cfg) if spec.offset else 0.0
         venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset)
+    if spec.config.get("rate_shaping"):
+        venv = ActionRateShaping(venv, spec.config["rate_shaping"])
     if spec.config.get("obs_features"):
         venv = ErrorFeaturesVecEnv(venv)
     if spec.config.get("normalize", True):

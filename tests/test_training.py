@@ -147,3 +147,29 @@ def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
     np.testing.assert_array_equal(rec.seen, error_features(obs[1, :12]))
     with pytest.raises(ValueError, match="obs_features"):
         validate_config({**default_config("ppo"), "obs_features": "errors"}, "ppo")
+
+
+def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
+    """``rate_shaping: k``: the training reward is the env's minus k Σ|Δa| of the applied
+    action, across an autoreset too (the final observation carries that step's action,
+    and the new episode starts from the held action)."""
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from agents.shaping import ActionRateShaping
+
+    acts = np.array([[0.1, 0.2], [0.5, -0.3], [0.2, 0.2], [0.9, 0.0], [0.1, 0.1],
+                     [0.4, 0.4]], dtype=np.float32)
+
+    def run(k):
+        venv = TendonArmSB3VecEnv(2, max_episode_steps=5, task="step")
+        venv = ActionRateShaping(venv, k) if k else venv
+        venv.seed(0)
+        venv.reset()
+        return [venv.step(np.stack([a, a]))[1:3] for a in acts]
+
+    plain, shaped = run(0.0), run(2.0)
+    hold = np.float32(holding_action(TendonArmVectorEnv(1, task="step").configs[0]))
+    prev = np.full(2, hold)
+    for a, (r0, done), (r1, _) in zip(acts, plain, shaped, strict=True):
+        np.testing.assert_allclose(r0 - r1, 2.0 * np.abs(a - prev).sum(), rtol=1e-5, atol=1e-6)
+        prev = np.full(2, hold) if done[0] else a
+    assert plain[4][1].all()  # the 5-step episodes ended inside the run
