@@ -41,15 +41,12 @@ from tendon_gym.layout import (
     INFO_COLUMNS,
     N_AUX_STEP,
     REWARD_TERM_COLUMNS,
-    TERMINATION_REASONS,
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.snapshot import Snapshot
 
+
 #: termination code -> reason (None for 0), as an object array to index with the codes
-_REASONS = np.array([TERMINATION_REASONS[c] for c in sorted(TERMINATION_REASONS)], dtype=object)
-
-
 class TendonArmVectorEnv(VectorEnv):
     """N TendonArm envs stepped together by one compiled kernel call.
 
@@ -161,9 +158,8 @@ class TendonArmVectorEnv(VectorEnv):
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
         # the arrays returned are this step's own (fresh=True)
-        any_done = True  # unless the kernel says none is done: then no reasons to give
         if self._fused:  # the kernel restarts the envs done at the last step
-            any_done = batch.step(fresh=True) > 0
+            batch.step(fresh=True)
         elif self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False),
             # reset after the kernel call: their episode variation draws in Python
@@ -180,7 +176,7 @@ class TendonArmVectorEnv(VectorEnv):
         elif batch.step(fresh=True):
             return self._same_step_resets()
         return (batch.obs, batch.aux[A_REWARD], batch.terminated, batch.truncated,
-                self._info(batch, any_done))
+                self._info(batch))
 
     def _same_step_resets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                          dict[str, Any]]:
@@ -244,9 +240,9 @@ class TendonArmVectorEnv(VectorEnv):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v
 
-    def _info(self, batch: KernelBatch, any_done: bool = True) -> dict[str, Any]:
+    def _info(self, batch: KernelBatch) -> dict[str, Any]:
         """``info`` of a step or reset from the batch's outputs (whose rows it hands out,
-        not copies); ``any_done`` False skips the termination reasons (none to give)."""
+        not copies)."""
         info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
         aux = batch.aux
         for k, c in INFO_COLUMNS.items():
@@ -256,10 +252,10 @@ class TendonArmVectorEnv(VectorEnv):
             terms[k] = aux[c]
         info["reward_terms"] = terms
         info["slack"] = batch.flags[F_SLACK]
+        # the single env's termination_reason string is this code (layout.TERM_*;
+        # layout.TERMINATION_REASONS names them): an object array of 1024 strings would
+        # cost a fifth of a 1024-env step
         info["termination_code"] = batch.code
-        if any_done and batch.code.any():  # as the single env's: only for those terminated
-            info["termination_reason"] = _REASONS[batch.code]  # (numpy indexing, no loop)
-            info["_termination_reason"] = batch.code != 0
         if self.episode_values:
             info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
         return info

@@ -8,6 +8,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from tendon_gym.env import TendonArmEnv
+from tendon_gym.layout import TERMINATION_REASONS
 from tendon_gym.vector import TendonArmVectorEnv
 
 from .conftest import assert_vector_matches_singles
@@ -177,14 +178,16 @@ def test_vector_info_has_every_key_of_the_single_env_info():
     for _ in range(500):
         _, _, term, _, s_info = single.step(pull[0])
         _, _, vterm, _, v_info = venv.step(pull)
-        assert set(s_info) <= set(v_info), set(s_info) - set(v_info)
+        # every single-env key, the reason string as its code (layout.TERMINATION_REASONS)
+        assert set(s_info) - {"termination_reason"} <= set(v_info), set(s_info) - set(v_info)
         assert set(s_info["reward_terms"]) <= set(v_info["reward_terms"])
         for k in ("cost", "joint_angle", "tension_flexor"):
             assert v_info[k][0] == s_info[k]
         if term:
             assert vterm[0] and not vterm[1]
-            assert v_info["termination_reason"][0] == s_info["termination_reason"]
-            assert list(v_info["_termination_reason"]) == [True, False]
+            codes = v_info["termination_code"]
+            assert TERMINATION_REASONS[int(codes[0])] == s_info["termination_reason"]
+            assert codes[1] == 0 and "termination_reason" not in v_info
             break
     assert term
 
