@@ -42,7 +42,9 @@ def compare_parser() -> argparse.ArgumentParser:
                    help="first seed; episode i uses seed+i (default 1000: held out from "
                         "training, seeds 0+, and model selection, 10000+)")
     p.add_argument("--out", type=Path, default=Path("runs/eval"), help="output folder")
-    p.add_argument("--best", action="store_true", help="use best_model.zip of run folders")
+    p.add_argument("--best", action="store_true",
+                   help="use best_model.zip of run folders (a shipped models/ folder's "
+                        "model.zip is already its run's best)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = p.add_argument_group("mpc", "settings of --policy mpc (agents/mpc.py)")
     g.add_argument("--mpc-episodes", type=int, default=10,

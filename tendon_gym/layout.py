@@ -101,7 +101,6 @@ PARAMS = (
     Row("DT", "s", lambda c, n: c.sim.dt, "control period"),
     Row("NSUB", "-", lambda c, n: c.sim.substeps, "RK4 substeps per period", True),
     # motor + amplifier
-    Row("AT", "N·m/A", lambda c, n: c.motor.torque_constant, "torque constant A_t"),
     Row("KAMP", "A/V", lambda c, n: c.motor.amp_gain, "amplifier gain"),
     Row("VMAX", "V", lambda c, n: c.motor.voltage_max, "command voltage range"),
     Row("IMAX", "A", lambda c, n: c.motor.current_max, "amplifier current limit"),
@@ -214,7 +213,7 @@ N_PARAMS = len(_P_NAMES)
 PHYSICS_PARAMS = np.array([i for i, r in enumerate(PARAMS) if r.physics], dtype=np.int64)
 
 P_DT, P_NSUB = P["DT"], P["NSUB"]
-P_AT, P_KAMP, P_VMAX, P_IMAX = P["AT"], P["KAMP"], P["VMAX"], P["IMAX"]
+P_KAMP, P_VMAX, P_IMAX = P["KAMP"], P["VMAX"], P["IMAX"]
 P_MTRAVEL = P["MTRAVEL"]
 P_KT, P_BT, P_KFS, P_F0, P_AHOLD = P["KT"], P["BT"], P["KFS"], P["F0"], P["AHOLD"]
 P_FSAFE, P_RA, P_RJ = P["FSAFE"], P["RA"], P["RJ"]

@@ -39,7 +39,7 @@ def _local_references(text: str) -> set[str]:
 
 
 #: files the tools write (named in the docs as outputs, not as files of the repository)
-GENERATED = {"REPORT.md", "results.md"}
+GENERATED = {"REPORT.md", "results.md", "targets.md"}
 
 
 def test_every_file_the_readme_and_docs_name_exists():

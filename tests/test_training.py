@@ -106,7 +106,7 @@ def test_validate_config_names_the_problem(change, message):
         validate_config(cfg, "ppo")
 
 
-@pytest.mark.parametrize("name", ["ppo", "sac", "ppo_residual"])
+@pytest.mark.parametrize("name", ["ppo", "sac", "ppo_residual", "ppo_residual_lqi"])
 def test_shipped_recipes_validate(name):
     import yaml
 
