@@ -36,12 +36,15 @@ class SB3Policy:
         self.model = model
         self.obs_norm = obs_norm
         self.features = features
-
-    def normalize(self, obs: np.ndarray) -> np.ndarray:
-        if self.features == "error":
+        self._add_features = None
+        if features is not None:  # (validated by the run config: "error")
             from agents.features import error_features
 
-            obs = error_features(obs)
+            self._add_features = error_features
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        if self._add_features is not None:
+            obs = self._add_features(obs)
         if self.obs_norm is None:
             return obs
         rms, clip, eps = self.obs_norm

@@ -57,7 +57,8 @@ def kernel_parameter_table() -> str:
     (and the horizon ``n``), whether the physics reads it, what it is."""
     return _table(
         ("row", "name", "unit", "value (c = EnvConfig, n = horizon)", "physics", "what"),
-        [(str(i), f"`{r.name}`", r.unit, f"`{_formula(r.value)}`", "✓" if r.physics else "",
+        [(str(i), f"`{r.name}`", r.unit, f"`c.{r.field}`" if r.field else f"`{_formula(r.value)}`",
+          "✓" if r.physics else "",
           r.what) for i, r in enumerate(layout.PARAMS)],
     )
 

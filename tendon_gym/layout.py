@@ -13,11 +13,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from operator import attrgetter
 
 import numpy as np
 
-from tendon_gym.params import DISTURBANCE_KINDS, TASK_KINDS, TERMINATION_FORMS, EnvConfig
+from tendon_gym.params import (
+    DISTURBANCE_KINDS,
+    SECTIONS,
+    TASK_KINDS,
+    TERMINATION_FORMS,
+    EnvConfig,
+)
 
 
 # ---------------------------------------------------------------- parameter row
@@ -35,6 +42,17 @@ class Row:
     value: Callable[[EnvConfig, int], float]
     what: str
     physics: bool = False
+    #: "section.field" for a row that is that config field unchanged (unit from there)
+    field: str = ""
+
+
+def _copy(name: str, path: str, physics: bool = False) -> Row:
+    """The row holding config field ``path`` ("section.field") as it is; its unit is the
+    field's own (params.py metadata), not restated here."""
+    section, name_ = path.split(".")
+    meta = {f.name: f.metadata for f in fields(SECTIONS[section])}[name_]
+    get = attrgetter(path)
+    return Row(name, meta["unit"], lambda c, n: get(c), "the config field", physics, path)
 
 
 def _h(c: EnvConfig) -> float:
@@ -98,67 +116,66 @@ def _at_jm(c: EnvConfig) -> float:
 
 
 PARAMS = (
-    Row("DT", "s", lambda c, n: c.sim.dt, "control period"),
-    Row("NSUB", "-", lambda c, n: c.sim.substeps, "RK4 substeps per period", True),
+    _copy("DT", "sim.dt"),
+    _copy("NSUB", "sim.substeps", True),
     # motor + amplifier
-    Row("KAMP", "A/V", lambda c, n: c.motor.amp_gain, "amplifier gain"),
-    Row("VMAX", "V", lambda c, n: c.motor.voltage_max, "command voltage range"),
-    Row("IMAX", "A", lambda c, n: c.motor.current_max, "amplifier current limit"),
-    Row("MTRAVEL", "rad", lambda c, n: c.motor.travel_limit, "motor travel limit"),
+    _copy("KAMP", "motor.amp_gain"),
+    _copy("VMAX", "motor.voltage_max"),
+    _copy("IMAX", "motor.current_max"),
+    _copy("MTRAVEL", "motor.travel_limit"),
     # tendon
-    Row("KT", "N/m", lambda c, n: c.tendon.stiffness, "tendon stiffness K_t", True),
-    Row("BT", "N·s/m", lambda c, n: c.tendon.damping, "tendon damping B_t", True),
-    Row("KFS", "N", lambda c, n: c.tendon.path_friction, "path friction K_fs", True),
+    _copy("KT", "tendon.stiffness", True),
+    _copy("BT", "tendon.damping", True),
+    _copy("KFS", "tendon.path_friction", True),
     Row("F0", "N", lambda c, n: rest_tension(c), "tension at rest, θ = 0, motors holding"),
     Row("AHOLD", "-", lambda c, n: holding_action(c),
         "normalised action whose motor torque holds the rest tension"),
-    Row("FSAFE", "N", lambda c, n: c.tendon.safe_tension, "safe tension limit"),
-    Row("RA", "m", lambda c, n: c.tendon.drive_radius, "drive pulley radius r_a", True),
-    Row("RJ", "m", lambda c, n: c.tendon.joint_radius, "joint pulley radius r_j", True),
+    _copy("FSAFE", "tendon.safe_tension"),
+    _copy("RA", "tendon.drive_radius", True),
+    _copy("RJ", "tendon.joint_radius", True),
     # link
-    Row("JLIM", "rad", lambda c, n: c.link.joint_limit, "joint limit"),
-    Row("FEXT", "N", lambda c, n: c.link.external_force, "tip force F_ext"),
+    _copy("JLIM", "link.joint_limit"),
+    _copy("FEXT", "link.external_force"),
     # sensors
     Row("POT_HALF", "rad", lambda c, n: c.sensors.pot_span / 2, "pot saturation"),
     Row("POT_LSB", "rad", lambda c, n: _pot_lsb(c), "pot A/D step (0: exact)"),
-    Row("POT_NOISE", "rad", lambda c, n: c.sensors.pot_noise, "pot noise σ"),
+    _copy("POT_NOISE", "sensors.pot_noise"),
     Row("ENC_RES", "rad", lambda c, n: _enc_res(c), "encoder count at the output (0: exact)"),
-    Row("F_RANGE", "N", lambda c, n: c.sensors.tension_range, "tension A/D range"),
+    _copy("F_RANGE", "sensors.tension_range"),
     Row("F_LSB", "N", lambda c, n: _f_lsb(c), "tension A/D step (0: exact)"),
-    Row("F_NOISE", "N", lambda c, n: c.sensors.tension_noise, "tension noise σ"),
-    Row("VLIM", "rad/s", lambda c, n: c.sensors.velocity_limit, "clip of the rates"),
+    _copy("F_NOISE", "sensors.tension_noise"),
+    _copy("VLIM", "sensors.velocity_limit"),
     # reward
-    Row("W_TRACK", "1/rad²", lambda c, n: c.reward.w_track, "tracking weight"),
-    Row("W_FLUCT", "1/N²", lambda c, n: c.reward.w_fluct, "tension-change weight"),
-    Row("W_SLACK", "-", lambda c, n: c.reward.w_slack, "slack weight"),
-    Row("W_EFFORT", "-", lambda c, n: c.reward.w_effort, "effort weight"),
-    Row("W_RATE", "-", lambda c, n: c.reward.w_rate, "action-change weight"),
-    Row("TERM_COST", "-", lambda c, n: c.reward.terminal_step_cost,
-        "cost cap C and cost of a step not lived"),
+    _copy("W_TRACK", "reward.w_track"),
+    _copy("W_FLUCT", "reward.w_fluct"),
+    _copy("W_SLACK", "reward.w_slack"),
+    _copy("W_EFFORT", "reward.w_effort"),
+    _copy("W_RATE", "reward.w_rate"),
+    _copy("TERM_COST", "reward.terminal_step_cost"),
     Row("SURVIVAL", "-", lambda c, n: float(c.reward.termination == "survival"),
         "1 for termination 'survival', 0 for 'lump'"),
     # task
     Row("TASK", "-", lambda c, n: TASK_KINDS.index(c.task.kind), "task kind (TASK_*)"),
-    Row("STEP_SIZE", "rad", lambda c, n: c.task.step_size, "step size"),
-    Row("STEP_TIME", "s", lambda c, n: c.task.step_time, "time of the step"),
-    Row("AMP", "rad", lambda c, n: c.task.amplitude, "sine/chirp amplitude"),
-    Row("FREQ", "Hz", lambda c, n: c.task.frequency, "sine frequency"),
-    Row("CF0", "Hz", lambda c, n: c.task.chirp_f0, "chirp start frequency"),
-    Row("CF1", "Hz", lambda c, n: c.task.chirp_f1, "chirp end frequency"),
-    Row("CDUR", "s", lambda c, n: c.task.chirp_duration, "chirp sweep time"),
-    Row("TRANGE", "rad", lambda c, n: c.task.target_range, "random targets in ±this"),
-    Row("HOLD_MIN", "s", lambda c, n: c.task.hold_min, "shortest hold"),
-    Row("HOLD_MAX", "s", lambda c, n: c.task.hold_max, "longest hold"),
+    _copy("STEP_SIZE", "task.step_size"),
+    _copy("STEP_TIME", "task.step_time"),
+    _copy("AMP", "task.amplitude"),
+    _copy("FREQ", "task.frequency"),
+    _copy("CF0", "task.chirp_f0"),
+    _copy("CF1", "task.chirp_f1"),
+    _copy("CDUR", "task.chirp_duration"),
+    _copy("TRANGE", "task.target_range"),
+    _copy("HOLD_MIN", "task.hold_min"),
+    _copy("HOLD_MAX", "task.hold_max"),
     Row("HORIZON", "step", lambda c, n: n, "episode horizon (for the terminal cost)"),
     # disturbance force and sensor faults
     Row("DIST_KIND", "-", lambda c, n: DISTURBANCE_KINDS.index(c.disturbance.kind),
         "disturbance kind (DIST_*)"),
-    Row("DIST_MAG", "N", lambda c, n: c.disturbance.magnitude, "disturbance magnitude"),
-    Row("DIST_RATE", "1/s", lambda c, n: c.disturbance.rate, "disturbance events per second"),
-    Row("DIST_DUR", "s", lambda c, n: c.disturbance.duration, "impulse length"),
-    Row("DIST_BW", "Hz", lambda c, n: c.disturbance.bandwidth, "noise bandwidth"),
-    Row("DROP_PROB", "1/step", lambda c, n: c.sensors.dropout_prob, "dropout chance"),
-    Row("DROP_STEPS", "step", lambda c, n: c.sensors.dropout_steps, "dropout length"),
+    _copy("DIST_MAG", "disturbance.magnitude"),
+    _copy("DIST_RATE", "disturbance.rate"),
+    _copy("DIST_DUR", "disturbance.duration"),
+    _copy("DIST_BW", "disturbance.bandwidth"),
+    _copy("DROP_PROB", "sensors.dropout_prob"),
+    _copy("DROP_STEPS", "sensors.dropout_steps"),
     # derived once per plant
     Row("H", "s", lambda c, n: _h(c), "substep h = dt / substeps", True),
     Row("H6", "s", lambda c, n: _h(c) / 6.0, "h / 6", True),
@@ -184,7 +201,7 @@ PARAMS = (
     # the physics' coefficients (dynamics.py): tendon
     Row("KRA", "N/rad", lambda c, n: c.tendon.stiffness * c.tendon.drive_radius, "K_t r_a", True),
     Row("KRJ", "N/rad", lambda c, n: c.tendon.stiffness * c.tendon.joint_radius, "K_t r_j", True),
-    Row("KD0", "N", lambda c, n: c.tendon.pretension, "K_t δ0 = pretension", True),
+    _copy("KD0", "tendon.pretension", True),
     Row("BRA", "N·s/rad", lambda c, n: c.tendon.damping * c.tendon.drive_radius, "B_t r_a",
         True),
     Row("BRJ", "N·s/rad", lambda c, n: c.tendon.damping * c.tendon.joint_radius, "B_t r_j",
@@ -267,8 +284,8 @@ CHANNELS = (
     Channel("FE", "extensor tension sensor"),
 )
 N_CHANNELS = len(CHANNELS)
-CH_POT, CH_ENCF, CH_ENCE, CH_FF, CH_FE = range(N_CHANNELS)
-assert tuple(ch.tag for ch in CHANNELS) == ("POT", "ENCF", "ENCE", "FF", "FE")
+CH = {ch.tag: i for i, ch in enumerate(CHANNELS)}
+CH_POT, CH_ENCF, CH_ENCE, CH_FF, CH_FE = (CH[k] for k in ("POT", "ENCF", "ENCE", "FF", "FE"))
 
 
 # ---------------------------------------------------------------- state row
