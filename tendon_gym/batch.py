@@ -204,8 +204,9 @@ class KernelBatch:
 
     def _draw_ahead(self, rows: Any) -> None:
         """Draw the next episode seed of ``rows`` from their generators."""
-        for r in np.asarray(rows).reshape(-1):
-            self.next_seed[r], self._ahead[r] = seed_from(self._gen_refs[r], count=True)
+        refs, seeds, ahead = self._gen_refs, self.next_seed, self._ahead
+        for r in np.asarray(rows).reshape(-1).tolist():  # Python ints: a third faster
+            seeds[r], ahead[r] = seed_from(refs[r], count=True)
 
     def _take_seeds(self, rows: np.ndarray) -> np.ndarray:
         """The seeds ``rows`` start their episodes with now (drawn ahead), and the next."""
