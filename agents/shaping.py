@@ -1,11 +1,19 @@
-"""Training-only reward shaping (config key ``rate_shaping: k``): the training reward
-becomes r − k Σ_motors |a_t − a_{t−1}|, with a the action actually applied (read from
-the observation's last-action entries, so after any residual base and low-pass).
+"""Training-only reward shaping. Evaluation and model selection keep the env's own
+cost: these change what is learned, never how it is scored.
+
+``rate_shaping: k``: the training reward becomes r − k Σ_motors |a_t − a_{t−1}|, with a
+the action actually applied (read from the observation's last-action entries, so after
+any residual base and low-pass).
 
 The env's own cost charges w_rate Σ Δa², which is tiny for the small, fast voltage
 chatter a learned correction can settle into (|Δa| ≈ 0.01 every step costs 1e-4 a
-step); the L1 term charges it in proportion. Evaluation and model selection keep the
-env's own cost: this changes what is learned, never how it is scored.
+step); the L1 term charges it in proportion.
+
+``termination_penalty: k``: a step that ends the episode early (``terminated``, not a
+time-limit truncation) is rewarded r − k. Under the v1 survival form an episode that
+ends forgoes rewards of C − min(c, C), which are ≈ 0 in the far-off, slack states that
+lead to a termination (the cost is capped at C there), so in reward terms ending early
+costs almost nothing exactly where a policy drifts towards it; k makes the edge a cliff.
 """
 
 from __future__ import annotations
@@ -42,3 +50,21 @@ class ActionRateShaping(VecEnvWrapper):
         penalty = self.k * np.abs(applied - self.prev).sum(axis=1)
         self.prev = obs[:, _LAST].astype(np.float64)  # (a new episode's: its held action)
         return obs, (rew - penalty).astype(np.float32), done, infos
+
+
+class TerminationPenalty(VecEnvWrapper):
+    """Subtracts ``k`` from the reward of every step that terminates an episode (not one
+    truncated by the time limit)."""
+
+    def __init__(self, venv: VecEnv, k: float) -> None:
+        super().__init__(venv)
+        self.k = float(k)
+
+    def reset(self) -> np.ndarray:
+        return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        obs, rew, done, infos = self.venv.step_wait()
+        ended = np.array([bool(d) and not info.get("TimeLimit.truncated", False)
+                          for d, info in zip(done, infos, strict=True)])
+        return obs, (rew - self.k * ended).astype(np.float32), done, infos

@@ -28,7 +28,7 @@ from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
 from agents.residual import BASES, ResidualVecEnv
 from agents.rollout import run_episodes
-from agents.shaping import ActionRateShaping
+from agents.shaping import ActionRateShaping, TerminationPenalty
 from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
@@ -57,6 +57,8 @@ CONFIG_KEYS = {
                "paper's controller) or lqr",
     "rate_shaping": "k (per unit action): train on r − k Σ|Δa| of the applied action "
                     "(agents/shaping.py; evaluation keeps the env's cost), or null",
+    "termination_penalty": "k: train on r − k at a step that terminates the episode "
+                           "(agents/shaping.py; evaluation keeps the env's cost), or null",
     "obs_features": "error: append the sensed tracking error and its rate to the "
                     "policy's observation (agents/features.py), or null",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
@@ -131,6 +133,10 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
     k = config.get("rate_shaping")
     if k is not None and (isinstance(k, bool) or not isinstance(k, int | float) or k < 0):
         raise ValueError(f"config key 'rate_shaping' must be null or a number >= 0, got {k!r}")
+    k = config.get("termination_penalty")
+    if k is not None and (isinstance(k, bool) or not isinstance(k, int | float) or k < 0):
+        raise ValueError("config key 'termination_penalty' must be null or a number >= 0, "
+                         f"got {k!r}")
     if config.get("obs_features") not in (None, *FEATURES):
         raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
     if config.get("action_offset") not in (None, "hold"):
@@ -246,6 +252,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset)
     if spec.config.get("rate_shaping"):
         venv = ActionRateShaping(venv, spec.config["rate_shaping"])
+    if spec.config.get("termination_penalty"):
+        venv = TerminationPenalty(venv, spec.config["termination_penalty"])
     if spec.config.get("obs_features"):
         venv = ErrorFeaturesVecEnv(venv)
     if spec.config.get("normalize", True):

@@ -173,3 +173,32 @@ def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
         np.testing.assert_allclose(r0 - r1, 2.0 * np.abs(a - prev).sum(), rtol=1e-5, atol=1e-6)
         prev = np.full(2, hold) if done[0] else a
     assert plain[4][1].all()  # the 5-step episodes ended inside the run
+
+
+def test_termination_penalty_charges_terminations_not_truncations():
+    """``termination_penalty: k``: a terminating step's training reward is the env's minus
+    k; every other step's, and a time-limit truncation's, is the env's own."""
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from agents.shaping import TerminationPenalty
+
+    def run(k, steps, max_steps):
+        venv = TendonArmSB3VecEnv(1, max_episode_steps=max_steps, task="step")
+        venv = TerminationPenalty(venv, k) if k else venv
+        venv.seed(0)
+        venv.reset()
+        out = []
+        for _ in range(steps):  # full flexor, no extensor: the joint runs into its limit
+            _, r, done, infos = venv.step(np.array([[1.0, -1.0]], dtype=np.float32))
+            out.append((float(r[0]), bool(done[0]), infos[0].get("TimeLimit.truncated")))
+            if done[0]:
+                break
+        return out
+
+    plain, shaped = run(0.0, 2000, 2000), run(300.0, 2000, 2000)
+    assert plain[-1][1] and not plain[-1][2], "the joint never reached its limit"
+    assert len(plain) == len(shaped) > 1
+    for (r0, *_), (r1, *_) in zip(plain[:-1], shaped[:-1], strict=True):
+        assert r1 == r0
+    assert shaped[-1][0] == pytest.approx(plain[-1][0] - 300.0)
+    truncated = run(300.0, 3, 3), run(0.0, 3, 3)
+    assert truncated[0][-1][2] and truncated[0] == truncated[1]
