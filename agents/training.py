@@ -280,6 +280,9 @@ def save_run(model: Any, venv: VecEnv, path: Path) -> None:
         atomic_save_pickle(venv, path.with_name(path.stem + "_vecnormalize.pkl"))
 
 
+#: an off-policy run's replay buffer, saved in checkpoints/ beside latest.zip
+REPLAY_BUFFER = "latest_replay_buffer.pkl"
+
 CURVE_COLUMNS = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem",
                  "eval_cost_iqm", "eval_slack_steps", "eval_terminated", "train_return_mean"]
 
@@ -377,6 +380,8 @@ class EvalCheckpointCallback(BaseCallback):
     def checkpoint(self) -> Path:
         ckpt = self.spec.out / "checkpoints"
         save_run(self.model, self.training_env, ckpt / "latest.zip")
+        if getattr(self.model, "replay_buffer", None) is not None:  # SAC: resume needs it
+            atomic_save_pickle(self.model.replay_buffer, ckpt / REPLAY_BUFFER)
         atomic_write_json(ckpt / "latest.json", {"timesteps": int(self.num_timesteps)})
         self._last_ckpt_time = time.time()
         return ckpt / "latest.zip"
@@ -423,6 +428,11 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int]:
         if not ckpt.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
         model = cls.load(ckpt, env=venv, device="cpu")
+        buffer = ckpt.with_name(REPLAY_BUFFER)
+        if hasattr(model, "replay_buffer") and buffer.exists():
+            # an off-policy run resumes with the transitions it had collected (without
+            # them it would take gradient steps on a nearly empty buffer at once)
+            model.load_replay_buffer(buffer)
         return model, int(checkpoint_timesteps(spec.out) or 0)
     model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
                 tensorboard_log=str(spec.out / "tb"), **schedules(spec.config["hyperparameters"]))

@@ -202,3 +202,21 @@ def test_termination_penalty_charges_terminations_not_truncations():
     assert shaped[-1][0] == pytest.approx(plain[-1][0] - 300.0)
     truncated = run(300.0, 3, 3), run(0.0, 3, 3)
     assert truncated[0][-1][2] and truncated[0] == truncated[1]
+
+
+def test_sac_resumes_with_its_replay_buffer(tmp_path):
+    """A SAC checkpoint carries the replay buffer, and ``resume`` loads it: without it the
+    resumed run would take gradient steps on a nearly empty buffer."""
+    from agents.training import REPLAY_BUFFER, build_model, make_train_env, merge, train
+
+    cfg = merge(default_config("sac"), {
+        "eval_freq": 200, "checkpoint_freq": 200, "eval_episodes": 1,
+        "hyperparameters": {"learning_starts": 100, "buffer_size": 2000, "batch_size": 32}})
+    spec = RunSpec(algo="sac", env_id="TendonArmStep-v1", timesteps=400, n_envs=1,
+                   out=tmp_path / "sac", config=cfg, progress=False)
+    train(spec)
+    assert (spec.out / "checkpoints" / REPLAY_BUFFER).exists()
+    venv = make_train_env(spec)
+    model, done = build_model(spec, venv, resume=True)
+    assert done >= 200 and model.replay_buffer.size() == done  # one transition a step
+    venv.close()
