@@ -217,11 +217,14 @@ def test_interrupt_saves_a_checkpoint_and_resume_continues(tiny, tmp_path):
                           "TendonArmStep-v1", "--timesteps", "10000000", "--n-envs", "2",
                           "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress"],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
+    # generous limits: a cold numba cache on a busy machine compiles for minutes (a signal
+    # is handled only once the compiler returns), a quiet one takes seconds
+    deadline = time.time() + 600
     while not (out / "learning_curve.csv").exists() and time.time() < deadline:
         time.sleep(0.5)  # training is under way once the first evaluation is written
+    assert (out / "learning_curve.csv").exists(), "no evaluation within 600 s"
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=300)
     assert p.returncode == 130, err
     assert "Traceback" not in err and f"--resume {out}" in err
     have = json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"]
