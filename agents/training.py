@@ -461,10 +461,12 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None) -> Path:
     def stop(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
-    try:
-        signal.signal(signal.SIGTERM, stop)
-    except ValueError:  # not the main thread (e.g. an Optuna worker): no handler
-        old.pop(signal.SIGTERM)
+    try:  # both explicitly: a process started in the background of a script inherits
+        # SIGINT ignored, and Python then installs no KeyboardInterrupt handler of its own
+        for s in old:
+            signal.signal(s, stop)
+    except ValueError:  # not the main thread (e.g. an Optuna worker): no handlers
+        old.clear()
     try:
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=cb, progress_bar=spec.progress,

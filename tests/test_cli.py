@@ -213,10 +213,13 @@ def test_interrupt_saves_a_checkpoint_and_resume_continues(tiny, tmp_path):
     import time
 
     out = tmp_path / "int"
+    # started with SIGINT ignored, as a script's background job (`cmd &`) is: train.py
+    # must still stop on it, not leave the run going
     p = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "--env",
                           "TendonArmStep-v1", "--timesteps", "10000000", "--n-envs", "2",
                           "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress"],
-                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     # generous limits: a cold numba cache on a busy machine compiles for minutes (a signal
     # is handled only once the compiler returns), a quiet one takes seconds
     deadline = time.time() + 600
