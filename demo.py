@@ -43,7 +43,29 @@ def sentence_for(summary: Any, task: str, name: str) -> str:
             f"baseline's cost: {verdict}{slack}.")
 
 
-def _verdict(short: Any, zero: Any, base: Any, learned: bool) -> str:
+def trained_timesteps(models: list[str]) -> list[int]:
+    """Timesteps each shipped model's run reached (its learning curve's last row)."""
+    out = []
+    for m in models:
+        curve = Path(m) / "learning_curve.csv"
+        if curve.exists():
+            rows = curve.read_text().strip().splitlines()
+            if len(rows) > 1:
+                out.append(int(float(rows[-1].split(",")[0])))
+    return out
+
+
+def _longer(models: list[str], timesteps: int) -> str:
+    """'; the shipped models below were trained A-B times longer' (or '')."""
+    steps = trained_timesteps(models)
+    if not steps:
+        return ""
+    lo, hi = min(steps) / timesteps, max(steps) / timesteps
+    return (f"; the shipped models below were trained {lo:.1f}-{hi:.1f} times as long "
+            "(docs/experiments.md)")
+
+
+def _verdict(short: Any, zero: Any, base: Any, learned: bool, longer: str = "") -> str:
     """What the short run has learned, in a sentence, from its metrics."""
     if not learned:
         return ("**this run has not learned yet** (less than half the zero policy's cost is "
@@ -58,8 +80,7 @@ def _verdict(short: Any, zero: Any, base: Any, learned: bool) -> str:
         track = (f", but not yet to track (RMS error {short.rms_error_deg:.1f}°, no better "
                  f"than the zero policy's {zero.rms_error_deg:.1f}°; the paper's "
                  f"controller: {base.rms_error_deg:.1f}°)")
-    return (taut + track + "; the shipped models below were trained 1.2-5 times longer "
-            "(docs/experiments.md).")
+    return taut + track + longer + "."
 
 
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
@@ -100,7 +121,7 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         f"each evaluation. On the {args.episodes} held-out random-steps episodes it costs "
         f"{short.cost:.0f} against the zero policy's {zero.cost:.0f} and the paper's "
         f"controller's {base.cost:.0f}: "
-        + _verdict(short, zero, base, learned), "",
+        + _verdict(short, zero, base, learned, _longer(models, args.timesteps)), "",
         "## 3. The shipped models against both baselines", "",
         f"Every policy ran the same {args.episodes} episodes per task (seeds "
         f"{args.seed}-{args.seed + args.episodes - 1}, disjoint from training and model "

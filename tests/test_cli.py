@@ -307,3 +307,20 @@ def test_load_policy_warns_when_the_normalisation_is_missing(ppo_run, tmp_path):
     env = gym.make("TendonArmStep-v1")
     with pytest.warns(UserWarning, match="vecnormalize"):
         load_policy(str(copy), env)
+
+
+def test_demo_states_how_much_longer_the_shipped_models_trained():
+    """The report's "trained A-B times as long" comes from the shipped models' learning
+    curves, and those reach their recipes' budgets (smallest and largest)."""
+    import yaml
+
+    sys.path.insert(0, str(ROOT))
+    import demo
+
+    budgets = [yaml.safe_load(p.read_text())["timesteps"]
+               for p in (ROOT / "agents" / "configs").glob("*.yaml")]
+    steps = demo.trained_timesteps(demo.shipped_models())
+    assert len(steps) == len(demo.shipped_models())
+    assert min(steps) >= min(budgets) and max(steps) >= max(budgets)
+    text = demo._longer(demo.shipped_models(), 10**6)
+    assert f"{min(steps) / 1e6:.1f}-{max(steps) / 1e6:.1f} times as long" in text
