@@ -227,7 +227,12 @@ def test_interrupt_saves_a_checkpoint_and_resume_continues(tiny, tmp_path):
         time.sleep(0.5)  # training is under way once the first evaluation is written
     assert (out / "learning_curve.csv").exists(), "no evaluation within 600 s"
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=300)
+    try:
+        _, err = p.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        p.kill()  # no orphaned 10 M-step run left behind to load the machine
+        p.communicate()
+        raise
     assert p.returncode == 130, err
     assert "Traceback" not in err and f"--resume {out}" in err
     have = json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"]
