@@ -45,14 +45,11 @@ def sentence_for(summary: Any, task: str, name: str) -> str:
 
 def trained_timesteps(models: list[str]) -> list[int]:
     """Timesteps each shipped model's run reached (its learning curve's last row)."""
-    out = []
-    for m in models:
-        curve = Path(m) / "learning_curve.csv"
-        if curve.exists():
-            rows = curve.read_text().strip().splitlines()
-            if len(rows) > 1:
-                out.append(int(float(rows[-1].split(",")[0])))
-    return out
+    from agents.training import read_curve
+
+    curves = [read_curve(Path(m) / "learning_curve.csv") for m in models
+              if (Path(m) / "learning_curve.csv").exists()]
+    return [int(c["timesteps"][-1]) for c in curves if c]
 
 
 def _longer(models: list[str], timesteps: int) -> str:

@@ -95,6 +95,11 @@ def _positive(v: Any) -> bool:
     return not isinstance(v, bool) and isinstance(v, (int, float)) and v > 0
 
 
+def _nonnegative(v: Any) -> bool:
+    """A non-negative int or float (not a bool)."""
+    return _positive(v) or (not isinstance(v, bool) and v == 0)
+
+
 def validate_config(config: dict[str, Any], algo: str) -> None:
     """Raise ``ValueError`` naming the first unknown or ill-typed key of ``config``
     (top-level keys, and hyperparameters against the SB3 class's constructor)."""
@@ -130,13 +135,10 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         c = filt["cutoff_hz"]
         if not _positive(c):
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
-    k = config.get("rate_shaping")
-    if k is not None and (isinstance(k, bool) or not isinstance(k, int | float) or k < 0):
-        raise ValueError(f"config key 'rate_shaping' must be null or a number >= 0, got {k!r}")
-    k = config.get("termination_penalty")
-    if k is not None and (isinstance(k, bool) or not isinstance(k, int | float) or k < 0):
-        raise ValueError("config key 'termination_penalty' must be null or a number >= 0, "
-                         f"got {k!r}")
+    for key in ("rate_shaping", "termination_penalty"):  # training-only shaping weights
+        k = config.get(key)
+        if k is not None and not _nonnegative(k):
+            raise ValueError(f"config key '{key}' must be null or a number >= 0, got {k!r}")
     if config.get("obs_features") not in (None, *FEATURES):
         raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
     if config.get("action_offset") not in (None, "hold"):
@@ -495,7 +497,8 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None) -> Path:
     return final
 
 
-def _read_curve(csv_path: Path) -> dict[str, np.ndarray]:
+def read_curve(csv_path: Path) -> dict[str, np.ndarray]:
+    """A run's learning_curve.csv as columns (CURVE_COLUMNS; empty if it has no rows)."""
     with open(csv_path) as fh:
         rows = list(csv.DictReader(fh))
     return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
@@ -507,7 +510,7 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    c = _read_curve(csv_path)
+    c = read_curve(csv_path)
     if not c:
         return
     x, y, s = c["timesteps"], c["eval_cost_mean"], c["eval_cost_sem"]
@@ -559,7 +562,7 @@ def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
                              squeeze=False)
     for ax, (name, members) in zip(axes[0], families.items(), strict=True):
         for run in members:
-            c = _read_curve(run / "learning_curve.csv")
+            c = read_curve(run / "learning_curve.csv")
             if c:
                 ax.plot(c["timesteps"], c["eval_cost_mean"], "-", lw=1.2, label=run.name)
         if (members[0] / "run.json").exists():
