@@ -22,6 +22,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
+from agents import smoothness
 from agents.features import FEATURES, ErrorFeaturesVecEnv
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
 from agents.lowpass import LowPassVecEnv, filter_settings
@@ -59,6 +60,9 @@ CONFIG_KEYS = {
                     "(agents/shaping.py; evaluation keeps the env's cost), or null",
     "termination_penalty": "k: train on r − k at a step that terminates the episode "
                            "(agents/shaping.py; evaluation keeps the env's cost), or null",
+    "smoothness": "{temporal: k_T, spatial: k_S, sigma: s}: CAPS-style penalties on the "
+                  "change of the policy's mean action in its loss (agents/smoothness.py), "
+                  "or null",
     "obs_features": "error: append the sensed tracking error and its rate to the "
                     "policy's observation (agents/features.py), or null",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
@@ -139,6 +143,7 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         k = config.get(key)
         if k is not None and not _nonnegative(k):
             raise ValueError(f"config key '{key}' must be null or a number >= 0, got {k!r}")
+    smoothness.validate(config.get("smoothness"))
     if config.get("obs_features") not in (None, *FEATURES):
         raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
     if config.get("action_offset") not in (None, "hold"):
@@ -425,11 +430,18 @@ def schedules(hp: dict[str, Any]) -> dict[str, Any]:
 def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int]:
     """A new model, or the run's checkpoint with its normalisation (resume)."""
     cls = _algo_class(spec.algo)
+    extra: dict[str, Any] = {}
+    if spec.config.get("smoothness"):
+        cls = {"ppo": smoothness.SmoothPPO, "sac": smoothness.SmoothSAC}[spec.algo]
+        extra["smoothness"] = spec.config["smoothness"]
     ckpt = spec.out / "checkpoints" / "latest.zip"
     if resume:
         if not ckpt.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
-        model = cls.load(ckpt, env=venv, device="cpu")
+        model = cls.load(ckpt, env=venv, device="cpu",
+                         custom_objects=smoothness.load_overrides(spec.algo) if extra else None)
+        if extra:  # the config's weights, also when a plain run is resumed with them
+            model.smoothness = dict(extra["smoothness"])
         buffer = ckpt.with_name(REPLAY_BUFFER)
         if hasattr(model, "replay_buffer") and buffer.exists():
             # an off-policy run resumes with the transitions it had collected (without
@@ -437,7 +449,8 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int]:
             model.load_replay_buffer(buffer)
         return model, int(checkpoint_timesteps(spec.out) or 0)
     model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
-                tensorboard_log=str(spec.out / "tb"), **schedules(spec.config["hyperparameters"]))
+                tensorboard_log=str(spec.out / "tb"), **extra,
+                **schedules(spec.config["hyperparameters"]))
     return model, 0
 
 
