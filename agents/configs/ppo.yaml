@@ -1,15 +1,17 @@
 # PPO from scratch on TendonArm-v1 (2000-step episodes at 500 Hz), voltages as actions
 # through a 20 Hz first-order low-pass (agents/lowpass.py), trained on random steps and
 # chirps (3:1; without the chirps it cannot follow a sine: docs/experiments.md), with the
-# sensed tracking error as an input (obs_features), lr 1e-4 with log-std -1, and a
+# sensed tracking error as an input (obs_features), lr 1e-4 with log-std -1, a
 # training-only penalty of 500 on a terminating step (termination_penalty,
-# agents/shaping.py). Together all three seeds learned; each of the old recipe (lr 3e-4,
-# log-std -1.5), the error input alone and lr 1e-4 / log-std -1 alone left at least one
-# seed of three unlearned or collapsed into the joint limit (docs/experiments.md §11, §13).
-# Budget: 6e6 timesteps, ~14-15 min per seed with two seeds side by side on 2 cores
-# (~7,000 timesteps/s each, evaluations included).
+# agents/shaping.py), and a penalty of 0.2 per unit of the mean action's step-to-step
+# change in PPO's loss (smoothness, agents/smoothness.py). Without the smoothness term the
+# voltages moved 3-5x as fast as the paper's controller's and seeds needed 5-6e6 steps;
+# with it they move 1.1-2.9x as fast and every seed was at its best by 3e6
+# (docs/experiments.md §13-14).
+# Budget: 4e6 timesteps, ~10 min per seed with two seeds side by side on 2 cores
+# (~6,500 timesteps/s each, evaluations included).
 algo: ppo
-timesteps: 6000000
+timesteps: 4000000
 n_envs: 16
 normalize: true          # VecNormalize on observations and rewards
 eval_freq: 100000        # timesteps between evaluations (best model, learning curve)
@@ -21,6 +23,7 @@ action_filter:
   cutoff_hz: 20
 obs_features: error
 termination_penalty: 500
+smoothness: {temporal: 0.2}   # 1 and 5 as a fine-tune: calm but 1.5-5x the cost (§14)
 hyperparameters:
   learning_rate: 1.0e-4  # 3e-4 with log-std -1.5 (the old recipe) learned on 2 seeds of 3
   n_steps: 512           # x 16 envs = 8192 samples per update
