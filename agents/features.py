@@ -1,13 +1,22 @@
 """Observation features a learned policy may add to the sensor readings
-(config key ``obs_features``): ``error`` appends the tracking error seen by the sensors,
-θ_ref − θ_pot (rad) and its rate θ̇_ref − θ̇_pot (rad/s), so the network need not learn
-to subtract two differently normalised inputs. The features are a fixed function of the
-observation: the training wrapper and the evaluation policy apply the same function,
-before the observation normalisation.
+(config key ``obs_features``):
+
+- ``error`` appends the tracking error seen by the sensors, θ_ref − θ_pot (rad), and its
+  rate θ̇_ref − θ̇_pot (rad/s), so the network need not learn to subtract two differently
+  normalised inputs;
+- ``error_integral`` appends those two and a leaky integral of the sensed error,
+  I_t = e^(−dt/τ) I_{t−1} + e_t dt (rad·s, τ = :data:`INTEGRAL_TAU`; 0 before an
+  episode's first step), the integral state a PI or LQI controller uses to remove a
+  steady-state offset (a constant error e settles at I = τ e).
+
+The features are a function of the observations of the episode so far: the training
+wrapper and the evaluation policy apply the same :class:`Features`, before the
+observation normalisation.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -17,7 +26,10 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from tendon_gym.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
 
 #: the feature sets a config may name
-FEATURES = ("error",)
+FEATURES = ("error", "error_integral")
+#: time constant of the error integral's leak (s): long against a transient (≈ 0.2 s),
+#: short against an episode (1-10 s), so an old error does not wind it up for long
+INTEGRAL_TAU = 1.0
 
 
 def error_features(obs: np.ndarray) -> np.ndarray:
@@ -28,26 +40,79 @@ def error_features(obs: np.ndarray) -> np.ndarray:
     return np.concatenate([obs, extra], axis=-1)
 
 
-def feature_space(space: spaces.Box) -> spaces.Box:
-    """The observation space with the error features (bounds: the sums of the bounds)."""
+def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
+    """The observation space with the features ``kind`` (bounds: the sums of the bounds;
+    the integral's: τ × the error's)."""
     hi = space.high.astype(np.float32)
-    extra = np.array([hi[O_REF] + hi[O_POT], hi[O_REF_RATE] + hi[O_POT_RATE]], np.float32)
-    high = np.concatenate([hi, extra])
+    err = hi[O_REF] + hi[O_POT]
+    extra = [err, hi[O_REF_RATE] + hi[O_POT_RATE]]
+    if kind == "error_integral":
+        extra.append(INTEGRAL_TAU * err)
+    high = np.concatenate([hi, np.array(extra, np.float32)])
     return spaces.Box(-high, high, dtype=np.float32)
 
 
-class ErrorFeaturesVecEnv(VecEnvWrapper):
-    """Appends :func:`error_features` to every observation of a VecEnv."""
+class Features:
+    """The features ``kind`` of a batch of envs, with the integral's state per env.
+    ``dt``: the control period (s)."""
 
-    def __init__(self, venv: VecEnv) -> None:
-        super().__init__(venv, observation_space=feature_space(venv.observation_space))
+    def __init__(self, kind: str, dt: float) -> None:
+        if kind not in FEATURES:
+            raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
+        self.kind = kind
+        self.dt = float(dt)
+        self.decay = math.exp(-self.dt / INTEGRAL_TAU)
+        self.integral: np.ndarray | None = None
+
+    def _next(self, obs: np.ndarray, integral: np.ndarray) -> np.ndarray:
+        err = (obs[..., O_REF] - obs[..., O_POT]).astype(np.float64)
+        return self.decay * integral + self.dt * err
+
+    def __call__(self, obs: np.ndarray, start: Any = None) -> np.ndarray:
+        """Features of the step's observations ``obs`` (n, 12) or (12,); ``start``: which
+        envs begin an episode with this observation (all, the first time)."""
+        obs = np.asarray(obs, dtype=np.float32)
+        base = error_features(obs)
+        if self.kind == "error":
+            return base
+        rows = np.atleast_2d(obs)
+        if self.integral is None or self.integral.shape[0] != rows.shape[0]:
+            self.integral = np.zeros(rows.shape[0])
+        elif start is not None:
+            self.integral[np.asarray(start, dtype=bool).reshape(rows.shape[0])] = 0.0
+        self.integral = self._next(rows, self.integral)
+        out = np.concatenate([np.atleast_2d(base), self.integral[:, None].astype(np.float32)],
+                             axis=-1)
+        return out[0] if obs.ndim == 1 else out
+
+    def continued(self, obs: np.ndarray, i: int, integral: np.ndarray) -> np.ndarray:
+        """Features of env ``i``'s final observation ``obs`` (12,), continuing from the
+        integral state ``integral`` it had before that step."""
+        base = error_features(obs)
+        if self.kind == "error":
+            return base
+        return np.append(base, np.float32(self._next(obs, integral[i])))
+
+
+class FeaturesVecEnv(VecEnvWrapper):
+    """Appends the :class:`Features` ``kind`` to every observation of a VecEnv (the final
+    observation of a finished episode included)."""
+
+    def __init__(self, venv: VecEnv, kind: str = "error") -> None:
+        super().__init__(venv, observation_space=feature_space(venv.observation_space, kind))
+        self.features = Features(kind, venv.get_attr("config")[0].sim.dt)
 
     def reset(self) -> np.ndarray:
-        return error_features(self.venv.reset())
+        self.features.integral = None
+        return self.features(self.venv.reset())
 
     def step_wait(self) -> Any:
         obs, rew, done, infos = self.venv.step_wait()
-        for info in infos:  # SB3 keeps the final observation of a finished episode here
+        before = None if self.features.integral is None else self.features.integral.copy()
+        out = self.features(obs, start=done)  # a finished env's obs begins its next episode
+        for i, info in enumerate(infos):  # SB3 keeps the final observation here
             if "terminal_observation" in info:
-                info["terminal_observation"] = error_features(info["terminal_observation"])
-        return error_features(obs), rew, done, infos
+                info["terminal_observation"] = self.features.continued(
+                    info["terminal_observation"], i,
+                    before if before is not None else np.zeros(len(infos)))
+        return out, rew, done, infos

@@ -120,6 +120,7 @@ class LowPassPolicy:
             start = np.asarray(episode_start, dtype=bool).reshape(rows.shape[0])
             if start.any():
                 self.filter.start(start, rows[start], self.residual)
-        u, _ = self.policy.predict(obs, deterministic=deterministic)
+        u, _ = self.policy.predict(obs, episode_start=episode_start,
+                                   deterministic=deterministic)
         y = self.filter(u)
         return (y[0] if obs.ndim == 1 else y), None

@@ -29,22 +29,27 @@ MODEL_BASED = ("lqr", "lqr-true", "mpc")
 
 
 class SB3Policy:
-    """An SB3 model plus its observation features (``agents.features``) and frozen
-    VecNormalize observation statistics."""
+    """An SB3 model plus its observation features (``agents.features``; ``dt``: the
+    control period, s) and frozen VecNormalize observation statistics."""
 
-    def __init__(self, model: Any, obs_norm: Any = None, features: str | None = None) -> None:
+    def __init__(self, model: Any, obs_norm: Any = None, features: str | None = None,
+                 dt: float = 0.002) -> None:
         self.model = model
         self.obs_norm = obs_norm
         self.features = features
         self._add_features = None
-        if features is not None:  # (validated by the run config: "error")
-            from agents.features import error_features
+        if features is not None:  # (validated by the run config)
+            from agents.features import Features
 
-            self._add_features = error_features
+            self._add_features = Features(features, dt)
 
-    def normalize(self, obs: np.ndarray) -> np.ndarray:
+    def reset(self) -> None:
         if self._add_features is not None:
-            obs = self._add_features(obs)
+            self._add_features.integral = None
+
+    def normalize(self, obs: np.ndarray, episode_start: Any = None) -> np.ndarray:
+        if self._add_features is not None:
+            obs = self._add_features(obs, episode_start)
         if self.obs_norm is None:
             return obs
         rms, clip, eps = self.obs_norm
@@ -53,8 +58,8 @@ class SB3Policy:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        action, _ = self.model.predict(self.normalize(np.asarray(observation, np.float32)),
-                                       deterministic=deterministic)
+        obs = self.normalize(np.asarray(observation, np.float32), episode_start)
+        action, _ = self.model.predict(obs, deterministic=deterministic)
         return action, None
 
 
@@ -143,7 +148,8 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
     the holding command; with ``residual`` = (sensing, scale) it is added to the baseline
     controller's action; ``features`` names the observation features the model was
     trained with."""
-    policy: Any = SB3Policy(model, obs_norm, features)
+    policy: Any = SB3Policy(model, obs_norm, features,
+                            _config_of(env).sim.dt if features else 0.002)
     if cutoff_hz is not None:
         from agents.lowpass import LowPassPolicy, lowpass_alpha
         from tendon_gym.layout import holding_action

@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import tendon_gym  # noqa: F401  (registers the envs)
 from agents import smoothness
-from agents.features import FEATURES, ErrorFeaturesVecEnv
+from agents.features import FEATURES, FeaturesVecEnv
 from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
 from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
@@ -64,7 +64,8 @@ CONFIG_KEYS = {
                   "change of the policy's mean action in its loss (agents/smoothness.py), "
                   "or null",
     "obs_features": "error: append the sensed tracking error and its rate to the "
-                    "policy's observation (agents/features.py), or null",
+                    "policy's observation; error_integral: also a leaky integral of the "
+                    "error (agents/features.py), or null",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -262,7 +263,7 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if spec.config.get("termination_penalty"):
         venv = TerminationPenalty(venv, spec.config["termination_penalty"])
     if spec.config.get("obs_features"):
-        venv = ErrorFeaturesVecEnv(venv)
+        venv = FeaturesVecEnv(venv, spec.config["obs_features"])
     if spec.config.get("normalize", True):
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                             gamma=spec.config["hyperparameters"].get("gamma", 0.99))

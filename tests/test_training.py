@@ -120,12 +120,12 @@ def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
     """``obs_features: error``: the training wrapper appends θ_ref − θ_pot and its rate to
     every observation (terminal ones included), within the declared bounds, and the
     evaluation policy hands the model the same 14 numbers."""
-    from agents.features import ErrorFeaturesVecEnv, error_features
+    from agents.features import FeaturesVecEnv, error_features
     from agents.policies import SB3Policy
     from agents.sb3_vec import TendonArmSB3VecEnv
     from tendon_gym.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
 
-    venv = ErrorFeaturesVecEnv(TendonArmSB3VecEnv(4, max_episode_steps=30, task="step"))
+    venv = FeaturesVecEnv(TendonArmSB3VecEnv(4, max_episode_steps=30, task="step"))
     venv.seed(0)
     obs = venv.reset()
     assert obs.shape == (4, 14) and venv.observation_space.shape == (14,)
@@ -147,6 +147,50 @@ def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
     np.testing.assert_array_equal(rec.seen, error_features(obs[1, :12]))
     with pytest.raises(ValueError, match="obs_features"):
         validate_config({**default_config("ppo"), "obs_features": "errors"}, "ppo")
+
+
+def test_error_integral_is_the_same_leaky_sum_in_training_and_in_the_policy():
+    """``obs_features: error_integral``: the 15th feature is I_t = e^(−dt/τ) I_{t−1} +
+    e_t dt of the sensed error, restarted with each episode, continued into the final
+    observation, and the evaluation policy, told where episodes start, computes the same."""
+    import math
+
+    from agents.features import INTEGRAL_TAU, FeaturesVecEnv
+    from agents.policies import SB3Policy
+    from agents.sb3_vec import TendonArmSB3VecEnv
+
+    n = 80  # steps per episode: the 25° step comes at step 50
+    venv = FeaturesVecEnv(TendonArmSB3VecEnv(3, max_episode_steps=n, task="step"),
+                          "error_integral")
+    venv.seed(1)
+    obs = [venv.reset()]
+    finals = []
+    for _ in range(n + 15):  # one episode boundary
+        o, _, done, infos = venv.step(np.full((3, 2), 0.4, dtype=np.float32))
+        obs.append(o)
+        if done.any():
+            finals.append(infos[0]["terminal_observation"])
+    assert venv.observation_space.shape == (15,) and len(finals) == 1
+    dt = venv.get_attr("config")[0].sim.dt
+    decay = math.exp(-dt / INTEGRAL_TAU)
+    seq = [x[0] for x in obs[:n]] + [finals[0]]  # env 0's first episode
+    integral = 0.0
+    for x in seq:
+        integral = decay * integral + dt * float(x[12])
+        assert x[14] == pytest.approx(integral, rel=1e-5, abs=1e-9)
+    assert abs(integral) > 1e-3  # the step's error has wound it up
+    assert obs[n][0][14] == pytest.approx(dt * float(obs[n][0][12]), rel=1e-5)  # restarted
+
+    class Recorder:
+        def predict(self, x, deterministic=True):
+            self.seen = x
+            return np.zeros((len(x), 2), dtype=np.float32), None
+
+    rec = Recorder()
+    policy = SB3Policy(rec, None, "error_integral", dt)
+    for t in range(n + 15):
+        policy.predict(obs[t][:, :12], episode_start=np.full(3, t in (0, n)))
+        np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-9)
 
 
 def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
