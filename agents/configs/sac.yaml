@@ -2,9 +2,13 @@
 # 20 Hz first-order low-pass (agents/lowpass.py) added to the constant holding command
 # (action_offset: hold; without it SAC never found the pretension), 16 native envs
 # stepping together, one gradient step per vector step (16 transitions), 10-step returns
-# (without them SAC barely learned at 500 Hz: docs/experiments.md).
-# Budget: 1.2e6 timesteps, ~20 min per seed with two runs side by side on 2 cores
-# (~1,000 timesteps/s; the gradient steps dominate).
+# (without them SAC barely learned at 500 Hz: docs/experiments.md), a penalty of 0.2 per
+# unit of the deterministic action's step-to-step change in the actor loss (smoothness,
+# agents/smoothness.py: the action rate fell from 10x the paper's controller's to 1.2-1.3x)
+# and a training-only penalty of 500 on a terminating step (termination_penalty: without
+# it the calmer SAC hit the tension limit in 3 of 50 held-out episodes; §14).
+# Budget: 1.2e6 timesteps, ~30 min per seed with two runs side by side on 2 cores
+# (~680 timesteps/s; the gradient steps dominate).
 algo: sac
 timesteps: 1200000
 n_envs: 16
@@ -16,6 +20,8 @@ checkpoint_minutes: 3
 action_filter:
   cutoff_hz: 20
 action_offset: hold
+smoothness: {temporal: 0.2}
+termination_penalty: 500
 hyperparameters:
   learning_rate: 3.0e-4
   buffer_size: 1000000
