@@ -78,20 +78,21 @@ class Features:
         rows = np.atleast_2d(obs)
         if self.integral is None or self.integral.shape[0] != rows.shape[0]:
             self.integral = np.zeros(rows.shape[0])
-        elif start is not None:
-            self.integral[np.asarray(start, dtype=bool).reshape(rows.shape[0])] = 0.0
+        elif start is not None:  # a new array: the VecEnv wrapper keeps the old one
+            self.integral = np.where(np.asarray(start, dtype=bool).reshape(rows.shape[0]),
+                                     0.0, self.integral)
         self.integral = self._next(rows, self.integral)
         out = np.concatenate([np.atleast_2d(base), self.integral[:, None].astype(np.float32)],
                              axis=-1)
         return out[0] if obs.ndim == 1 else out
 
-    def continued(self, obs: np.ndarray, i: int, integral: np.ndarray) -> np.ndarray:
-        """Features of env ``i``'s final observation ``obs`` (12,), continuing from the
-        integral state ``integral`` it had before that step."""
+    def continued(self, obs: np.ndarray, integral: float) -> np.ndarray:
+        """Features of one env's final observation ``obs`` (12,), continuing from the
+        integral ``integral`` that env had before the step."""
         base = error_features(obs)
         if self.kind == "error":
             return base
-        return np.append(base, np.float32(self._next(obs, integral[i])))
+        return np.append(base, np.float32(self._next(obs, integral)))
 
 
 class FeaturesVecEnv(VecEnvWrapper):
@@ -108,11 +109,10 @@ class FeaturesVecEnv(VecEnvWrapper):
 
     def step_wait(self) -> Any:
         obs, rew, done, infos = self.venv.step_wait()
-        before = None if self.features.integral is None else self.features.integral.copy()
+        before = self.features.integral  # (None for kind "error"; rebound, not mutated)
         out = self.features(obs, start=done)  # a finished env's obs begins its next episode
         for i, info in enumerate(infos):  # SB3 keeps the final observation here
             if "terminal_observation" in info:
                 info["terminal_observation"] = self.features.continued(
-                    info["terminal_observation"], i,
-                    before if before is not None else np.zeros(len(infos)))
+                    info["terminal_observation"], 0.0 if before is None else before[i])
         return out, rew, done, infos
