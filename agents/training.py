@@ -52,6 +52,10 @@ CONFIG_KEYS = {
     "action_offset": "hold: a direct policy's output is added to the holding command",
     "task_mix": "{task: weight, ...}: the training (and model-selection) envs split "
                 "over tasks in these proportions, or null (the env's own task)",
+    "selection_mix": "{task: weight, ...}: the model-selection episodes split over these "
+                     "tasks instead, and the best model chosen on the episode-weighted "
+                     "mean over tasks of its cost / the paper's controller's on the same "
+                     "episodes (a 25° step costs 1/25 of a random-steps episode), or null",
     "residual": "learn a correction to the paper's controller",
     "residual_scale": "scale of the residual action (fraction of full voltage)",
     "sensing": "base controller of a residual policy: colocated, noncolocated (the "
@@ -151,23 +155,28 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         raise ValueError("config key 'action_offset' must be null or hold")
     if config.get("action_offset") == "hold" and not config.get("action_filter"):
         raise ValueError("config key 'action_offset: hold' needs an action_filter")
-    mix = config.get("task_mix")
-    if mix is not None:
-        from tendon_gym.params import TASK_KINDS
-
-        if not isinstance(mix, dict) or not mix:
-            raise ValueError("config key 'task_mix' must be null or {task: weight, ...}")
-        for task, wgt in mix.items():
-            if task not in TASK_KINDS:
-                raise ValueError(f"task_mix: unknown task {task!r}"
-                                 f"{_suggest(task, list(TASK_KINDS))}")
-            if not _positive(wgt):
-                raise ValueError(f"task_mix: weight of {task} must be positive, got {wgt!r}")
+    for key in ("task_mix", "selection_mix"):
+        _validate_mix(key, config.get(key))
     if config.get("sensing", "colocated") not in BASES:
         raise ValueError(f"config key 'sensing' must be one of {BASES}")
     scale = config.get("residual_scale", 0.3)
     if not _positive(scale):
         raise ValueError(f"config key 'residual_scale' must be positive, got {scale!r}")
+
+
+def _validate_mix(key: str, mix: Any) -> None:
+    """``ValueError`` naming ``key`` unless ``mix`` is null or {known task: weight > 0}."""
+    if mix is None:
+        return
+    from tendon_gym.params import TASK_KINDS
+
+    if not isinstance(mix, dict) or not mix:
+        raise ValueError(f"config key '{key}' must be null or {{task: weight, ...}}")
+    for task, wgt in mix.items():
+        if task not in TASK_KINDS:
+            raise ValueError(f"{key}: unknown task {task!r}{_suggest(task, list(TASK_KINDS))}")
+        if not _positive(wgt):
+            raise ValueError(f"{key}: weight of {task} must be positive, got {wgt!r}")
 
 
 @dataclass
@@ -220,16 +229,17 @@ def split(weights: dict[str, float], n: int) -> list[str]:
     return [k for k in weights for _ in range(counts[k])]
 
 
-def env_kwargs_for(spec: RunSpec, n: int) -> dict[str, Any]:
-    """The native vector env's kwargs for ``n`` envs of the run (per-env configs when the
-    config has a ``task_mix``)."""
+def env_kwargs_for(spec: RunSpec, n: int, mix: dict[str, float] | None = None
+                   ) -> dict[str, Any]:
+    """The native vector env's kwargs for ``n`` envs of the run (per-env configs split
+    over ``mix``, by default the config's ``task_mix``, when there is one)."""
     import dataclasses
 
     from tendon_gym.env import TendonArmEnv
 
     gspec = gym.spec(spec.env_id)
     kwargs = {**gspec.kwargs, **spec.env_kwargs}
-    mix = spec.config.get("task_mix")
+    mix = mix or spec.config.get("task_mix")
     if mix:
         base = TendonArmEnv(**kwargs).config
         kwargs["configs"] = [dataclasses.replace(base, task=dataclasses.replace(
@@ -291,25 +301,39 @@ def save_run(model: Any, venv: VecEnv, path: Path) -> None:
 #: an off-policy run's replay buffer, saved in checkpoints/ beside latest.zip
 REPLAY_BUFFER = "latest_replay_buffer.pkl"
 
+#: eval_score: what the best model is chosen on (lowest): the mean cost, or with a
+#: ``selection_mix`` the weighted ratio to the paper's controller (:func:`selection_score`)
 CURVE_COLUMNS = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem",
-                 "eval_cost_iqm", "eval_slack_steps", "eval_terminated", "train_return_mean"]
+                 "eval_cost_iqm", "eval_slack_steps", "eval_terminated", "train_return_mean",
+                 "eval_score"]
 
 
 def make_eval_env(spec: RunSpec, episodes: int) -> Any:
-    """A native vector env of ``episodes`` envs of the training env id and kwargs (split
-    over the ``task_mix`` as the training envs are)."""
+    """A native vector env of ``episodes`` envs of the training env id and kwargs, split
+    over the ``selection_mix`` if there is one, else over the ``task_mix`` as the
+    training envs are."""
     from tendon_gym.vector import TendonArmVectorEnv
 
     gspec = gym.spec(spec.env_id)
     return TendonArmVectorEnv(num_envs=episodes, max_episode_steps=gspec.max_episode_steps,
-                              **env_kwargs_for(spec, episodes))
+                              **env_kwargs_for(spec, episodes, spec.config.get("selection_mix")))
+
+
+def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> float:
+    """Σ_task (n_task / n) · mean cost / mean reference cost over that task's episodes:
+    each task counts by its share of the episodes, not by the size of its costs."""
+    names = np.array(tasks)
+    return float(sum(np.mean(names == t) * cost[names == t].mean() / reference[names == t].mean()
+                     for t in dict.fromkeys(tasks)))
 
 
 class EvalCheckpointCallback(BaseCallback):
     """Periodic deterministic evaluation on ``eval_episodes`` held-out seeds (the learning
-    curve and the best model, by lowest mean cost) and checkpoints by timesteps and by
-    wall time. ``on_eval(timesteps, cost)`` (if given) may raise to stop training (Optuna
-    pruning)."""
+    curve and the best model, by lowest ``eval_score``: the mean cost, or with a
+    ``selection_mix`` the :func:`selection_score` against the paper's controller run once
+    on the same episodes) and checkpoints by timesteps and by wall time. A resumed run
+    keeps its best score, so resume with the ``selection_mix`` it started with.
+    ``on_eval(timesteps, cost)`` (if given) may raise to stop training (Optuna pruning)."""
 
     def __init__(self, spec: RunSpec, eval_freq: int, eval_episodes: int,
                  checkpoint_freq: int, checkpoint_minutes: float = 5.0,
@@ -322,6 +346,15 @@ class EvalCheckpointCallback(BaseCallback):
         self.checkpoint_seconds = 60.0 * float(checkpoint_minutes)
         self.on_eval = on_eval
         self.eval_env = make_eval_env(spec, self.eval_episodes)
+        self.seeds = [EVAL_SEED + i for i in range(self.eval_episodes)]
+        mix = spec.config.get("selection_mix")
+        self.tasks = split(mix, self.eval_episodes) if mix else []
+        self.reference = None
+        if mix:  # the paper's controller on the same episodes, once
+            from agents.baseline import BaselineController
+
+            self.reference = np.array([e.total_cost for e in run_episodes(
+                self.eval_env, BaselineController(self.eval_env), self.seeds)])
         self.curve_path = spec.out / "learning_curve.csv"
         self.best = np.inf
         self.t0 = time.time()
@@ -333,8 +366,15 @@ class EvalCheckpointCallback(BaseCallback):
         if self.curve_path.exists():  # resuming: carry on the curve and the best score
             with open(self.curve_path) as fh:
                 rows = list(csv.DictReader(fh))
+            if rows and "eval_score" not in rows[0]:  # a curve from before the column
+                for r in rows:
+                    r["eval_score"] = r["eval_cost_mean"]
+                with open(self.curve_path, "w", newline="") as fh:
+                    writer = csv.DictWriter(fh, CURVE_COLUMNS)
+                    writer.writeheader()
+                    writer.writerows(rows)
             if rows:
-                self.best = min(float(r["eval_cost_mean"]) for r in rows)
+                self.best = min(float(r["eval_score"]) for r in rows)
                 self.last_eval_at = int(float(rows[-1]["timesteps"]))
                 self.wall_offset = float(rows[-1]["wall_s"])
 
@@ -347,10 +387,11 @@ class EvalCheckpointCallback(BaseCallback):
         policy = current_policy(self.model, self.training_env, self.spec, self.eval_env)
         from agents.compare import iqm
 
-        eps = run_episodes(self.eval_env, policy,
-                           [EVAL_SEED + i for i in range(self.eval_episodes)])
+        eps = run_episodes(self.eval_env, policy, self.seeds)
         cost = np.array([e.total_cost for e in eps])
-        return {"mean": float(cost.mean()),
+        score = (float(cost.mean()) if self.reference is None
+                 else selection_score(cost, self.reference, self.tasks))
+        return {"mean": float(cost.mean()), "score": score,
                 "sem": float(cost.std(ddof=1) / np.sqrt(len(cost))) if len(cost) > 1 else 0.0,
                 "iqm": iqm(cost), "slack": float(np.mean([e.slack.sum() for e in eps])),
                 "terminated": float(np.mean([e.terminated for e in eps]))}
@@ -377,9 +418,9 @@ class EvalCheckpointCallback(BaseCallback):
             csv.writer(fh).writerow([self.num_timesteps,
                                      round(self.wall_offset + time.time() - self.t0, 2),
                                      r["mean"], r["sem"], r["iqm"], r["slack"],
-                                     r["terminated"], train])
-        if r["mean"] < self.best:
-            self.best = r["mean"]
+                                     r["terminated"], train, r["score"]])
+        if r["score"] < self.best:
+            self.best = r["score"]
             save_run(self.model, self.training_env, self.spec.out / "best_model.zip")
         if self.on_eval is not None:
             self.on_eval(self.num_timesteps, r["mean"])

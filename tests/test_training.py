@@ -95,6 +95,8 @@ def test_lin_schedules_fall_to_zero():
 
 @pytest.mark.parametrize(("change", "message"), [
     ({"task_mix": {"random_step": 1}}, "did you mean 'random_steps'"),
+    ({"selection_mix": {"stepp": 1}}, "selection_mix: unknown task 'stepp'"),
+    ({"selection_mix": {"step": 0}}, "selection_mix: weight of step"),
     ({"action_offset": "hold", "action_filter": None}, "needs an action_filter"),
     ({"hyperparameters": {"learning_rate": "lin_x"}}, "lin_<number>"),
     ({"eval_episodes": 0}, "positive integer"),
@@ -264,3 +266,69 @@ def test_sac_resumes_with_its_replay_buffer(tmp_path):
     model, done = build_model(spec, venv, resume=True)
     assert done >= 200 and model.replay_buffer.size() == done  # one transition a step
     venv.close()
+
+
+def test_selection_score_weights_each_task_by_its_share_of_the_episodes():
+    from agents.training import selection_score
+
+    ref = np.array([1000.0, 3000.0, 2000.0, 50.0])
+    cost = np.array([900.0, 2700.0, 1800.0, 100.0])  # random steps 0.9x, the step 2x
+    tasks = ["random_steps"] * 3 + ["step"]
+    assert selection_score(cost, ref, tasks) == pytest.approx(0.75 * 0.9 + 0.25 * 2.0)
+    # one task: the ratio of the means, so the same choice as the mean cost
+    assert selection_score(cost[:3], ref[:3], tasks[:3]) == pytest.approx(5400 / 6000)
+
+
+def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
+    """With a ``selection_mix`` the model-selection episodes split over its tasks and the
+    saved best model is the one with the lowest ratio score, recomputed here from the
+    saved model on the same episodes."""
+    from agents.policies import load_policy
+    from agents.training import (
+        EVAL_SEED,
+        make_eval_env,
+        merge,
+        read_curve,
+        selection_score,
+        train,
+    )
+
+    cfg = merge(default_config("ppo"), {
+        "eval_freq": 128, "checkpoint_freq": 512, "eval_episodes": 4,
+        "selection_mix": {"step": 1, "sine": 1},
+        "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=512, n_envs=2,
+                   out=tmp_path / "run", config=cfg, progress=False)
+    train(spec)
+    curve = read_curve(spec.out / "learning_curve.csv")
+    assert len(curve["eval_score"]) == 4
+    venv = make_eval_env(spec, 4)
+    assert [c.task.kind for c in venv.configs] == ["step", "step", "sine", "sine"]
+    seeds = [EVAL_SEED + i for i in range(4)]
+    ref = np.array([e.total_cost for e in run_episodes(venv, BaselineController(venv), seeds)])
+    best = load_policy(str(spec.out), venv, best=True)
+    cost = np.array([e.total_cost for e in run_episodes(venv, best, seeds)])
+    score = selection_score(cost, ref, ["step", "step", "sine", "sine"])
+    assert score == pytest.approx(curve["eval_score"].min(), rel=1e-9)
+    assert not np.allclose(curve["eval_score"], curve["eval_cost_mean"])
+
+
+def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
+    import csv
+
+    from agents.training import EvalCheckpointCallback, read_curve
+
+    out = tmp_path / "old"
+    out.mkdir()
+    old = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem", "eval_cost_iqm",
+           "eval_slack_steps", "eval_terminated", "train_return_mean"]
+    with open(out / "learning_curve.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(old)
+        w.writerows([[100, 1.0, 900.0, 1, 1, 0, 0, 5], [200, 2.0, 700.0, 1, 1, 0, 0, 6]])
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", out=out,
+                   config=default_config("ppo"), progress=False)
+    cb = EvalCheckpointCallback(spec, 100, 1, 100)
+    assert cb.best == 700.0 and cb.last_eval_at == 200
+    curve = read_curve(out / "learning_curve.csv")
+    assert list(curve["eval_score"]) == [900.0, 700.0]
