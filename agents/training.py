@@ -70,6 +70,9 @@ CONFIG_KEYS = {
     "obs_features": "error: append the sensed tracking error and its rate to the "
                     "policy's observation; error_integral: also a leaky integral of the "
                     "error (agents/features.py), or null",
+    "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
+                  "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.05, "
+                  "high: 0.5, relative: false}}",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -118,6 +121,8 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         if key not in CONFIG_KEYS:
             raise ValueError(f"unknown config key {key!r}{_suggest(key, list(CONFIG_KEYS))}; "
                              f"known: {sorted(CONFIG_KEYS)}")
+    if not isinstance(config.get("env_kwargs", {}), dict):
+        raise ValueError("config key 'env_kwargs' must be a mapping of env keyword arguments")
     hp = config.get("hyperparameters", {})
     if not isinstance(hp, dict):
         raise ValueError("config key 'hyperparameters' must be a mapping")

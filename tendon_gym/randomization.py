@@ -6,7 +6,9 @@
 - ``{"low": a, "high": b, "relative": False}``: an *absolute* value U(a, b) (SI units).
 
 Sections ``motor``, ``tendon`` and ``link`` can be randomised (not the fields that set
-the observation bounds: ``motor.travel_limit``, ``motor.gear_ratio``, ``link.joint_limit``).
+the observation bounds: ``motor.travel_limit``, ``motor.gear_ratio``, ``link.joint_limit``),
+and the numeric fields of ``task`` (not ``task.kind``): e.g. ``task.step_time``, so that a
+policy trained on steps cannot learn when the step comes.
 Every range is validated at construction, including the plants at its corners, so a bad
 range fails at ``gym.make`` time with a ``ValueError`` naming it.
 
@@ -28,8 +30,8 @@ import numpy as np
 from tendon_gym.layout import N_SENSOR_OBS
 from tendon_gym.params import SECTIONS, EnvConfig
 
-RANDOMIZABLE_SECTIONS = ("motor", "tendon", "link")
-FIXED_FIELDS = {"motor.travel_limit", "motor.gear_ratio", "link.joint_limit"}
+RANDOMIZABLE_SECTIONS = ("motor", "tendon", "link", "task")
+FIXED_FIELDS = {"motor.travel_limit", "motor.gear_ratio", "link.joint_limit", "task.kind"}
 
 
 @dataclass(frozen=True)
@@ -65,7 +67,7 @@ def parse_ranges(spec: dict[str, Any] | None) -> tuple[Range, ...]:
                              f"field {name!r}")
         if key in FIXED_FIELDS:
             raise ValueError(f"randomize[{key!r}]: this field sets the observation bounds "
-                             "and cannot be randomised")
+                             "or the task's kind and cannot be randomised")
         if isinstance(val, dict):
             unknown = set(val) - {"low", "high", "relative"}
             if unknown:

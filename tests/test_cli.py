@@ -198,6 +198,8 @@ def test_overwrite_starts_afresh(tiny, tmp_path):
     ("hyperparameters:\n  learnig_rate: 0.001\n", "did you mean 'learning_rate'"),
     ("eval_frq: 10\n", "did you mean 'eval_freq'"),
     ("action_filter: {cutoff_hz: -3}\n", "cutoff_hz"),
+    ("env_kwargs: {randomize: {task.kind: [0, 1]}}\n", "task's kind"),
+    ("env_kwargs: [1]\n", "'env_kwargs' must be a mapping"),
 ])
 def test_a_config_typo_fails_before_any_file(text, message, tmp_path):
     cfg = tmp_path / "bad.yaml"
@@ -329,3 +331,25 @@ def test_demo_states_how_much_longer_the_shipped_models_trained():
     assert min(steps) >= min(budgets) and max(steps) >= max(budgets)
     text = demo._longer(demo.shipped_models(), 10**6)
     assert f"{min(steps) / 1e6:.1f}-{max(steps) / 1e6:.1f} times as long" in text
+
+
+def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):
+    cfg = tmp_path / "steps.yaml"
+    cfg.write_text(tiny["ppo"].read_text() + "env_kwargs:\n  randomize:\n    task.step_time:"
+                   " {low: 0.05, high: 0.5, relative: false}\n")
+    out = tmp_path / "run"
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256",
+        "--n-envs", "2", "--config", str(cfg), "--out", str(out), "--no-progress",
+        "--env-kwargs", "horizon=500")
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["env_kwargs"]["horizon"] == 500
+    assert meta["env_kwargs"]["randomize"] == {
+        "task.step_time": {"low": 0.05, "high": 0.5, "relative": False}}
+    from agents.training import RunSpec, make_eval_env
+
+    spec = RunSpec(algo="ppo", env_id=meta["env_id"], env_kwargs=meta["env_kwargs"],
+                   config=meta["config"])
+    venv = make_eval_env(spec, 2)  # model selection draws its step times too
+    _, info = venv.reset(seed=[10_000, 10_001])
+    times = info["randomized"]["task.step_time"]
+    assert len(set(times)) == 2 and all(0.05 <= t <= 0.5 for t in times)

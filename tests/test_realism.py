@@ -92,7 +92,32 @@ def test_randomised_parameters_are_drawn_per_reset_and_reported():
     assert env.config.tendon.stiffness == 3.33e4  # the nominal plant is untouched
 
 
+def test_a_randomised_step_time_moves_the_step_of_each_episode():
+    from tendon_gym.layout import O_REF
+    from tendon_gym.vector import TendonArmVectorEnv
+
+    spec = {"task.step_time": {"low": 0.05, "high": 0.5, "relative": False}}
+    env = make_env(task="step", randomize=spec)
+    dt = env.config.sim.dt
+    firsts = []
+    for k in range(6):
+        _, info = env.reset(seed=k)
+        t_step = info["randomized"]["task.step_time"]
+        refs = np.array([env.step(np.full(2, hold(env)))[0][O_REF] for _ in range(300)])
+        first = int(np.argmax(refs > 0.0)) + 1  # the observation after step k is at t = (k+1) dt
+        assert abs(first * dt - t_step) <= dt + 1e-9
+        firsts.append(first)
+    assert len(set(firsts)) == 6 and env.config.task.step_time == 0.1
+    venv = TendonArmVectorEnv(num_envs=3, task="step", randomize=spec)
+    _, info = venv.reset(seed=[0, 1, 2])
+    assert np.allclose(info["randomized"]["task.step_time"],
+                       [make_env(task="step", randomize=spec).reset(seed=s)[1]["randomized"]
+                        ["task.step_time"] for s in (0, 1, 2)])
+
+
 @pytest.mark.parametrize(("spec", "message"), [
+    ({"task.kind": (0.9, 1.1)}, "task's kind"),
+    ({"task.step_time": {"low": -1.0, "high": 0.1, "relative": False}}, "step_time"),
     ({"tendon.stifness": (0.9, 1.1)}, "stifness"),
     ({"sensors.pot_noise": (0.9, 1.1)}, "section"),
     ({"tendon.stiffness": (1.2, 0.8)}, "min"),
