@@ -485,8 +485,12 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int]:
     if resume:
         if not ckpt.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
-        model = cls.load(ckpt, env=venv, device="cpu",
-                         custom_objects=smoothness.load_overrides(spec.algo) if extra else None)
+        # the config's hyperparameters (a resumed run may change them, e.g. the learning
+        # rate of a fine-tune), not the checkpoint's; the network cannot change
+        hp = {k: v for k, v in schedules(spec.config["hyperparameters"]).items()
+              if k != "policy_kwargs"}
+        model = cls.load(ckpt, env=venv, device="cpu", custom_objects={
+            **hp, **(smoothness.load_overrides(spec.algo) if extra else {})})
         if extra:  # the config's weights, also when a plain run is resumed with them
             model.smoothness = dict(extra["smoothness"])
         buffer = ckpt.with_name(REPLAY_BUFFER)

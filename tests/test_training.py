@@ -332,3 +332,26 @@ def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
     assert cb.best == 700.0 and cb.last_eval_at == 200
     curve = read_curve(out / "learning_curve.csv")
     assert list(curve["eval_score"]) == [900.0, 700.0]
+
+
+def test_resume_takes_the_configs_hyperparameters(tmp_path):
+    """A resumed run trains with its (merged) config's hyperparameters, e.g. a fine-tune's
+    lower learning rate, not the ones stored in the checkpoint."""
+    from agents.training import build_model, make_train_env, merge, train
+
+    cfg = merge(default_config("ppo"), {
+        "eval_freq": 256, "checkpoint_freq": 256, "eval_episodes": 1,
+        "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1,
+                            "learning_rate": 3e-4}})
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=256, n_envs=2,
+                   out=tmp_path / "run", config=cfg, progress=False)
+    train(spec)
+    spec.config = merge(cfg, {"hyperparameters": {"learning_rate": 5e-5, "clip_range": 0.1}})
+    venv = make_train_env(spec)
+    model, done = build_model(spec, venv, resume=True)
+    assert done >= 256
+    assert model.lr_schedule(1.0) == pytest.approx(5e-5)
+    assert model.clip_range(1.0) == pytest.approx(0.1)
+    model.learn(64, reset_num_timesteps=False)
+    assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(5e-5)
+    venv.close()
