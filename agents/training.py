@@ -324,6 +324,18 @@ def make_eval_env(spec: RunSpec, episodes: int) -> Any:
                               **env_kwargs_for(spec, episodes, spec.config.get("selection_mix")))
 
 
+def selection_seeds(episodes: int) -> list[int]:
+    """The model-selection seeds of ``episodes`` episodes."""
+    return [EVAL_SEED + i for i in range(episodes)]
+
+
+def baseline_costs(venv: Any, seeds: list[int]) -> np.ndarray:
+    """The colocated paper's controller's cost of each episode of ``venv`` on ``seeds``."""
+    from agents.baseline import BaselineController
+
+    return np.array([e.total_cost for e in run_episodes(venv, BaselineController(venv), seeds)])
+
+
 def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> float:
     """Σ_task (n_task / n) · mean cost / mean reference cost over that task's episodes:
     each task counts by its share of the episodes, not by the size of its costs."""
@@ -351,15 +363,11 @@ class EvalCheckpointCallback(BaseCallback):
         self.checkpoint_seconds = 60.0 * float(checkpoint_minutes)
         self.on_eval = on_eval
         self.eval_env = make_eval_env(spec, self.eval_episodes)
-        self.seeds = [EVAL_SEED + i for i in range(self.eval_episodes)]
-        mix = spec.config.get("selection_mix")
-        self.tasks = split(mix, self.eval_episodes) if mix else []
-        self.reference = None
-        if mix:  # the paper's controller on the same episodes, once
-            from agents.baseline import BaselineController
-
-            self.reference = np.array([e.total_cost for e in run_episodes(
-                self.eval_env, BaselineController(self.eval_env), self.seeds)])
+        self.seeds = selection_seeds(self.eval_episodes)
+        self.tasks = [c.task.kind for c in self.eval_env.configs]
+        # the paper's controller on the same episodes, once, for the ratio score
+        self.reference = (baseline_costs(self.eval_env, self.seeds)
+                          if spec.config.get("selection_mix") else None)
         self.curve_path = spec.out / "learning_curve.csv"
         self.best = np.inf
         self.t0 = time.time()
@@ -596,15 +604,11 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
 def baseline_selection_cost(run: Path) -> float:
     """Mean cost of the colocated baseline on a run's model-selection episodes (its eval
     env and seeds), the level its learning curve is to be read against."""
-    from agents.baseline import BaselineController
-
     meta = json.loads((Path(run) / "run.json").read_text())
     spec = RunSpec(algo=meta["algo"], env_id=meta["env_id"], env_kwargs=meta["env_kwargs"],
                    config=meta["config"])
     n = int(meta["config"].get("eval_episodes", 32))
-    venv = make_eval_env(spec, n)
-    eps = run_episodes(venv, BaselineController(venv), [EVAL_SEED + i for i in range(n)])
-    return float(np.mean([e.total_cost for e in eps]))
+    return float(baseline_costs(make_eval_env(spec, n), selection_seeds(n)).mean())
 
 
 def plot_learning_curves(runs: list[Path], png_path: Path) -> None:

@@ -31,7 +31,13 @@ from tendon_gym.layout import N_SENSOR_OBS
 from tendon_gym.params import SECTIONS, EnvConfig
 
 RANDOMIZABLE_SECTIONS = ("motor", "tendon", "link", "task")
-FIXED_FIELDS = {"motor.travel_limit", "motor.gear_ratio", "link.joint_limit", "task.kind"}
+#: fields that cannot be drawn, and why
+FIXED_FIELDS = {
+    "motor.travel_limit": "sets the observation bounds",
+    "motor.gear_ratio": "sets the observation bounds",
+    "link.joint_limit": "sets the observation bounds",
+    "task.kind": "is the task's kind, not a number",
+}
 
 
 @dataclass(frozen=True)
@@ -66,8 +72,8 @@ def parse_ranges(spec: dict[str, Any] | None) -> tuple[Range, ...]:
             raise ValueError(f"randomize[{key!r}]: {SECTIONS[section].__name__} has no "
                              f"field {name!r}")
         if key in FIXED_FIELDS:
-            raise ValueError(f"randomize[{key!r}]: this field sets the observation bounds "
-                             "or the task's kind and cannot be randomised")
+            raise ValueError(f"randomize[{key!r}]: this field {FIXED_FIELDS[key]} and "
+                             "cannot be randomised")
         if isinstance(val, dict):
             unknown = set(val) - {"low", "high", "relative"}
             if unknown:
