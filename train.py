@@ -154,7 +154,8 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
     if args.threads <= 0:
         parser.error(f"--threads must be positive, got {args.threads}")
     try:
-        env_kwargs = {**config.get("env_kwargs", {}), **prev.get("env_kwargs", {}),
+        # the run's own (on --resume), then this call's config files, then the flags
+        env_kwargs = {**prev.get("env_kwargs", {}), **over.get("env_kwargs", {}),
                       **parse_kv(args.env_kwargs)}
     except ValueError as e:
         parser.error(str(e))

@@ -353,3 +353,15 @@ def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):
     _, info = venv.reset(seed=[10_000, 10_001])
     times = info["randomized"]["task.step_time"]
     assert len(set(times)) == 2 and all(0.05 <= t <= 0.5 for t in times)
+
+
+def test_a_resume_config_overrides_the_runs_env_kwargs(tiny, tmp_path):
+    first, later = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    first.write_text(tiny["ppo"].read_text() + "env_kwargs: {horizon: 500}\n")
+    later.write_text("env_kwargs: {horizon: 400}\n")
+    out = tmp_path / "run"
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256",
+        "--n-envs", "2", "--config", str(first), "--out", str(out), "--no-progress")
+    run("train.py", "--resume", str(out), "--config", str(later), "--timesteps", "512",
+        "--no-progress")
+    assert json.loads((out / "run.json").read_text())["env_kwargs"]["horizon"] == 400
