@@ -6,7 +6,10 @@
 # unit of the deterministic action's step-to-step change in the actor loss (smoothness,
 # agents/smoothness.py: the action rate fell from 10x the paper's controller's to 1.2-1.3x)
 # and a training-only penalty of 500 on a terminating step (termination_penalty: without
-# it the calmer SAC hit the tension limit in 3 of 50 held-out episodes; §14).
+# it the calmer SAC hit the tension limit in 3 of 50 held-out episodes; §14), with the
+# sensed tracking error and a leaky integral of it as inputs (obs_features, as PPO's: on
+# seeds 0 and 1 random steps 0.960x / 0.964x of the paper's controller's cost against
+# 0.977x / 1.015x without them, and a third to a half of the slack steps; §16).
 # Budget: 1.2e6 timesteps, ~30 min per seed with two runs side by side on 2 cores
 # (~680 timesteps/s; the gradient steps dominate).
 algo: sac
@@ -22,6 +25,7 @@ action_filter:
 action_offset: hold
 smoothness: {temporal: 0.2}
 termination_penalty: 500
+obs_features: error_integral
 hyperparameters:
   learning_rate: 3.0e-4
   buffer_size: 1000000
