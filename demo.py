@@ -129,7 +129,13 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         "each other than the policies do on one episode. The next column divides it by the "
         "LQR's (`agents/lqr.py`, the model-based baseline; the MPC oracle is too slow for "
         "the demo: `make results` runs it): the gap to a controller that knows the model. "
-        "Bold rows pool the three training seeds of a family.", "",
+        "Bold rows pool the three training seeds of a family. \"Held angle / target\" is "
+        "where the joint comes to rest under each target held at least 0.3 s, as a "
+        "fraction of the target (no value on the sine): below 1 the policy stops short, "
+        "towards 0. On random steps that pays, since the next target is equally likely "
+        "anywhere in ±60°, and the policies trained there learn it; the paper's "
+        "controller fed 0.9 × its reference gains as much (README, \"What this shows\").",
+        "",
     ]
     for task in ("random_steps", "step", "sine"):
         lines += [x for x in (sentence_for(s, task, n) for n in ("ppo", "ppo_residual",

@@ -45,6 +45,7 @@ from tendon_gym.layout import (
     O_POT,
     O_POT_RATE,
     O_REF,
+    O_REF_RATE,
 )
 from tendon_gym.params import NONNEG, EnvConfig, _f, _Validated
 
@@ -181,3 +182,28 @@ def _config_of(env: Any) -> EnvConfig:
     if hasattr(env, "get_attr"):  # an SB3 VecEnv
         return env.get_attr("config")[0]
     raise ValueError("BaselineController needs a TendonArm env (or its EnvConfig)")
+
+
+class ScaledReference:
+    """A policy fed ``gain`` × the reference (angle and rate) instead of the reference:
+    with ``gain`` < 1 it holds every target short, towards 0. A yardstick for learned
+    policies that learn to do so on random steps, where the next target is equally likely
+    anywhere in ±60° (benchmarks/hedging.py); not a controller anyone should ship."""
+
+    def __init__(self, policy: Any, gain: float) -> None:
+        if not math.isfinite(gain):
+            raise ValueError(f"gain must be finite, got {gain}")
+        self.policy, self.gain = policy, float(gain)
+
+    def reset(self) -> None:
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
+    def predict(self, observation: np.ndarray, state: Any = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        obs = np.array(observation, dtype=np.float32, copy=True)
+        obs[..., O_REF] *= self.gain
+        obs[..., O_REF_RATE] *= self.gain
+        return self.policy.predict(obs, state=state, episode_start=episode_start,
+                                   deterministic=deterministic)

@@ -28,7 +28,7 @@ from agents.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from agents.policies import load_policy  # noqa: E402
 from agents.rollout import TERMS, Episode, run_episodes  # noqa: E402
 from tendon_gym.env import DEFAULT_HORIZON  # noqa: E402
-from tendon_gym.metrics import tension_metrics, tracking_metrics  # noqa: E402
+from tendon_gym.metrics import hold_metrics, tension_metrics, tracking_metrics  # noqa: E402
 from tendon_gym.params import RewardParams  # noqa: E402
 
 REFERENCE = "baseline-colocated"
@@ -39,6 +39,8 @@ METRICS = {
     "cost_terminal": "cost: steps lost to termination",
     "rms_error_deg": "RMS error (°)",
     "max_error_deg": "max error (°)",
+    "hold_error_deg": "error at the end of held targets (°)",
+    "hold_gain": "held angle / target",
     "tension_flexor_mean_N": "flexor tension mean (N)",
     "tension_flexor_std_N": "flexor tension std (N)",
     "tension_extensor_mean_N": "extensor tension mean (N)",
@@ -56,18 +58,21 @@ _WEIGHTS = {"track": "w_track", "fluct": "w_fluct", "slack": "w_slack",
 
 
 def episode_metrics(ep: Episode, reward: RewardParams, horizon: int,
-                    vmax: float) -> dict[str, float]:
+                    vmax: float, dt: float) -> dict[str, float]:
     """The comparison metrics of one episode. ``cost`` is the env's (summed
     ``info["cost"]``); ``cost_<term>`` its weighted terms before the per-step cap
     (they add up to ``cost`` unless a step reached the cap), ``cost_terminal`` the steps
     a termination left out × ``terminal_step_cost``; ``action_rate`` the mean over steps
-    of |a_t − a_{t−1}|, averaged over both motors (a normalised to ±1)."""
+    of |a_t − a_{t−1}|, averaged over both motors (a normalised to ±1); ``hold_*`` where
+    the joint rests under held targets (:func:`~tendon_gym.metrics.hold_metrics`; NaN on a
+    task without holds), ``dt`` the control period (s)."""
     m: dict[str, float] = {"cost": ep.total_cost}
     for t in TERMS:
         m[f"cost_{t}"] = float(getattr(reward, _WEIGHTS[t]) * np.sum(ep.terms[t]))
     left = max(horizon - len(ep.reward), 0) if ep.terminated else 0
     m["cost_terminal"] = float(reward.terminal_step_cost * left)
     m.update(tracking_metrics(ep.theta, ep.reference))
+    m.update(hold_metrics(ep.theta, ep.reference, dt))
     m.update(tension_metrics(ep.tension_flexor, ep.tension_extensor))
     both = np.concatenate([ep.tension_flexor, ep.tension_extensor])
     m["tension_p95_N"] = float(np.percentile(both, 95))
@@ -148,7 +153,8 @@ def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
             for s, ep in zip(seeds, eps, strict=True):
                 rows.append({"task": task, "policy": name, "family": family_of(name),
                              "seed": s, **episode_metrics(ep, cfg.reward, venv.horizon,
-                                                          cfg.motor.voltage_max),
+                                                          cfg.motor.voltage_max,
+                                                          cfg.sim.dt),
                              "seconds_per_episode": wall})
             bar.update(1)
         venv.close()
@@ -273,7 +279,8 @@ def _fmt_ci(mean: float, lo: float, hi: float, digits: int) -> str:
 TABLE = [("cost_mean", "cost, mean [95 % CI]", 1), ("cost_iqm", "cost IQM", 1),
          ("ratio", f"ratio to {REFERENCE} [95 % CI]", 3),
          ("ratio_to_best", "ratio to the best model-based [95 % CI]", 3),
-         ("rms_error_deg", "RMS error (°)", 2), ("cost_fluct", "cost: fluct", 1),
+         ("rms_error_deg", "RMS error (°)", 2),
+         ("hold_gain", "held angle / target", 3), ("cost_fluct", "cost: fluct", 1),
          ("cost_slack", "cost: slack", 1), ("cost_rate", "cost: rate", 1),
          ("action_rate", "action rate |Δa|", 4), ("tension_p95_N", "tension p95 (N)", 1),
          ("tension_max_N", "tension max (N)", 1), ("slack_steps", "slack steps", 1),
@@ -305,8 +312,8 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
                     row[head] = (_fmt_ci(r.ratio_to_best, r.ratio_to_best_ci_low,
                                          r.ratio_to_best_ci_high, d)
                                  if pd.notna(r.ratio_to_best) else "")
-                else:
-                    row[head] = f"{r[col]:.{d}f}"
+                else:  # NaN: a metric the task has no value of (no held target)
+                    row[head] = f"{r[col]:.{d}f}" if pd.notna(r[col]) else "–"
             rows.append(row)
         lines += [f"#### {task} (up to {episodes} episodes per policy, seeds {seed}-"
                   f"{seed + episodes - 1})", "", pd.DataFrame(rows).to_markdown(index=False),

@@ -76,3 +76,30 @@ def tracking_metrics(theta: np.ndarray, ref: np.ndarray) -> dict[str, float]:
     e = np.degrees(theta - ref)
     return {"rms_error_deg": float(np.sqrt(np.mean(e**2))),
             "max_error_deg": float(np.max(np.abs(e)))}
+
+
+def hold_metrics(theta: np.ndarray, ref: np.ndarray, dt: float, min_hold: float = 0.3,
+                 window: float = 0.05) -> dict[str, float]:
+    """Where the joint comes to rest under a held target.
+
+    Every stretch of constant reference lasting at least ``min_hold`` s is a hold; its
+    held angle is θ averaged over the hold's last ``window`` s. ``hold_error_deg`` is the
+    mean |held angle − target| (°); ``hold_gain`` the least-squares slope of the held
+    angles on the targets through the origin, Σ θ_held·θ_ref / Σ θ_ref²: 1 for a
+    controller that reaches its targets, below 1 for one that stops short of them towards
+    0 (the centre of the random targets). Both are NaN without a hold (a sine), the gain
+    also when every held target is 0.
+    """
+    n_min, n_win = max(int(round(min_hold / dt)), 1), max(int(round(window / dt)), 1)
+    bounds = np.concatenate([[0], np.flatnonzero(np.diff(ref) != 0) + 1, [len(ref)]])
+    held, target = [], []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        if b - a >= n_min:
+            held.append(float(np.mean(theta[b - n_win:b])))
+            target.append(float(ref[a]))
+    if not held:
+        return {"hold_error_deg": float("nan"), "hold_gain": float("nan")}
+    h, r = np.array(held), np.array(target)
+    rr = float(np.dot(r, r))
+    return {"hold_error_deg": float(np.degrees(np.mean(np.abs(h - r)))),
+            "hold_gain": float(np.dot(h, r) / rr) if rr > 0 else float("nan")}

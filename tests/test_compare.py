@@ -67,3 +67,41 @@ def test_targets_table_needs_the_ratio_no_slack_and_a_calm_voltage():
     df.loc[df.policy == "ppo_s0", "action_rate"] = 0.015
     df.loc[df.policy == "ppo_s1", "slack_steps"] = 1.0
     assert "**yes**" not in row(targets_table(summarize(df)), "ppo")
+
+
+def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():
+    from tendon_gym.metrics import hold_metrics
+
+    dt = 0.002
+    ref = np.concatenate([np.full(250, 0.3), np.full(200, -0.5), np.full(50, 0.2)])
+    theta = 0.9 * ref  # rests at 90 % of each target...
+    theta[450:] = 0.0  # ...but the last "hold" (0.1 s) is too short to count
+    m = hold_metrics(theta, ref, dt)
+    assert m["hold_gain"] == pytest.approx(0.9)
+    assert m["hold_error_deg"] == pytest.approx(np.degrees((0.03 + 0.05) / 2))
+    # only the hold's last 50 ms count: a slow approach before them does not
+    theta[:225] = 0.0
+    assert hold_metrics(theta, ref, dt)["hold_gain"] == pytest.approx(0.9)
+    t = np.arange(1000) * dt
+    sine = hold_metrics(np.sin(t), np.sin(t), dt)
+    assert np.isnan(sine["hold_gain"]) and np.isnan(sine["hold_error_deg"])
+    assert np.isnan(hold_metrics(np.zeros(500), np.zeros(500), dt)["hold_gain"])
+
+
+def test_hold_gain_tells_a_controller_that_stops_short_from_one_that_does_not():
+    from agents.baseline import BaselineController, ScaledReference
+    from agents.compare import _vector_env
+    from agents.rollout import run_episodes
+    from tendon_gym.metrics import hold_metrics
+
+    seeds = [1000, 1001, 1002]
+    gains = {}
+    for k in (1.0, 0.85):
+        venv = _vector_env("random_steps", len(seeds))
+        eps = run_episodes(venv, ScaledReference(BaselineController(venv), k), seeds)
+        gains[k] = np.mean([hold_metrics(e.theta, e.reference, 0.002)["hold_gain"]
+                            for e in eps])
+    assert gains[1.0] == pytest.approx(1.0, abs=0.03)
+    assert gains[0.85] == pytest.approx(0.85, abs=0.03)
+    with pytest.raises(ValueError, match="gain"):
+        ScaledReference(BaselineController(venv), float("nan"))
