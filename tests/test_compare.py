@@ -105,3 +105,19 @@ def test_hold_gain_tells_a_controller_that_stops_short_from_one_that_does_not():
     assert gains[0.85] == pytest.approx(0.85, abs=0.03)
     with pytest.raises(ValueError, match="gain"):
         ScaledReference(BaselineController(venv), float("nan"))
+
+
+def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "hedging.py"
+    spec = importlib.util.spec_from_file_location("hedging", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--episodes", "2", "--gain", "0.9"]) == 0
+    rows = [r.split("|")[1:-1] for r in capsys.readouterr().out.splitlines()
+            if r.startswith("| paper's controller")]
+    step = [r for r in rows if r[1].strip() == "step"][0]
+    assert float(step[3]) > 1.1  # 25° held at 22.5°: ~15 % dearer (README)
+    assert float(step[4]) == pytest.approx(0.9, abs=0.02)
