@@ -10,7 +10,9 @@ tendon_gym/metrics.py) for comparison:
     python benchmarks/hedging.py                       # the paper's controller, k = 1 ... 0.8
     python benchmarks/hedging.py --policy models/ppo_s0 --policy models/sac_s0
 
-Same held-out episodes as ``evaluate.py`` (seeds 1000+); cost ratios are to k = 1.
+Same held-out episodes as ``evaluate.py`` (seeds 1000+); cost ratios are to k = 1, and
+each ``--policy`` is also paired with the cheapest k on that task (mean-cost ratio with
+scipy's paired-bootstrap 95 % CI): below 1 means better than holding short alone.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from scipy.stats import bootstrap  # noqa: E402
 
 from agents.baseline import BaselineController, ScaledReference  # noqa: E402
 from agents.compare import _vector_env  # noqa: E402
@@ -55,26 +59,40 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     gains = args.gain or [1.0, 0.95, 0.9, 0.85, 0.8]
     seeds = list(range(args.seed, args.seed + args.episodes))
-    rows: list[tuple[str, str, float, float, float]] = []
+    rows: list[tuple[str, str, float, float, float, str]] = []
     for task in TASKS:
         ref, _ = costs_and_gain(lambda v: BaselineController(v, sensing="colocated"),
                                 task, seeds)
+        hedged = {}
         for k in gains:
             c, g = costs_and_gain(
                 lambda v, k=k: ScaledReference(BaselineController(v, sensing="colocated"), k),
                 task, seeds)
+            hedged[k] = c
             rows.append((f"paper's controller, k = {k:g}", task, c.mean(),
-                         c.mean() / ref.mean(), g))
+                         c.mean() / ref.mean(), g, ""))
+        k_best = min(hedged, key=lambda k: hedged[k].mean())
         for spec in args.policy:
             c, g = costs_and_gain(lambda v, s=spec: load_policy(s, v, best=True), task, seeds)
-            rows.append((spec, task, c.mean(), c.mean() / ref.mean(), g))
+            rows.append((spec, task, c.mean(), c.mean() / ref.mean(), g,
+                         paired_ratio(c, hedged[k_best]) + f" (k = {k_best:g})"))
     print(f"{args.episodes} episodes per task, seeds {seeds[0]}-{seeds[-1]}\n")
-    print("| policy | task | mean cost | ratio to k = 1 | hold gain |")
-    print("|---|---|---|---|---|")
-    for name, task, cost, ratio, g in rows:
+    print("| policy | task | mean cost | ratio to k = 1 | hold gain | ratio to the best k |")
+    print("|---|---|---|---|---|---|")
+    for name, task, cost, ratio, g, best in rows:
         print(f"| {name} | {task} | {cost:.1f} | {ratio:.3f} | "
-              f"{'–' if not np.isfinite(g) else f'{g:.3f}'} |")
+              f"{'–' if not np.isfinite(g) else f'{g:.3f}'} | {best} |")
     return 0
+
+
+def paired_ratio(x: np.ndarray, y: np.ndarray) -> str:
+    """mean(x) / mean(y) of paired episodes with its 95 % paired-bootstrap CI."""
+    r = x.mean() / y.mean()
+    if len(x) < 3:
+        return f"{r:.3f}"
+    ci = bootstrap((x, y), lambda a, b: a.mean() / b.mean(), paired=True, vectorized=False,
+                   n_resamples=2000, random_state=0).confidence_interval
+    return f"{r:.3f} [{ci.low:.3f}, {ci.high:.3f}]"
 
 
 if __name__ == "__main__":

@@ -115,9 +115,12 @@ def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
     spec = importlib.util.spec_from_file_location("hedging", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.main(["--episodes", "2", "--gain", "0.9"]) == 0
+    assert mod.main(["--episodes", "3", "--gain", "0.9", "--policy", "zero"]) == 0
     rows = [r.split("|")[1:-1] for r in capsys.readouterr().out.splitlines()
-            if r.startswith("| paper's controller")]
-    step = [r for r in rows if r[1].strip() == "step"][0]
+            if r.startswith("| paper's controller") or r.startswith("| zero")]
+    step = [r for r in rows if r[1].strip() == "step" and "paper" in r[0]][0]
     assert float(step[3]) > 1.1  # 25° held at 22.5°: ~15 % dearer (README)
     assert float(step[4]) == pytest.approx(0.9, abs=0.02)
+    zero = [r for r in rows if r[1].strip() == "random_steps" and "zero" in r[0]][0]
+    ratio, low = (float(x) for x in zero[5].replace("[", " ").replace(",", " ").split()[:2])
+    assert low > 5 and ratio >= low  # the zero policy: far worse, with a CI
