@@ -62,6 +62,9 @@ def compare_parser() -> argparse.ArgumentParser:
     g.add_argument("--mpc-preview", choices=("auto", "task"), default="auto",
                    help="auto: rollouts hold piecewise-constant references (no foresight "
                         "of a step); task: they follow the task's schedule")
+    g.add_argument("--mpc-hold-gain", type=float, default=1.0,
+                   help="plan for this fraction of a held target (default 1; 0.9 holds "
+                        "random-step targets short, as the learned policies do)")
     return p
 
 
@@ -72,7 +75,7 @@ def mpc_settings(args: argparse.Namespace) -> object:
     return MPCSettings(horizon=args.mpc_horizon, knot=args.mpc_knot,
                        samples=args.mpc_samples, iterations=args.mpc_iterations,
                        elites=args.mpc_elites, replan=args.mpc_replan,
-                       preview=args.mpc_preview)
+                       preview=args.mpc_preview, hold_gain=args.mpc_hold_gain)
 
 
 def paper_parser() -> argparse.ArgumentParser:

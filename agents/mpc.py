@@ -58,6 +58,9 @@ class MPCSettings(_Validated):
     preview: str = _f("auto", "-", "auto: hold piecewise-constant references; task: "
                       "follow the task's schedule", None)
     seed: int = _f(0, "-", "the planner's generator", INT_NONNEG)
+    hold_gain: float = _f(1.0, "-", "with preview auto, plan for this fraction of a held "
+                          "target: below 1 the oracle holds targets short, towards 0 (what "
+                          "the learned policies do on random steps; README)", NONNEG)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -138,7 +141,7 @@ class MPCPolicy:
         s = self.s
         snap = snap.with_rng(np.full(1, self.rng.integers(1, 2**63), dtype=np.uint64))
         if self.hold:
-            snap = snap.with_held_reference()
+            snap = snap.with_held_reference(s.hold_gain)
         mean = self._fit_knots(warm)
         std = np.full_like(mean, s.noise)
         best_seq, best_cost = warm, np.inf

@@ -80,13 +80,14 @@ class Snapshot:
                 kw[f.name] = None if v is None else v[idx].copy()
         return Snapshot(**kw)
 
-    def with_held_reference(self) -> Snapshot:
-        """A copy whose reference stays at its current value from now on (rate 0): a
-        planner's model of a piecewise-constant reference it cannot foresee (each row's
-        task becomes a step to the current value, already taken; repacked from its
-        episode config)."""
+    def with_held_reference(self, gain: float = 1.0) -> Snapshot:
+        """A copy whose reference stays at ``gain`` × its current value from now on (rate
+        0): a planner's model of a piecewise-constant reference it cannot foresee (each
+        row's task becomes a step to that value, already taken; repacked from its episode
+        config)."""
         configs = tuple(
-            replace(c, task=replace(c.task, kind="step", step_size=float(ref), step_time=0.0))
+            replace(c, task=replace(c.task, kind="step", step_size=gain * float(ref),
+                                    step_time=0.0))
             for c, ref in zip(self.episode_configs, self.state[:, S_REF], strict=True))
         params = np.stack([pack_params(c, int(h)) for c, h in
                            zip(configs, self.params[:, P_HORIZON], strict=True)])

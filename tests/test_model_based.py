@@ -10,6 +10,7 @@ from agents.lqr import LQRController, LQRSettings, design_model, lqr_gain
 from agents.mpc import MPCPolicy, MPCSettings
 from agents.rollout import run_episode, run_episodes
 from tendon_gym.env import TendonArmEnv
+from tendon_gym.layout import S_REF
 from tendon_gym.params import EnvConfig, MotorParams, SimParams
 from tendon_gym.vector import TendonArmVectorEnv
 
@@ -104,6 +105,24 @@ def test_mpc_settings_are_validated():
         MPCSettings(samples=8, elites=9)
     with pytest.raises(ValueError, match="horizon"):
         MPCSettings(horizon=0)
+    with pytest.raises(ValueError, match="hold_gain"):
+        MPCSettings(hold_gain=float("nan"))
+
+
+def test_a_held_reference_with_a_gain_holds_that_fraction_of_the_target():
+    """The MPC's model of a held target (Snapshot.with_held_reference): from the restored
+    state on, the reference is gain × the current one and does not move."""
+    env = TendonArmVectorEnv(num_envs=1, task="random_steps")
+    env.reset(seed=1000)
+    for _ in range(50):
+        env.step(np.zeros((1, 2), np.float32))
+    ref = float(env.get_state().state[0, S_REF])
+    assert abs(ref) > 0.01
+    for gain, want in ((1.0, ref), (0.5, 0.5 * ref)):
+        env.set_state(env.get_state().with_held_reference(gain))
+        refs = [env.step(np.zeros((1, 2), np.float32))[4]["reference"][0]
+                for _ in range(600)]  # 1.2 s: past any hold of the random targets
+        assert np.allclose(refs, want)
 
 
 def test_a_residual_on_the_lqr_with_zero_correction_is_the_lqr():
