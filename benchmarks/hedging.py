@@ -25,10 +25,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from scipy.stats import bootstrap  # noqa: E402
-
 from agents.baseline import BaselineController, ScaledReference  # noqa: E402
-from agents.compare import _vector_env  # noqa: E402
+from agents.compare import _ci, _fmt_ci, _ratio, _vector_env  # noqa: E402
 from agents.policies import load_policy  # noqa: E402
 from agents.rollout import run_episodes  # noqa: E402
 from tendon_gym.metrics import hold_metrics  # noqa: E402
@@ -86,14 +84,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def paired_ratio(x: np.ndarray, y: np.ndarray) -> str:
-    """mean(x) / mean(y) of paired episodes with its 95 % paired-bootstrap CI."""
-    r = x.mean() / y.mean()
-    if len(x) < 3:
-        return f"{r:.3f}"
-    ci = bootstrap((x, y), lambda a, b: a.mean() / b.mean(), paired=True, vectorized=False,
-                   n_resamples=2000, random_state=0).confidence_interval
-    return f"{r:.3f} [{ci.low:.3f}, {ci.high:.3f}]"
-
+    """mean(x) / mean(y) of paired episodes with its 95 % paired-bootstrap CI (the one
+    evaluate.py reports)."""
+    return _fmt_ci(_ratio(x, y), *_ci(x, _ratio, y), 3)
 
 if __name__ == "__main__":
     raise SystemExit(main())
