@@ -138,9 +138,9 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         "",
     ]
     for task in ("random_steps", "step", "sine"):
-        lines += [x for x in (sentence_for(s, task, n) for n in ("ppo", "ppo_residual",
-                                                                  "ppo_residual_lqi", "sac",
-                                                                  "ppo_short")) if x]
+        families = ("ppo", "ppo_step", "ppo_residual", "ppo_residual_lqi", "sac",
+                    "ppo_short")
+        lines += [x for x in (sentence_for(s, task, n) for n in families) if x]
     lines += ["", markdown_table(s, args.episodes, args.seed), "",
               "Cost ratios with their 95 % CIs (log scale; 1 = the paper's controller):", "",
               "![ratios](eval/cost_ratios.png)", "",

@@ -14,6 +14,12 @@ time-limit truncation) is rewarded r − k. Under the v1 survival form an episod
 ends forgoes rewards of C − min(c, C), which are ≈ 0 in the far-off, slack states that
 lead to a termination (the cost is capped at C there), so in reward terms ending early
 costs almost nothing exactly where a policy drifts towards it; k makes the edge a cliff.
+
+``task_weights: {task: w}``: with a ``task_mix``, every reward of an env training on
+``task`` is multiplied by w (1 for the tasks not named). A 25° step episode costs about
+1/25 of a random-steps one, so in an unweighted mix its cost differences are a small
+part of what PPO's advantages see; w weights a task's episodes in the training objective
+as ``selection_mix`` weights them in model selection.
 """
 
 from __future__ import annotations
@@ -68,3 +74,21 @@ class TerminationPenalty(VecEnvWrapper):
         ended = np.array([bool(d) and not info.get("TimeLimit.truncated", False)
                           for d, info in zip(done, infos, strict=True)])
         return obs, (rew - self.k * ended).astype(np.float32), done, infos
+
+
+class TaskRewardWeights(VecEnvWrapper):
+    """Multiplies env i's every reward by ``weights[i]``."""
+
+    def __init__(self, venv: VecEnv, weights: np.ndarray) -> None:
+        super().__init__(venv)
+        self.weights = np.asarray(weights, dtype=np.float64)
+        if self.weights.shape != (venv.num_envs,):
+            raise ValueError(f"task_weights: {self.weights.shape[0]} weights for "
+                             f"{venv.num_envs} envs")
+
+    def reset(self) -> np.ndarray:
+        return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        obs, rew, done, infos = self.venv.step_wait()
+        return obs, (rew * self.weights).astype(np.float32), done, infos

@@ -29,7 +29,7 @@ from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
 from agents.residual import BASES, ResidualVecEnv
 from agents.rollout import run_episodes
-from agents.shaping import ActionRateShaping, TerminationPenalty
+from agents.shaping import ActionRateShaping, TaskRewardWeights, TerminationPenalty
 from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
@@ -64,6 +64,9 @@ CONFIG_KEYS = {
                     "(agents/shaping.py; evaluation keeps the env's cost), or null",
     "termination_penalty": "k: train on r − k at a step that terminates the episode "
                            "(agents/shaping.py; evaluation keeps the env's cost), or null",
+    "task_weights": "{task: w, ...}: train on w × the reward of the envs of each task of "
+                    "the task_mix (1 for tasks not named; agents/shaping.py; evaluation "
+                    "keeps the env's cost), or null",
     "smoothness": "{temporal: k_T, spatial: k_S, sigma: s}: CAPS-style penalties on the "
                   "change of the policy's mean action in its loss (agents/smoothness.py), "
                   "or null",
@@ -153,6 +156,7 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         k = config.get(key)
         if k is not None and not _nonnegative(k):
             raise ValueError(f"config key '{key}' must be null or a number >= 0, got {k!r}")
+    _validate_task_weights(config.get("task_weights"), config.get("task_mix"))
     smoothness.validate(config.get("smoothness"))
     if config.get("obs_features") not in (None, *FEATURES):
         raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
@@ -167,6 +171,20 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
     scale = config.get("residual_scale", 0.3)
     if not _positive(scale):
         raise ValueError(f"config key 'residual_scale' must be positive, got {scale!r}")
+
+
+def _validate_task_weights(weights: Any, mix: Any) -> None:
+    """``ValueError`` unless ``weights`` is null or {task of the task_mix: w > 0}."""
+    if weights is None:
+        return
+    if not isinstance(weights, dict) or not mix:
+        raise ValueError("config key 'task_weights' must be null or {task: weight} over "
+                         "the tasks of a task_mix")
+    for task, w in weights.items():
+        if task not in mix:
+            raise ValueError(f"task_weights: {task!r} is not in the task_mix {sorted(mix)}")
+        if not _positive(w):
+            raise ValueError(f"task_weights.{task} must be a positive number, got {w!r}")
 
 
 def _validate_mix(key: str, mix: Any) -> None:
@@ -277,6 +295,10 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         venv = ActionRateShaping(venv, spec.config["rate_shaping"])
     if spec.config.get("termination_penalty"):
         venv = TerminationPenalty(venv, spec.config["termination_penalty"])
+    if spec.config.get("task_weights"):
+        w = spec.config["task_weights"]
+        venv = TaskRewardWeights(venv, np.array(
+            [w.get(t, 1.0) for t in split(spec.config["task_mix"], spec.n_envs)]))
     if spec.config.get("obs_features"):
         venv = FeaturesVecEnv(venv, spec.config["obs_features"])
     if spec.config.get("normalize", True):

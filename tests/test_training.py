@@ -16,6 +16,7 @@ from agents.training import (
     RunSpec,
     default_config,
     env_kwargs_for,
+    make_train_env,
     schedules,
     split,
     validate_config,
@@ -101,6 +102,9 @@ def test_lin_schedules_fall_to_zero():
     ({"hyperparameters": {"learning_rate": "lin_x"}}, "lin_<number>"),
     ({"eval_episodes": 0}, "positive integer"),
     ({"residual_scale": -1}, "residual_scale"),
+    ({"task_weights": {"sine": 2}}, "'sine' is not in the task_mix"),
+    ({"task_weights": {"chirp": -1}}, "task_weights.chirp must be a positive number"),
+    ({"task_weights": {"chirp": 2}, "task_mix": None}, "over the tasks of a task_mix"),
 ])
 def test_validate_config_names_the_problem(change, message):
     cfg = {**default_config("ppo"), **change}
@@ -108,7 +112,8 @@ def test_validate_config_names_the_problem(change, message):
         validate_config(cfg, "ppo")
 
 
-@pytest.mark.parametrize("name", ["ppo", "sac", "ppo_residual", "ppo_residual_lqi"])
+@pytest.mark.parametrize("name", ["ppo", "ppo_step", "sac", "ppo_residual",
+                                  "ppo_residual_lqi"])
 def test_shipped_recipes_validate(name):
     import yaml
 
@@ -248,6 +253,27 @@ def test_termination_penalty_charges_terminations_not_truncations():
     assert shaped[-1][0] == pytest.approx(plain[-1][0] - 300.0)
     truncated = run(300.0, 3, 3), run(0.0, 3, 3)
     assert truncated[0][-1][2] and truncated[0] == truncated[1]
+
+
+def test_task_weights_scale_the_rewards_of_their_tasks_envs():
+    """``task_weights: {step: 4}``: the training env's step envs get 4 × the reward they
+    get without it, the other tasks' envs the same reward, step for step."""
+    cfg = {**default_config("ppo"), "normalize": False, "obs_features": None,
+           "task_mix": {"random_steps": 1, "step": 1}}
+    tasks = split(cfg["task_mix"], 4)
+
+    def rewards(config):
+        venv = make_train_env(RunSpec(algo="ppo", n_envs=4, seed=3, config=config))
+        venv.reset()
+        rng = np.random.default_rng(0)
+        return np.array([venv.step(rng.uniform(-1, 1, (4, 2)).astype(np.float32))[1]
+                         for _ in range(50)])
+
+    plain, weighted = rewards(cfg), rewards({**cfg, "task_weights": {"step": 4.0}})
+    for i, task in enumerate(tasks):
+        np.testing.assert_allclose(weighted[:, i], (4.0 if task == "step" else 1.0)
+                                   * plain[:, i], rtol=1e-6)
+    assert np.abs(plain).max() > 0
 
 
 def test_sac_resumes_with_its_replay_buffer(tmp_path):
