@@ -34,7 +34,9 @@ from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
 #: the recipes shipped in agents/configs/ (``--config NAME`` finds them by name)
-RECIPES = ("ppo", "sac", "ppo_residual")
+#: the shipped recipes: the names of agents/configs/*.yaml (``--config NAME``)
+RECIPES = tuple(sorted(Path(str(p)).stem for p in resources.files("agents").joinpath(
+    "configs").iterdir() if str(p).endswith(".yaml")))
 #: model selection seeds: EVAL_SEED + i. Training envs use seed + i (i < n_envs, then
 #: each env's own generator); the README's held-out evaluation uses 1000 + i.
 EVAL_SEED = 10_000

@@ -112,6 +112,12 @@ def test_validate_config_names_the_problem(change, message):
         validate_config(cfg, "ppo")
 
 
+def test_every_recipe_file_is_a_recipe_name():
+    from agents.training import RECIPES
+
+    assert set(RECIPES) == {"ppo", "ppo_step", "sac", "ppo_residual", "ppo_residual_lqi"}
+
+
 @pytest.mark.parametrize("name", ["ppo", "ppo_step", "sac", "ppo_residual",
                                   "ppo_residual_lqi"])
 def test_shipped_recipes_validate(name):
