@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
 
 SEEDS  ?= 0 1 2
-RECIPES ?= ppo_residual ppo_residual_lqi ppo ppo_step sac
+RECIPES ?= $(basename $(notdir $(wildcard agents/configs/*.yaml)))
 
 .PHONY: venv demo test lint bench models results clean
 

@@ -82,7 +82,7 @@ def _verdict(short: Any, zero: Any, base: Any, learned: bool, longer: str = "") 
 
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
            models: list[str]) -> str:
-    from agents.compare import markdown_table
+    from agents.compare import TARGETS, markdown_table
     from agents.paper import format_table
 
     s = summary
@@ -137,9 +137,8 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
         "controller fed 0.9 × its reference gains as much (README, \"What this shows\").",
         "",
     ]
+    families = (*TARGETS, "ppo_short")
     for task in ("random_steps", "step", "sine"):
-        families = ("ppo", "ppo_step", "ppo_residual", "ppo_residual_lqi", "sac",
-                    "ppo_short")
         lines += [x for x in (sentence_for(s, task, n) for n in families) if x]
     lines += ["", markdown_table(s, args.episodes, args.seed), "",
               "Cost ratios with their 95 % CIs (log scale; 1 = the paper's controller):", "",

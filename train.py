@@ -53,8 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/ALGO)")
     p.add_argument("--config", action="append", default=[], metavar="FILE|NAME",
-                   help="YAML file, or a shipped recipe name (ppo, ppo_step, sac, "
-                        "ppo_residual, ppo_residual_lqi in "
+                   help="YAML file, or a shipped recipe name (a file NAME.yaml of "
                         "agents/configs/), overriding the algo's default config; "
                         "repeatable, later files win")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",

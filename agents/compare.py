@@ -323,8 +323,8 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
 
 #: issue #12's targets: family -> task -> highest pooled cost ratio to the reference;
 #: families in STRICT must also have 0 slack steps and an action rate ≤ 2x the reference's
-TARGETS = {"ppo": {"random_steps": 0.90, "step": 1.0, "sine": 1.0},
-           "ppo_step": {"random_steps": 0.90, "step": 1.0, "sine": 1.0},  # PPO's too
+_PPO = {"random_steps": 0.90, "step": 1.0, "sine": 1.0}
+TARGETS = {"ppo": _PPO, "ppo_step": _PPO,  # both PPO from scratch
            "ppo_residual": {"random_steps": 0.80, "step": 1.0, "sine": 0.80},
            "ppo_residual_lqi": {"random_steps": 0.80, "step": 1.0, "sine": 0.80},
            "sac": {"random_steps": 1.0}}

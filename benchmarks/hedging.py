@@ -88,5 +88,6 @@ def paired_ratio(x: np.ndarray, y: np.ndarray) -> str:
     evaluate.py reports)."""
     return _fmt_ci(_ratio(x, y), *_ci(x, _ratio, y), 3)
 
+
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -13,6 +13,7 @@ from agents.baseline import BaselineController
 from agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha
 from agents.rollout import ConstantPolicy, run_episode, run_episodes
 from agents.training import (
+    RECIPES,
     RunSpec,
     default_config,
     env_kwargs_for,
@@ -113,13 +114,10 @@ def test_validate_config_names_the_problem(change, message):
 
 
 def test_every_recipe_file_is_a_recipe_name():
-    from agents.training import RECIPES
-
     assert set(RECIPES) == {"ppo", "ppo_step", "sac", "ppo_residual", "ppo_residual_lqi"}
 
 
-@pytest.mark.parametrize("name", ["ppo", "ppo_step", "sac", "ppo_residual",
-                                  "ppo_residual_lqi"])
+@pytest.mark.parametrize("name", RECIPES)
 def test_shipped_recipes_validate(name):
     import yaml
 
