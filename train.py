@@ -175,15 +175,18 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
         if not args.overwrite:
             parser.error(f"--out {out} already holds a run; continue it with --resume {out}, "
                          f"replace it with --overwrite, or choose another --out")
-    spec = RunSpec(
-        algo=algo, env_id=env_id, env_kwargs=env_kwargs, timesteps=int(timesteps),
-        n_envs=int(n_envs), seed=args.seed if not prev else prev.get("seed", args.seed),
-        out=out, config=config,
-        residual=bool(pick(args.residual, "residual", False)),
-        residual_scale=float(residual_scale),
-        sensing=pick(args.sensing, "sensing", "colocated"), vec=args.vec,
-        progress=not args.no_progress, threads=args.threads,
-    )
+    try:
+        spec = RunSpec(
+            algo=algo, env_id=env_id, env_kwargs=env_kwargs, timesteps=int(timesteps),
+            n_envs=int(n_envs), seed=args.seed if not prev else prev.get("seed", args.seed),
+            out=out, config=config,
+            residual=bool(pick(args.residual, "residual", False)),
+            residual_scale=float(residual_scale),
+            sensing=pick(args.sensing, "sensing", "colocated"), vec=args.vec,
+            progress=not args.no_progress, threads=args.threads,
+        )
+    except ValueError as e:
+        parser.error(f"--config: {e}")
     return spec, resume
 
 

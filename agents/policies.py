@@ -135,28 +135,31 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
                       "will act on raw observations and do badly", stacklevel=2)
     from agents.lowpass import filter_settings
 
-    cutoff, offset = filter_settings(config, residual is not None)
-    return as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"))
+    cutoff, offset, washout = filter_settings(config, residual is not None)
+    return as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"),
+                     washout)
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
               residual: tuple[str, float] | None = None,
               cutoff_hz: float | None = None, offset: bool = False,
-              features: str | None = None) -> Any:
+              features: str | None = None, washout_s: float | None = None) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
     its output passes the action low-pass (:mod:`agents.lowpass`), with ``offset`` added to
-    the holding command; with ``residual`` = (sensing, scale) it is added to the baseline
-    controller's action; ``features`` names the observation features the model was
-    trained with."""
+    the holding command, and with ``washout_s`` (s) the washout after it; with
+    ``residual`` = (sensing, scale) it is added to the baseline controller's action;
+    ``features`` names the observation features the model was trained with."""
     policy: Any = SB3Policy(model, obs_norm, features,
                             _config_of(env).sim.dt if features else 0.002)
     if cutoff_hz is not None:
-        from agents.lowpass import LowPassPolicy, lowpass_alpha
+        from agents.lowpass import LowPassPolicy, lowpass_alpha, washout_gain
         from tendon_gym.layout import holding_action
 
         cfg = _config_of(env)
+        beta = 0.0 if washout_s is None else washout_gain(washout_s, cfg.sim.dt)
         policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, cfg.sim.dt),
-                               residual is not None, holding_action(cfg) if offset else 0.0)
+                               residual is not None, holding_action(cfg) if offset else 0.0,
+                               beta)
     if residual is not None:
         from agents.residual import ResidualPolicy, base_controller
 

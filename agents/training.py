@@ -50,7 +50,8 @@ CONFIG_KEYS = {
     "eval_episodes": "episodes per evaluation (batched in one vector env)",
     "checkpoint_freq": "timesteps between checkpoints",
     "checkpoint_minutes": "wall-clock minutes between checkpoints",
-    "action_filter": "{cutoff_hz: F}: first-order low-pass on the policy's output, or null",
+    "action_filter": "{cutoff_hz: F[, washout_s: T]}: first-order low-pass on the policy's "
+                     "output (and, residual only, a washout of time constant T s), or null",
     "action_offset": "hold: a direct policy's output is added to the holding command",
     "task_mix": "{task: weight, ...}: the training (and model-selection) envs split "
                 "over tasks in these proportions, or null (the env's own task)",
@@ -149,11 +150,17 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
             raise ValueError(f"config key {key!r} must be a positive integer, got {v!r}")
     filt = config.get("action_filter")
     if filt is not None:
-        if not isinstance(filt, dict) or set(filt) != {"cutoff_hz"}:
-            raise ValueError("config key 'action_filter' must be null or {cutoff_hz: F}")
+        if (not isinstance(filt, dict) or "cutoff_hz" not in filt
+                or not set(filt) <= {"cutoff_hz", "washout_s"}):
+            raise ValueError("config key 'action_filter' must be null or "
+                             "{cutoff_hz: F[, washout_s: T]}")
         c = filt["cutoff_hz"]
         if not _positive(c):
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
+        w = filt.get("washout_s")
+        if w is not None and not _positive(w):
+            raise ValueError(f"action_filter.washout_s must be a positive number, got {w!r}")
+
     for key in ("rate_shaping", "termination_penalty"):  # training-only shaping weights
         k = config.get(key)
         if k is not None and not _nonnegative(k):
@@ -223,6 +230,11 @@ class RunSpec:
     progress: bool = True
     threads: int = 1
 
+    def __post_init__(self) -> None:
+        if self.washout_s is not None and not self.residual:
+            raise ValueError("action_filter.washout_s needs residual: true (a direct policy "
+                             "has no base controller to hold the steady state)")
+
     def meta(self) -> dict[str, Any]:
         return {"algo": self.algo, "env_id": self.env_id, "env_kwargs": self.env_kwargs,
                 "timesteps": self.timesteps, "n_envs": self.n_envs, "seed": self.seed,
@@ -237,6 +249,10 @@ class RunSpec:
     @property
     def cutoff_hz(self) -> float | None:
         return filter_settings(self.config, self.residual)[0]
+
+    @property
+    def washout_s(self) -> float | None:
+        return filter_settings(self.config, self.residual)[2]
 
 
 def is_tendon_env(env_id: str) -> bool:
@@ -292,7 +308,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if spec.cutoff_hz is not None:
         cfg = venv.get_attr("config")[0]
         offset = holding_action(cfg) if spec.offset else 0.0
-        venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset)
+        venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset,
+                             spec.washout_s)
     if spec.config.get("rate_shaping"):
         venv = ActionRateShaping(venv, spec.config["rate_shaping"])
     if spec.config.get("termination_penalty"):
@@ -316,7 +333,7 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
     residual = (spec.sensing, spec.residual_scale) if spec.residual else None
     return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset,
-                     spec.config.get("obs_features"))
+                     spec.config.get("obs_features"), spec.washout_s)
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:

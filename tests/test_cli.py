@@ -99,11 +99,18 @@ def test_sac_and_residual_train(tiny):
         "--config", str(tiny["sac"]), "--out", str(sac), "--no-progress")
     assert (sac / "model.zip").exists()
     res = tiny["dir"] / "residual"
+    washout = tiny["dir"] / "washout.yaml"
+    washout.write_text("action_filter: {cutoff_hz: 20, washout_s: 0.2}\n")
     run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v1",
-        "--timesteps", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--out",
-        str(res), "--no-progress")
+        "--timesteps", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--config",
+        str(washout), "--out", str(res), "--no-progress")
     meta = json.loads((res / "run.json").read_text())
     assert meta["residual"] is True and meta["residual_scale"] == 0.3
+    # the evaluated policy runs the washout it was trained through
+    from agents.lowpass import washout_gain
+
+    policy = load_policy(str(res), gym.make("TendonArmStep-v1"))
+    assert policy.model.washout == pytest.approx(washout_gain(0.2, 0.002))
 
 
 def test_evaluate_writes_results_and_is_deterministic(ppo_run, tmp_path):
@@ -201,6 +208,7 @@ def test_overwrite_starts_afresh(tiny, tmp_path):
     ("hyperparameters:\n  learnig_rate: 0.001\n", "did you mean 'learning_rate'"),
     ("eval_frq: 10\n", "did you mean 'eval_freq'"),
     ("action_filter: {cutoff_hz: -3}\n", "cutoff_hz"),
+    ("action_filter: {cutoff_hz: 20, washout_s: 0.2}\n", "washout_s needs residual: true"),
     ("env_kwargs: {randomize: {task.kind: [0, 1]}}\n", "task's kind"),
     ("env_kwargs: [1]\n", "'env_kwargs' must be a mapping"),
 ])

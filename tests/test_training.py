@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from agents.baseline import BaselineController
-from agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha
+from agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha, washout_gain
 from agents.rollout import ConstantPolicy, run_episode, run_episodes
 from agents.training import (
     RECIPES,
@@ -39,6 +39,42 @@ def test_lowpass_is_a_first_order_filter_with_the_stated_cutoff():
     assert y[-1] == pytest.approx(1.0)
     with pytest.raises(ValueError, match="cutoff_hz"):
         lowpass_alpha(-1.0, dt)
+
+
+def test_washout_passes_a_step_and_then_forgets_it():
+    dt, tau = 0.002, 0.25
+    beta = washout_gain(tau, dt)
+    assert beta == pytest.approx(1 - math.exp(-dt / tau))
+    f = LowPass(lowpass_alpha(20.0, dt), washout=beta)
+    out = np.array([f(np.array([1.0, -1.0]))[0] for _ in range(1000)])
+    assert out[:, 0].max() > 0.85 and out[:, 1].min() < -0.85  # the transient passes
+    # after the low-pass has settled the output decays as (1 − β)^n ≈ exp(−t/τ)
+    k = np.arange(1000)
+    assert np.all(np.abs(out[50:, 0]) <= 1.01 * (1 - beta) ** (k[50:] - 10))
+    assert abs(out[-1, 0]) < 2 * math.exp(-2.0 / tau) + 1e-6  # 2 s: no steady offset
+    # from +1 to −1 at once (the largest swing) still dies out
+    g = LowPass(lowpass_alpha(20.0, dt), washout=beta)
+    for u in [1.0] * 500 + [-1.0] * 500:
+        y = g(np.array([u, u]))
+    assert abs(y[0, 0]) < 2 * math.exp(-1.0 / tau) * 1.1
+    with pytest.raises(ValueError, match="washout_s"):
+        washout_gain(0.0, dt)
+
+
+def test_a_washed_out_residual_comes_to_rest_where_the_base_does():
+    from agents.residual import ResidualPolicy
+
+    env = gym.make("TendonArmStep-v1")
+    base = run_episode(env, BaselineController(env), seed=0)
+    lp, wo = lowpass_alpha(20.0, 0.002), washout_gain(0.25, 0.002)
+    end = {}
+    for beta in (0.0, wo):  # a constant correction of the largest size, −1 / +1
+        pol = ResidualPolicy(LowPassPolicy(ConstantPolicy(np.array([-1.0, 1.0])), lp, True,
+                                           0.0, beta), BaselineController(env), 0.3)
+        end[beta] = math.degrees(run_episode(env, pol, seed=0).theta[-1])
+    rest = math.degrees(base.theta[-1])
+    assert abs(end[0.0] - rest) > 10.0  # without the washout it holds 15° off
+    assert abs(end[wo] - rest) < 1.0  # with it, 1 s later, within a degree
 
 
 def test_lowpass_policy_limits_the_action_rate_and_restarts_at_the_held_action():
@@ -103,6 +139,8 @@ def test_lin_schedules_fall_to_zero():
     ({"hyperparameters": {"learning_rate": "lin_x"}}, "lin_<number>"),
     ({"eval_episodes": 0}, "positive integer"),
     ({"residual_scale": -1}, "residual_scale"),
+    ({"action_filter": {"cutoff_hz": 20, "washout_s": -1}}, "washout_s must be a positive"),
+    ({"action_filter": {"cutoff_hz": 20, "washot_s": 1}}, "cutoff_hz: F"),
     ({"task_weights": {"sine": 2}}, "'sine' is not in the task_mix"),
     ({"task_weights": {"chirp": -1}}, "task_weights.chirp must be a positive number"),
     ({"task_weights": {"chirp": 2}, "task_mix": None}, "over the tasks of a task_mix"),
