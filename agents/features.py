@@ -7,7 +7,13 @@
 - ``error_integral`` appends those two and a leaky integral of the sensed error,
   I_t = e^(−dt/τ) I_{t−1} + e_t dt (rad·s, τ = :data:`INTEGRAL_TAU`; 0 before an
   episode's first step), the integral state a PI or LQI controller uses to remove a
-  steady-state offset (a constant error e settles at I = τ e).
+  steady-state offset (a constant error e settles at I = τ e);
+- ``relative`` replaces the observation by its shift-invariant part: the sensed error and
+  its rate (as ``error``), the joint and motor rates, the tensions, the reference rate and
+  the last action, without the absolute angles (pot, encoders, reference). A policy on
+  these inputs acts the same wherever the joint is, so it cannot learn a correction that
+  depends on where the target lies (such as pulling every held target towards 0, the
+  hedge learned policies find on random steps: docs/experiments.md §15).
 
 The features are a function of the observations of the episode so far: the training
 wrapper and the evaluation policy apply the same :class:`Features`, before the
@@ -23,10 +29,23 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from tendon_gym.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
+from tendon_gym.layout import (
+    O_AE,
+    O_AF,
+    O_ENCE_RATE,
+    O_ENCF_RATE,
+    O_FE,
+    O_FF,
+    O_POT,
+    O_POT_RATE,
+    O_REF,
+    O_REF_RATE,
+)
 
 #: the feature sets a config may name
-FEATURES = ("error", "error_integral")
+FEATURES = ("error", "error_integral", "relative")
+#: the observation entries ``relative`` keeps (after the error and its rate)
+RELATIVE = (O_POT_RATE, O_ENCF_RATE, O_ENCE_RATE, O_FF, O_FE, O_REF_RATE, O_AF, O_AE)
 #: time constant of the error integral's leak (s): long against a transient (≈ 0.2 s),
 #: short against an episode (1-10 s), so an old error does not wind it up for long
 INTEGRAL_TAU = 1.0
@@ -40,12 +59,22 @@ def error_features(obs: np.ndarray) -> np.ndarray:
     return np.concatenate([obs, extra], axis=-1)
 
 
+def relative_features(obs: np.ndarray) -> np.ndarray:
+    """``obs`` (…, 12) → (…, 10) float32: θ_ref − θ_pot, θ̇_ref − θ̇_pot, then the
+    :data:`RELATIVE` entries."""
+    obs = np.asarray(obs, dtype=np.float32)
+    return np.concatenate([error_features(obs)[..., -2:], obs[..., list(RELATIVE)]], axis=-1)
+
+
 def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
     """The observation space with the features ``kind`` (bounds: the sums of the bounds;
     the integral's: τ × the error's)."""
     hi = space.high.astype(np.float32)
     err = hi[O_REF] + hi[O_POT]
     extra = [err, hi[O_REF_RATE] + hi[O_POT_RATE]]
+    if kind == "relative":
+        high = np.concatenate([np.array(extra, np.float32), hi[list(RELATIVE)]])
+        return spaces.Box(-high, high, dtype=np.float32)
     if kind == "error_integral":
         extra.append(INTEGRAL_TAU * err)
     high = np.concatenate([hi, np.array(extra, np.float32)])
@@ -72,6 +101,8 @@ class Features:
         """Features of the step's observations ``obs`` (n, 12) or (12,); ``start``: which
         envs begin an episode with this observation (all, the first time)."""
         obs = np.asarray(obs, dtype=np.float32)
+        if self.kind == "relative":
+            return relative_features(obs)
         base = error_features(obs)
         if self.kind == "error":
             return base
@@ -89,6 +120,8 @@ class Features:
     def continued(self, obs: np.ndarray, integral: float) -> np.ndarray:
         """Features of one env's final observation ``obs`` (12,), continuing from the
         integral ``integral`` that env had before the step."""
+        if self.kind == "relative":
+            return relative_features(obs)
         base = error_features(obs)
         if self.kind == "error":
             return base

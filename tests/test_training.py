@@ -242,6 +242,46 @@ def test_error_integral_is_the_same_leaky_sum_in_training_and_in_the_policy():
         np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-9)
 
 
+def test_relative_features_ignore_where_the_joint_is():
+    """``obs_features: relative``: the error, its rate, the rates, tensions, reference rate
+    and last action, in training and in the policy; shifting every absolute angle (pot,
+    encoders, reference) by the same amount leaves them unchanged."""
+    from agents.features import FeaturesVecEnv, relative_features
+    from agents.policies import SB3Policy
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.layout import O_ENCE, O_ENCF, O_FF, O_POT, O_POT_RATE, O_REF, O_REF_RATE
+
+    venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=60, task="step"),
+                          "relative")
+    venv.seed(0)
+    venv.reset()
+    for _ in range(60):
+        feats, _, done, infos = venv.step(np.full((2, 2), 0.3, dtype=np.float32))
+        assert venv.observation_space.contains(feats[0])
+    assert feats.shape == (2, 10) and done.all()
+    final = infos[0]["terminal_observation"]
+    assert final.shape == (10,)
+    obs = np.array(venv.venv.reset())[0]  # a raw 12-vector to probe the map with
+    f = relative_features(obs)
+    assert f[0] == pytest.approx(obs[O_REF] - obs[O_POT])
+    assert f[1] == pytest.approx(obs[O_REF_RATE] - obs[O_POT_RATE])
+    assert f[5] == obs[O_FF]
+    moved = obs.copy()
+    moved[[O_POT, O_ENCF, O_ENCE, O_REF]] += np.float32(0.4)
+    np.testing.assert_allclose(relative_features(moved), f, atol=1e-6)
+    moved[O_REF] += np.float32(0.1)  # but a different error is seen
+    assert relative_features(moved)[0] == pytest.approx(f[0] + 0.1, abs=1e-6)
+
+    class Recorder:
+        def predict(self, x, deterministic=True):
+            self.seen = x
+            return np.zeros(2, dtype=np.float32), None
+
+    rec = Recorder()
+    SB3Policy(rec, None, "relative").predict(obs)
+    np.testing.assert_array_equal(rec.seen, f)
+
+
 def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
     """``rate_shaping: k``: the training reward is the env's minus k Σ|Δa| of the applied
     action, across an autoreset too (the final observation carries that step's action,
