@@ -13,7 +13,11 @@
   the last action, without the absolute angles (pot, encoders, reference). A policy on
   these inputs acts the same wherever the joint is, so it cannot learn a correction that
   depends on where the target lies (such as pulling every held target towards 0, the
-  hedge learned policies find on random steps: docs/experiments.md §15).
+  hedge learned policies find on random steps: docs/experiments.md §15);
+- ``relative_ref`` appends to ``relative`` the reference through a washout (first-order
+  high-pass, time constant :data:`REFERENCE_TAU`, from 0 at an episode start),
+  θ_ref − z with z ← z + (1 − e^(−dt/τ)) (θ_ref − z): a moving reference is seen (the
+  feedforward a sine needs: its acceleration is −ω² θ_ref), a held one fades out.
 
 The features are a function of the observations of the episode so far: the training
 wrapper and the evaluation policy apply the same :class:`Features`, before the
@@ -43,12 +47,15 @@ from tendon_gym.layout import (
 )
 
 #: the feature sets a config may name
-FEATURES = ("error", "error_integral", "relative")
+FEATURES = ("error", "error_integral", "relative", "relative_ref")
 #: the observation entries ``relative`` keeps (after the error and its rate)
 RELATIVE = (O_POT_RATE, O_ENCF_RATE, O_ENCE_RATE, O_FF, O_FE, O_REF_RATE, O_AF, O_AE)
 #: time constant of the error integral's leak (s): long against a transient (≈ 0.2 s),
 #: short against an episode (1-10 s), so an old error does not wind it up for long
 INTEGRAL_TAU = 1.0
+#: time constant of ``relative_ref``'s washout of the reference (s): a held target fades
+#: from view within a hold of random steps (0.3-1 s), a 2 Hz sine passes (gain 0.97)
+REFERENCE_TAU = 0.3
 
 
 def error_features(obs: np.ndarray) -> np.ndarray:
@@ -68,12 +75,14 @@ def relative_features(obs: np.ndarray) -> np.ndarray:
 
 def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
     """The observation space with the features ``kind`` (bounds: the sums of the bounds;
-    the integral's: τ × the error's)."""
+    the integral's: τ × the error's; the washed-out reference's: twice the reference's)."""
     hi = space.high.astype(np.float32)
     err = hi[O_REF] + hi[O_POT]
     extra = [err, hi[O_REF_RATE] + hi[O_POT_RATE]]
-    if kind == "relative":
+    if kind in ("relative", "relative_ref"):
         high = np.concatenate([np.array(extra, np.float32), hi[list(RELATIVE)]])
+        if kind == "relative_ref":
+            high = np.append(high, np.float32(2 * hi[O_REF]))
         return spaces.Box(-high, high, dtype=np.float32)
     if kind == "error_integral":
         extra.append(INTEGRAL_TAU * err)
@@ -82,7 +91,8 @@ def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
 
 
 class Features:
-    """The features ``kind`` of a batch of envs, with the integral's state per env.
+    """The features ``kind`` of a batch of envs, with each env's filter state (the error
+    integral, or the reference's low-pass for ``relative_ref``; 0 at an episode start).
     ``dt``: the control period (s)."""
 
     def __init__(self, kind: str, dt: float) -> None:
@@ -90,42 +100,50 @@ class Features:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
         self.kind = kind
         self.dt = float(dt)
-        self.decay = math.exp(-self.dt / INTEGRAL_TAU)
-        self.integral: np.ndarray | None = None
+        self.decay = math.exp(-self.dt / (REFERENCE_TAU if kind == "relative_ref"
+                                          else INTEGRAL_TAU))
+        self.state: np.ndarray | None = None
 
-    def _next(self, obs: np.ndarray, integral: np.ndarray) -> np.ndarray:
+    def _base(self, obs: np.ndarray) -> np.ndarray:
+        return relative_features(obs) if self.kind.startswith("relative") else error_features(obs)
+
+    def _next(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
+        if self.kind == "relative_ref":  # z ← z + (1 − decay)(θ_ref − z)
+            return self.decay * state + (1.0 - self.decay) * obs[..., O_REF].astype(np.float64)
         err = (obs[..., O_REF] - obs[..., O_POT]).astype(np.float64)
-        return self.decay * integral + self.dt * err
+        return self.decay * state + self.dt * err
+
+    def _feature(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """The stateful feature of ``obs`` given the updated ``state``."""
+        if self.kind == "relative_ref":  # the washed-out reference θ_ref − z
+            return (obs[..., O_REF] - state).astype(np.float32)
+        return state.astype(np.float32)
 
     def __call__(self, obs: np.ndarray, start: Any = None) -> np.ndarray:
         """Features of the step's observations ``obs`` (n, 12) or (12,); ``start``: which
         envs begin an episode with this observation (all, the first time)."""
         obs = np.asarray(obs, dtype=np.float32)
-        if self.kind == "relative":
-            return relative_features(obs)
-        base = error_features(obs)
-        if self.kind == "error":
+        base = self._base(obs)
+        if self.kind in ("error", "relative"):
             return base
         rows = np.atleast_2d(obs)
-        if self.integral is None or self.integral.shape[0] != rows.shape[0]:
-            self.integral = np.zeros(rows.shape[0])
+        if self.state is None or self.state.shape[0] != rows.shape[0]:
+            self.state = np.zeros(rows.shape[0])
         elif start is not None:  # a new array: the VecEnv wrapper keeps the old one
-            self.integral = np.where(np.asarray(start, dtype=bool).reshape(rows.shape[0]),
-                                     0.0, self.integral)
-        self.integral = self._next(rows, self.integral)
-        out = np.concatenate([np.atleast_2d(base), self.integral[:, None].astype(np.float32)],
+            self.state = np.where(np.asarray(start, dtype=bool).reshape(rows.shape[0]),
+                                  0.0, self.state)
+        self.state = self._next(rows, self.state)
+        out = np.concatenate([np.atleast_2d(base), self._feature(rows, self.state)[:, None]],
                              axis=-1)
         return out[0] if obs.ndim == 1 else out
 
-    def continued(self, obs: np.ndarray, integral: float) -> np.ndarray:
+    def continued(self, obs: np.ndarray, state: float) -> np.ndarray:
         """Features of one env's final observation ``obs`` (12,), continuing from the
-        integral ``integral`` that env had before the step."""
-        if self.kind == "relative":
-            return relative_features(obs)
-        base = error_features(obs)
-        if self.kind == "error":
+        filter state ``state`` that env had before the step."""
+        base = self._base(obs)
+        if self.kind in ("error", "relative"):
             return base
-        return np.append(base, np.float32(self._next(obs, integral)))
+        return np.append(base, self._feature(obs, self._next(obs, np.float64(state))))
 
 
 class FeaturesVecEnv(VecEnvWrapper):
@@ -137,12 +155,12 @@ class FeaturesVecEnv(VecEnvWrapper):
         self.features = Features(kind, venv.get_attr("config")[0].sim.dt)
 
     def reset(self) -> np.ndarray:
-        self.features.integral = None
+        self.features.state = None
         return self.features(self.venv.reset())
 
     def step_wait(self) -> Any:
         obs, rew, done, infos = self.venv.step_wait()
-        before = self.features.integral  # (None for kind "error"; rebound, not mutated)
+        before = self.features.state  # (None for a stateless kind; rebound, not mutated)
         out = self.features(obs, start=done)  # a finished env's obs begins its next episode
         for i, info in enumerate(infos):  # SB3 keeps the final observation here
             if "terminal_observation" in info:

@@ -45,7 +45,7 @@ class SB3Policy:
 
     def reset(self) -> None:
         if self._add_features is not None:
-            self._add_features.integral = None
+            self._add_features.state = None
 
     def normalize(self, obs: np.ndarray, episode_start: Any = None) -> np.ndarray:
         if self._add_features is not None:

@@ -282,6 +282,56 @@ def test_relative_features_ignore_where_the_joint_is():
     np.testing.assert_array_equal(rec.seen, f)
 
 
+def test_relative_ref_sees_a_moving_reference_and_forgets_a_held_one():
+    """``obs_features: relative_ref``: ``relative`` plus θ_ref − z, z the reference's
+    low-pass (τ = REFERENCE_TAU, from 0 each episode): the 25° step is seen at once and
+    fades as exp(−t/τ), into the final observation, and the policy computes the same."""
+    import math
+
+    from agents.features import REFERENCE_TAU, FeaturesVecEnv, relative_features
+    from agents.policies import SB3Policy
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.layout import O_REF
+
+    n = 300  # the step comes at step 50
+    venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=n, task="step"),
+                          "relative_ref")
+    venv.seed(0)
+    obs = [venv.reset()]
+    for _ in range(n + 5):
+        o, _, done, infos = venv.step(np.full((2, 2), 0.2, dtype=np.float32))
+        obs.append(o)
+        if done.any():
+            final = infos[0]["terminal_observation"]
+    assert venv.observation_space.shape == (11,)
+    washed = np.array([x[0, -1] for x in obs[:n]] + [final[-1]])
+    k = int(np.argmax(washed > 0))  # the step
+    step = math.radians(25.0)
+    dt = venv.get_attr("config")[0].sim.dt
+    assert washed[k] == pytest.approx(step * math.exp(-dt / REFERENCE_TAU), rel=1e-4)
+    t = np.arange(n + 1 - k) * dt
+    np.testing.assert_allclose(washed[k:], step * np.exp(-(t + dt) / REFERENCE_TAU),
+                               rtol=1e-3)
+    assert washed[:k].max() == 0.0 and obs[n][0][-1] == 0.0  # restarted with the episode
+
+    class Recorder:
+        def predict(self, x, deterministic=True):
+            self.seen = x
+            return np.zeros((len(x), 2), dtype=np.float32), None
+
+    rec = Recorder()
+    policy = SB3Policy(rec, None, "relative_ref", dt)
+    venv.seed(0)
+    raw = [venv.venv.reset()]
+    for _ in range(80):
+        raw.append(venv.venv.step(np.full((2, 2), 0.2, dtype=np.float32))[0])
+    for t, x in enumerate(raw):  # the same seed: the same raw observations
+        np.testing.assert_array_equal(obs[t][:, :10], relative_features(x))
+        policy.predict(x, episode_start=np.full(2, t == 0))
+        np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-7)
+    assert raw[-1][0, O_REF] > 0  # the comparison ran past the step
+
+
 def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
     """``rate_shaping: k``: the training reward is the env's minus k Σ|Δa| of the applied
     action, across an autoreset too (the final observation carries that step's action,
