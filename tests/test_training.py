@@ -26,6 +26,14 @@ from tendon_gym.layout import holding_action
 from tendon_gym.vector import TendonArmVectorEnv
 
 
+class Recorder:
+    """A stand-in model that keeps the observation it was given."""
+
+    def predict(self, x, deterministic=True):
+        self.seen = x
+        return np.zeros(np.shape(x)[:-1] + (2,), dtype=np.float32), None
+
+
 def test_lowpass_is_a_first_order_filter_with_the_stated_cutoff():
     dt, fc = 0.002, 20.0
     alpha = lowpass_alpha(fc, dt)
@@ -186,11 +194,6 @@ def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
     assert o[12] == pytest.approx(o[O_REF] - o[O_POT]) and o[13] == pytest.approx(
         o[O_REF_RATE] - o[O_POT_RATE])
 
-    class Recorder:
-        def predict(self, x, deterministic=True):
-            self.seen = x
-            return np.zeros(2, dtype=np.float32), None
-
     rec = Recorder()
     SB3Policy(rec, None, "error").predict(obs[1, :12])
     np.testing.assert_array_equal(rec.seen, error_features(obs[1, :12]))
@@ -230,11 +233,6 @@ def test_error_integral_is_the_same_leaky_sum_in_training_and_in_the_policy():
     assert abs(integral) > 1e-3  # the step's error has wound it up
     assert obs[n][0][14] == pytest.approx(dt * float(obs[n][0][12]), rel=1e-5)  # restarted
 
-    class Recorder:
-        def predict(self, x, deterministic=True):
-            self.seen = x
-            return np.zeros((len(x), 2), dtype=np.float32), None
-
     rec = Recorder()
     policy = SB3Policy(rec, None, "error_integral", dt)
     for t in range(n + 15):
@@ -272,11 +270,6 @@ def test_relative_features_ignore_where_the_joint_is():
     moved[O_REF] += np.float32(0.1)  # but a different error is seen
     assert relative_features(moved)[0] == pytest.approx(f[0] + 0.1, abs=1e-6)
 
-    class Recorder:
-        def predict(self, x, deterministic=True):
-            self.seen = x
-            return np.zeros(2, dtype=np.float32), None
-
     rec = Recorder()
     SB3Policy(rec, None, "relative").predict(obs)
     np.testing.assert_array_equal(rec.seen, f)
@@ -313,11 +306,6 @@ def test_relative_ref_sees_a_moving_reference_and_forgets_a_held_one():
     np.testing.assert_allclose(washed[k:], step * np.exp(-(t + dt) / REFERENCE_TAU),
                                rtol=1e-3)
     assert washed[:k].max() == 0.0 and obs[n][0][-1] == 0.0  # restarted with the episode
-
-    class Recorder:
-        def predict(self, x, deterministic=True):
-            self.seen = x
-            return np.zeros((len(x), 2), dtype=np.float32), None
 
     rec = Recorder()
     policy = SB3Policy(rec, None, "relative_ref", dt)
