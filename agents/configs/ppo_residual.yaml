@@ -1,8 +1,10 @@
 # Residual PPO: a correction (x residual_scale of full voltage) added to the paper's
 # controller's voltages, through a 20 Hz low-pass on the correction; trained on random
 # steps and chirps (3:1; the chirps are what teaches it the sine: docs/experiments.md).
-# Budget: 3e6 timesteps, ~6 min per seed with two seeds side by side on 2 cores
-# (~8,000 timesteps/s each, evaluations included; docs/experiments.md).
+# gamma 0.995 (a 0.4 s horizon): with 0.99 one seed of three held the 25° step at 0.75 of
+# its target (1.62x the paper's controller's cost; docs/experiments.md §18).
+# Budget: 3e6 timesteps, ~8.4 min per seed with two seeds side by side on 2 cores
+# (~6,000 timesteps/s each, evaluations included; docs/experiments.md §18).
 algo: ppo
 timesteps: 3000000
 n_envs: 16
@@ -22,7 +24,7 @@ hyperparameters:
   n_steps: 512
   batch_size: 512
   n_epochs: 10
-  gamma: 0.99
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
