@@ -24,7 +24,12 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 import tendon_gym  # noqa: F401  (registers the envs)
 from agents import smoothness
 from agents.features import FEATURES, FeaturesVecEnv
-from agents.io import atomic_save_model, atomic_save_pickle, atomic_write_json
+from agents.io import (
+    atomic_save_model,
+    atomic_save_pickle,
+    atomic_write_json,
+    interrupt_now_or_later,
+)
 from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
 from agents.residual import BASES, ResidualVecEnv
@@ -575,7 +580,7 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None) -> Path:
     old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def stop(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
+        interrupt_now_or_later()  # not in the middle of writing a model file
 
     try:  # both explicitly: a process started in the background of a script inherits
         # SIGINT ignored, and Python then installs no KeyboardInterrupt handler of its own

@@ -165,6 +165,36 @@ def test_sb3_save_load_round_trip_gives_identical_actions(tmp_path):
     assert np.array_equal(a1, a2)
 
 
+def test_a_stop_signal_during_a_save_waits_for_the_file(tmp_path):
+    """train.py's SIGINT handler defers the stop while a model file is being written (a
+    KeyboardInterrupt inside torch.save's zip writer became torch's RuntimeError and
+    failed the interrupt test once), and stops at once otherwise."""
+    import signal
+
+    from agents.io import _atomic, interrupt_now_or_later
+
+    def handler(signum, frame):
+        interrupt_now_or_later()
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(b"first half ")
+            signal.raise_signal(signal.SIGINT)  # the handler runs here, mid-write
+            fh.write(b"second half")
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _atomic(tmp_path / "m.bin", ".tmp", write)
+        assert (tmp_path / "m.bin").read_bytes() == b"first half second half"
+        with pytest.raises(KeyboardInterrupt):  # no write under way: at once
+            signal.raise_signal(signal.SIGINT)
+        _atomic(tmp_path / "n.bin", ".tmp", lambda t: Path(t).write_bytes(b"x"))  # no
+        assert (tmp_path / "n.bin").read_bytes() == b"x"  # stale stop left behind
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def test_short_ppo_run_beats_the_zero_policy(tmp_path):
     cfg = merge(default_config("ppo"), {"eval_freq": 10**9, "checkpoint_freq": 10**9,
                                         "hyperparameters": {"n_steps": 256,
