@@ -48,6 +48,10 @@ from tendon_gym.layout import (
 
 #: the feature sets a config may name
 FEATURES = ("error", "error_integral", "relative", "relative_ref")
+#: the kinds that replace the observation (the rest append to it), and those with a filter
+#: state per env
+RELATIVE_KINDS = ("relative", "relative_ref")
+STATEFUL_KINDS = ("error_integral", "relative_ref")
 #: the observation entries ``relative`` keeps (after the error and its rate)
 RELATIVE = (O_POT_RATE, O_ENCF_RATE, O_ENCE_RATE, O_FF, O_FE, O_REF_RATE, O_AF, O_AE)
 #: time constant of the error integral's leak (s): long against a transient (≈ 0.2 s),
@@ -79,7 +83,7 @@ def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
     hi = space.high.astype(np.float32)
     err = hi[O_REF] + hi[O_POT]
     extra = [err, hi[O_REF_RATE] + hi[O_POT_RATE]]
-    if kind in ("relative", "relative_ref"):
+    if kind in RELATIVE_KINDS:
         high = np.concatenate([np.array(extra, np.float32), hi[list(RELATIVE)]])
         if kind == "relative_ref":
             high = np.append(high, np.float32(2 * hi[O_REF]))
@@ -105,7 +109,7 @@ class Features:
         self.state: np.ndarray | None = None
 
     def _base(self, obs: np.ndarray) -> np.ndarray:
-        return relative_features(obs) if self.kind.startswith("relative") else error_features(obs)
+        return relative_features(obs) if self.kind in RELATIVE_KINDS else error_features(obs)
 
     def _next(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
         if self.kind == "relative_ref":  # z ← z + (1 − decay)(θ_ref − z)
@@ -124,7 +128,7 @@ class Features:
         envs begin an episode with this observation (all, the first time)."""
         obs = np.asarray(obs, dtype=np.float32)
         base = self._base(obs)
-        if self.kind in ("error", "relative"):
+        if self.kind not in STATEFUL_KINDS:
             return base
         rows = np.atleast_2d(obs)
         if self.state is None or self.state.shape[0] != rows.shape[0]:
@@ -141,7 +145,7 @@ class Features:
         """Features of one env's final observation ``obs`` (12,), continuing from the
         filter state ``state`` that env had before the step."""
         base = self._base(obs)
-        if self.kind in ("error", "relative"):
+        if self.kind not in STATEFUL_KINDS:
             return base
         return np.append(base, self._feature(obs, self._next(obs, np.float64(state))))
 

@@ -89,10 +89,11 @@ class LowPass:
     def __call__(self, u: np.ndarray) -> np.ndarray:
         u = np.clip(np.asarray(u, dtype=np.float32).reshape(self.y.shape), -1.0, 1.0)
         self.y = (self.y + self.alpha * (u - self.y)).astype(np.float32)
-        if not self.washout:
-            return np.clip(self.offset + self.y, -1.0, 1.0).astype(np.float32)
-        self.z = (self.z + self.washout * (self.y - self.z)).astype(np.float32)
-        return np.clip(self.offset + self.y - self.z, -1.0, 1.0).astype(np.float32)
+        out = self.y
+        if self.washout:
+            self.z = (self.z + self.washout * (self.y - self.z)).astype(np.float32)
+            out = self.y - self.z
+        return np.clip(self.offset + out, -1.0, 1.0).astype(np.float32)
 
 
 class LowPassVecEnv(VecEnvWrapper):
