@@ -17,7 +17,12 @@
 - ``relative_ref`` appends to ``relative`` the reference through a washout (first-order
   high-pass, time constant :data:`REFERENCE_TAU`, from 0 at an episode start),
   θ_ref − z with z ← z + (1 − e^(−dt/τ)) (θ_ref − z): a moving reference is seen (the
-  feedforward a sine needs: its acceleration is −ω² θ_ref), a held one fades out.
+  feedforward a sine needs: its acceleration is −ω² θ_ref), a held one fades out;
+- ``reference_accel`` appends the reference's acceleration, the backward difference of
+  its rate, (θ̇_ref,t − θ̇_ref,t−1) / dt (rad/s², 0 at an episode's first step). At the
+  crest of a sine the reference and its rate are those of a held target (θ_ref = A,
+  θ̇_ref = 0), though the sine needs a pull of −ω² A towards 0 and the hold none: without
+  this input a policy on the observation alone cannot tell the two apart.
 
 The features are a function of the observations of the episode so far: the training
 wrapper and the evaluation policy apply the same :class:`Features`, before the
@@ -47,11 +52,11 @@ from tendon_gym.layout import (
 )
 
 #: the feature sets a config may name
-FEATURES = ("error", "error_integral", "relative", "relative_ref")
+FEATURES = ("error", "error_integral", "relative", "relative_ref", "reference_accel")
 #: the kinds that replace the observation (the rest append to it), and those with a filter
 #: state per env
 RELATIVE_KINDS = ("relative", "relative_ref")
-STATEFUL_KINDS = ("error_integral", "relative_ref")
+STATEFUL_KINDS = ("error_integral", "relative_ref", "reference_accel")
 #: the observation entries ``relative`` keeps (after the error and its rate)
 RELATIVE = (O_POT_RATE, O_ENCF_RATE, O_ENCE_RATE, O_FF, O_FE, O_REF_RATE, O_AF, O_AE)
 #: time constant of the error integral's leak (s): long against a transient (≈ 0.2 s),
@@ -77,10 +82,14 @@ def relative_features(obs: np.ndarray) -> np.ndarray:
     return np.concatenate([error_features(obs)[..., -2:], obs[..., list(RELATIVE)]], axis=-1)
 
 
-def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
+def feature_space(space: spaces.Box, kind: str = "error", dt: float = 0.002) -> spaces.Box:
     """The observation space with the features ``kind`` (bounds: the sums of the bounds;
-    the integral's: τ × the error's; the washed-out reference's: twice the reference's)."""
+    the integral's: τ × the error's; the washed-out reference's: twice the reference's;
+    the reference acceleration's: twice the rate's / ``dt``, the control period in s)."""
     hi = space.high.astype(np.float32)
+    if kind == "reference_accel":
+        high = np.append(hi, np.float32(2 * hi[O_REF_RATE] / dt))
+        return spaces.Box(-high, high, dtype=np.float32)
     err = hi[O_REF] + hi[O_POT]
     extra = [err, hi[O_REF_RATE] + hi[O_POT_RATE]]
     if kind in RELATIVE_KINDS:
@@ -96,8 +105,8 @@ def feature_space(space: spaces.Box, kind: str = "error") -> spaces.Box:
 
 class Features:
     """The features ``kind`` of a batch of envs, with each env's filter state (the error
-    integral, or the reference's low-pass for ``relative_ref``; 0 at an episode start).
-    ``dt``: the control period (s)."""
+    integral, the reference's low-pass for ``relative_ref`` or the last reference rate for
+    ``reference_accel``; set afresh at an episode start). ``dt``: the control period (s)."""
 
     def __init__(self, kind: str, dt: float) -> None:
         if kind not in FEATURES:
@@ -109,19 +118,29 @@ class Features:
         self.state: np.ndarray | None = None
 
     def _base(self, obs: np.ndarray) -> np.ndarray:
-        return relative_features(obs) if self.kind in RELATIVE_KINDS else error_features(obs)
+        if self.kind in RELATIVE_KINDS:
+            return relative_features(obs)
+        return obs if self.kind == "reference_accel" else error_features(obs)
 
-    def _next(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
-        if self.kind == "relative_ref":  # z ← z + (1 − decay)(θ_ref − z)
-            return self.decay * state + (1.0 - self.decay) * obs[..., O_REF].astype(np.float64)
+    def _start(self, obs: np.ndarray) -> np.ndarray:
+        """The filter state an episode starts from, before its first observation ``obs``:
+        0, or for ``reference_accel`` that observation's reference rate."""
+        if self.kind == "reference_accel":
+            return obs[..., O_REF_RATE].astype(np.float64)
+        return np.zeros(obs.shape[:-1])
+
+    def _step(self, obs: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The stateful feature of ``obs`` and the filter state after it, from ``state``."""
+        if self.kind == "relative_ref":  # z ← z + (1 − decay)(θ_ref − z); feature θ_ref − z
+            ref = obs[..., O_REF].astype(np.float64)
+            z = self.decay * state + (1.0 - self.decay) * ref
+            return (ref - z).astype(np.float32), z
+        if self.kind == "reference_accel":  # (θ̇_ref − last θ̇_ref) / dt
+            rate = obs[..., O_REF_RATE].astype(np.float64)
+            return ((rate - state) / self.dt).astype(np.float32), rate
         err = (obs[..., O_REF] - obs[..., O_POT]).astype(np.float64)
-        return self.decay * state + self.dt * err
-
-    def _feature(self, obs: np.ndarray, state: np.ndarray) -> np.ndarray:
-        """The stateful feature of ``obs`` given the updated ``state``."""
-        if self.kind == "relative_ref":  # the washed-out reference θ_ref − z
-            return (obs[..., O_REF] - state).astype(np.float32)
-        return state.astype(np.float32)
+        integral = self.decay * state + self.dt * err
+        return integral.astype(np.float32), integral
 
     def __call__(self, obs: np.ndarray, start: Any = None) -> np.ndarray:
         """Features of the step's observations ``obs`` (n, 12) or (12,); ``start``: which
@@ -132,13 +151,12 @@ class Features:
             return base
         rows = np.atleast_2d(obs)
         if self.state is None or self.state.shape[0] != rows.shape[0]:
-            self.state = np.zeros(rows.shape[0])
+            self.state = self._start(rows)
         elif start is not None:  # a new array: the VecEnv wrapper keeps the old one
             self.state = np.where(np.asarray(start, dtype=bool).reshape(rows.shape[0]),
-                                  0.0, self.state)
-        self.state = self._next(rows, self.state)
-        out = np.concatenate([np.atleast_2d(base), self._feature(rows, self.state)[:, None]],
-                             axis=-1)
+                                  self._start(rows), self.state)
+        feature, self.state = self._step(rows, self.state)
+        out = np.concatenate([np.atleast_2d(base), feature[:, None]], axis=-1)
         return out[0] if obs.ndim == 1 else out
 
     def continued(self, obs: np.ndarray, state: float) -> np.ndarray:
@@ -147,7 +165,7 @@ class Features:
         base = self._base(obs)
         if self.kind not in STATEFUL_KINDS:
             return base
-        return np.append(base, self._feature(obs, self._next(obs, np.float64(state))))
+        return np.append(base, self._step(obs, np.float64(state))[0])
 
 
 class FeaturesVecEnv(VecEnvWrapper):
@@ -155,8 +173,10 @@ class FeaturesVecEnv(VecEnvWrapper):
     observation of a finished episode included)."""
 
     def __init__(self, venv: VecEnv, kind: str = "error") -> None:
-        super().__init__(venv, observation_space=feature_space(venv.observation_space, kind))
-        self.features = Features(kind, venv.get_attr("config")[0].sim.dt)
+        dt = venv.get_attr("config")[0].sim.dt
+        super().__init__(venv, observation_space=feature_space(venv.observation_space, kind,
+                                                               dt))
+        self.features = Features(kind, dt)
 
     def reset(self) -> np.ndarray:
         self.features.state = None

@@ -81,7 +81,9 @@ CONFIG_KEYS = {
     "obs_features": "error: append the sensed tracking error and its rate to the "
                     "policy's observation; error_integral: also a leaky integral of the "
                     "error; relative: the error, rates, tensions and last action only, "
-                    "without the absolute angles (agents/features.py); or null",
+                    "without the absolute angles; relative_ref: also the washed-out "
+                    "reference; reference_accel: the observation plus the reference's "
+                    "acceleration (agents/features.py); or null",
     "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
                   "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.05, "
                   "high: 0.5, relative: false}}",

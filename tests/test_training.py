@@ -320,6 +320,60 @@ def test_relative_ref_sees_a_moving_reference_and_forgets_a_held_one():
     assert raw[-1][0, O_REF] > 0  # the comparison ran past the step
 
 
+def test_reference_accel_is_the_sines_feedforward_and_zero_on_a_hold():
+    """``obs_features: reference_accel``: the observation plus (θ̇_ref,t − θ̇_ref,t−1) / dt,
+    0 at each episode's first step, continued into the final observation: on the 2 Hz sine
+    it is −ω² θ_ref (to the half step it lags), on the 25° step it is 0 throughout (the
+    crest of a sine and a held target differ in it alone), and the policy computes the
+    same."""
+    import math
+
+    from agents.features import FeaturesVecEnv
+    from agents.policies import SB3Policy
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.layout import O_REF, O_REF_RATE
+
+    n = 150
+    venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=n, task="sine"),
+                          "reference_accel")
+    venv.seed(3)
+    obs = [venv.reset()]
+    for _ in range(n + 20):  # one episode boundary
+        o, _, done, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        obs.append(o)
+        if done.any():
+            final = infos[0]["terminal_observation"]
+    assert venv.observation_space.shape == (13,)
+    assert all(venv.observation_space.contains(x[0]) for x in obs)
+    dt = venv.get_attr("config")[0].sim.dt
+    seq = np.array([x[0] for x in obs[:n]] + [final])  # env 0's first episode
+    accel = np.diff(seq[:, O_REF_RATE].astype(np.float64)) / dt
+    np.testing.assert_allclose(seq[1:, 12], accel, rtol=1e-4, atol=1e-3)
+    assert seq[0, 12] == 0.0 and obs[n][0][12] == 0.0  # restarted with each episode
+    omega = 2 * math.pi * 2.0
+    crest = np.argmax(seq[:, O_REF])
+    assert seq[crest, 12] == pytest.approx(-omega**2 * seq[crest, O_REF], rel=0.02)
+    assert np.abs(seq[:, 12]).max() > 30.0  # (ω² A ≈ 55 rad/s² for the 20° sine)
+
+    rec = Recorder()
+    policy = SB3Policy(rec, None, "reference_accel", dt)
+    venv.seed(3)
+    raw = [venv.venv.reset()]
+    for _ in range(n + 20):
+        raw.append(venv.venv.step(np.zeros((2, 2), dtype=np.float32))[0])
+    for t, x in enumerate(raw):  # the same seed: the same raw observations
+        policy.predict(x, episode_start=np.full(2, t in (0, n)))
+        np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-4)
+
+    step = FeaturesVecEnv(TendonArmSB3VecEnv(1, max_episode_steps=100, task="step"),
+                          "reference_accel")
+    step.seed(0)
+    seen = [step.reset()] + [step.step(np.zeros((1, 2), dtype=np.float32))[0]
+                             for _ in range(99)]
+    assert max(x[0, O_REF] for x in seen) > 0.4  # the step came
+    assert all(x[0, 12] == 0.0 for x in seen)
+
+
 def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
     """``rate_shaping: k``: the training reward is the env's minus k Σ|Δa| of the applied
     action, across an autoreset too (the final observation carries that step's action,
