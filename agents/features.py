@@ -22,7 +22,9 @@
   its rate, (θ̇_ref,t − θ̇_ref,t−1) / dt (rad/s², 0 at an episode's first step). At the
   crest of a sine the reference and its rate are those of a held target (θ_ref = A,
   θ̇_ref = 0), though the sine needs a pull of −ω² A towards 0 and the hold none: without
-  this input a policy on the observation alone cannot tell the two apart.
+  this input a policy on the observation alone cannot tell the two apart;
+- ``relative_accel`` appends that acceleration to ``relative`` instead: the sine's
+  feedforward without the absolute angles.
 
 The features are a function of the observations of the episode so far: the training
 wrapper and the evaluation policy apply the same :class:`Features`, before the
@@ -51,12 +53,19 @@ from tendon_gym.layout import (
     O_REF_RATE,
 )
 
-#: the feature sets a config may name
-FEATURES = ("error", "error_integral", "relative", "relative_ref", "reference_accel")
-#: the kinds that replace the observation (the rest append to it), and those with a filter
-#: state per env
-RELATIVE_KINDS = ("relative", "relative_ref")
-STATEFUL_KINDS = ("error_integral", "relative_ref", "reference_accel")
+#: the feature sets a config may name: each is a base (``obs``: the observation as it is,
+#: ``error``: with the error and its rate appended, ``relative``: its shift-invariant part)
+#: and the filtered input appended to it, if any (``integral``: the error's leaky integral,
+#: ``washed_ref``: the washed-out reference, ``accel``: the reference's acceleration)
+KINDS: dict[str, tuple[str, str | None]] = {
+    "error": ("error", None),
+    "error_integral": ("error", "integral"),
+    "relative": ("relative", None),
+    "relative_ref": ("relative", "washed_ref"),
+    "reference_accel": ("obs", "accel"),
+    "relative_accel": ("relative", "accel"),
+}
+FEATURES = tuple(KINDS)
 #: the observation entries ``relative`` keeps (after the error and its rate)
 RELATIVE = (O_POT_RATE, O_ENCF_RATE, O_ENCE_RATE, O_FF, O_FE, O_REF_RATE, O_AF, O_AE)
 #: time constant of the error integral's leak (s): long against a transient (≈ 0.2 s),
@@ -86,20 +95,15 @@ def feature_space(space: spaces.Box, kind: str = "error", dt: float = 0.002) -> 
     """The observation space with the features ``kind`` (bounds: the sums of the bounds;
     the integral's: τ × the error's; the washed-out reference's: twice the reference's;
     the reference acceleration's: twice the rate's / ``dt``, the control period in s)."""
+    base, extra = KINDS[kind]
     hi = space.high.astype(np.float32)
-    if kind == "reference_accel":
-        high = np.append(hi, np.float32(2 * hi[O_REF_RATE] / dt))
-        return spaces.Box(-high, high, dtype=np.float32)
-    err = hi[O_REF] + hi[O_POT]
-    extra = [err, hi[O_REF_RATE] + hi[O_POT_RATE]]
-    if kind in RELATIVE_KINDS:
-        high = np.concatenate([np.array(extra, np.float32), hi[list(RELATIVE)]])
-        if kind == "relative_ref":
-            high = np.append(high, np.float32(2 * hi[O_REF]))
-        return spaces.Box(-high, high, dtype=np.float32)
-    if kind == "error_integral":
-        extra.append(INTEGRAL_TAU * err)
-    high = np.concatenate([hi, np.array(extra, np.float32)])
+    err = np.array([hi[O_REF] + hi[O_POT], hi[O_REF_RATE] + hi[O_POT_RATE]], np.float32)
+    high = {"obs": hi, "error": np.concatenate([hi, err]),
+            "relative": np.concatenate([err, hi[list(RELATIVE)]])}[base]
+    if extra is not None:
+        bound = {"integral": INTEGRAL_TAU * err[0], "washed_ref": 2 * hi[O_REF],
+                 "accel": 2 * hi[O_REF_RATE] / dt}[extra]
+        high = np.append(high, np.float32(bound))
     return spaces.Box(-high, high, dtype=np.float32)
 
 
@@ -112,30 +116,31 @@ class Features:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
         self.kind = kind
+        self.base, self.extra = KINDS[kind]
         self.dt = float(dt)
-        self.decay = math.exp(-self.dt / (REFERENCE_TAU if kind == "relative_ref"
+        self.decay = math.exp(-self.dt / (REFERENCE_TAU if self.extra == "washed_ref"
                                           else INTEGRAL_TAU))
         self.state: np.ndarray | None = None
 
     def _base(self, obs: np.ndarray) -> np.ndarray:
-        if self.kind in RELATIVE_KINDS:
+        if self.base == "relative":
             return relative_features(obs)
-        return obs if self.kind == "reference_accel" else error_features(obs)
+        return obs if self.base == "obs" else error_features(obs)
 
     def _start(self, obs: np.ndarray) -> np.ndarray:
         """The filter state an episode starts from, before its first observation ``obs``:
-        0, or for ``reference_accel`` that observation's reference rate."""
-        if self.kind == "reference_accel":
+        0, or for the reference's acceleration that observation's reference rate."""
+        if self.extra == "accel":
             return obs[..., O_REF_RATE].astype(np.float64)
         return np.zeros(obs.shape[:-1])
 
     def _step(self, obs: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The stateful feature of ``obs`` and the filter state after it, from ``state``."""
-        if self.kind == "relative_ref":  # z ← z + (1 − decay)(θ_ref − z); feature θ_ref − z
+        if self.extra == "washed_ref":  # z ← z + (1 − decay)(θ_ref − z); feature θ_ref − z
             ref = obs[..., O_REF].astype(np.float64)
             z = self.decay * state + (1.0 - self.decay) * ref
             return (ref - z).astype(np.float32), z
-        if self.kind == "reference_accel":  # (θ̇_ref − last θ̇_ref) / dt
+        if self.extra == "accel":  # (θ̇_ref − last θ̇_ref) / dt
             rate = obs[..., O_REF_RATE].astype(np.float64)
             return ((rate - state) / self.dt).astype(np.float32), rate
         err = (obs[..., O_REF] - obs[..., O_POT]).astype(np.float64)
@@ -147,7 +152,7 @@ class Features:
         envs begin an episode with this observation (all, the first time)."""
         obs = np.asarray(obs, dtype=np.float32)
         base = self._base(obs)
-        if self.kind not in STATEFUL_KINDS:
+        if self.extra is None:
             return base
         rows = np.atleast_2d(obs)
         if self.state is None or self.state.shape[0] != rows.shape[0]:
@@ -163,7 +168,7 @@ class Features:
         """Features of one env's final observation ``obs`` (12,), continuing from the
         filter state ``state`` that env had before the step."""
         base = self._base(obs)
-        if self.kind not in STATEFUL_KINDS:
+        if self.extra is None:
             return base
         return np.append(base, self._step(obs, np.float64(state))[0])
 
