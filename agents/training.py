@@ -83,7 +83,8 @@ CONFIG_KEYS = {
                     "error; relative: the error, rates, tensions and last action only, "
                     "without the absolute angles; relative_ref: also the washed-out "
                     "reference; reference_accel: the observation plus the reference's "
-                    "acceleration (agents/features.py); or null",
+                    "acceleration; relative_accel: relative plus that acceleration "
+                    "(agents/features.py); or null",
     "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
                   "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.05, "
                   "high: 0.5, relative: false}}",

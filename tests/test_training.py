@@ -324,11 +324,11 @@ def test_reference_accel_is_the_sines_feedforward_and_zero_on_a_hold():
     """``obs_features: reference_accel``: the observation plus (θ̇_ref,t − θ̇_ref,t−1) / dt,
     0 at each episode's first step, continued into the final observation: on the 2 Hz sine
     it is −ω² θ_ref (to the half step it lags), on the 25° step it is 0 throughout (the
-    crest of a sine and a held target differ in it alone), and the policy computes the
-    same."""
+    crest of a sine and a held target differ in it alone), the policy computes the same,
+    and ``relative_accel`` appends the same input to ``relative``."""
     import math
 
-    from agents.features import FeaturesVecEnv
+    from agents.features import FeaturesVecEnv, relative_features
     from agents.policies import SB3Policy
     from agents.sb3_vec import TendonArmSB3VecEnv
     from tendon_gym.layout import O_REF, O_REF_RATE
@@ -364,6 +364,16 @@ def test_reference_accel_is_the_sines_feedforward_and_zero_on_a_hold():
     for t, x in enumerate(raw):  # the same seed: the same raw observations
         policy.predict(x, episode_start=np.full(2, t in (0, n)))
         np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-4)
+
+    rel = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=n, task="sine"),
+                         "relative_accel")  # the same input after ``relative``'s 10
+    rel.seed(3)
+    both = [rel.reset()] + [rel.step(np.zeros((2, 2), dtype=np.float32))[0]
+                            for _ in range(n + 20)]
+    assert rel.observation_space.shape == (11,)
+    for x, r, f in zip(raw, both, obs, strict=True):
+        np.testing.assert_array_equal(r[:, :10], relative_features(x))
+        np.testing.assert_array_equal(r[:, 10], f[:, 12])
 
     step = FeaturesVecEnv(TendonArmSB3VecEnv(1, max_episode_steps=100, task="step"),
                           "reference_accel")
