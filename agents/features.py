@@ -110,7 +110,7 @@ def feature_space(space: spaces.Box, kind: str = "error", dt: float = 0.002) -> 
 class Features:
     """The features ``kind`` of a batch of envs, with each env's filter state (the error
     integral, the reference's low-pass for ``relative_ref`` or the last reference rate for
-    ``reference_accel``; set afresh at an episode start). ``dt``: the control period (s)."""
+    the acceleration; set afresh at an episode start). ``dt``: the control period (s)."""
 
     def __init__(self, kind: str, dt: float) -> None:
         if kind not in FEATURES:
