@@ -3,8 +3,11 @@
 # steps and chirps (3:1; the chirps are what teaches it the sine: docs/experiments.md).
 # gamma 0.995 (a 0.4 s horizon): with 0.99 one seed of three held the 25° step at 0.75 of
 # its target (1.62x the paper's controller's cost; docs/experiments.md §18).
-# Budget: 3e6 timesteps, ~8.4 min per seed with two seeds side by side on 2 cores
-# (~6,000 timesteps/s each, evaluations included; docs/experiments.md §18).
+# residual_scale 0.4 (±4 V): at 0.3 the sine's cost stayed at 0.84x the paper's
+# controller's (authority is what limits it); at 0.5 one seed held the step at 0.72 of its
+# target (docs/experiments.md §19).
+# Budget: 3e6 timesteps, 9.9 min per seed with two seeds side by side on 2 cores
+# (~5,100 timesteps/s each, evaluations included; docs/experiments.md §19).
 algo: ppo
 timesteps: 3000000
 n_envs: 16
@@ -14,7 +17,7 @@ eval_episodes: 32
 checkpoint_freq: 200000
 checkpoint_minutes: 3
 residual: true
-residual_scale: 0.3
+residual_scale: 0.4
 sensing: colocated
 task_mix: {random_steps: 3, chirp: 1}
 action_filter:
