@@ -74,6 +74,8 @@ INTEGRAL_TAU = 1.0
 #: time constant of ``relative_ref``'s washout of the reference (s): a held target fades
 #: from view within a hold of random steps (0.3-1 s), a 2 Hz sine passes (gain 0.97)
 REFERENCE_TAU = 0.3
+#: the time constant of each leaky filter (the reference's acceleration has none)
+FILTER_TAU = {"integral": INTEGRAL_TAU, "washed_ref": REFERENCE_TAU}
 
 
 def error_features(obs: np.ndarray) -> np.ndarray:
@@ -91,7 +93,7 @@ def relative_features(obs: np.ndarray) -> np.ndarray:
     return np.concatenate([error_features(obs)[..., -2:], obs[..., list(RELATIVE)]], axis=-1)
 
 
-def feature_space(space: spaces.Box, kind: str = "error", dt: float = 0.002) -> spaces.Box:
+def feature_space(space: spaces.Box, kind: str, dt: float) -> spaces.Box:
     """The observation space with the features ``kind`` (bounds: the sums of the bounds;
     the integral's: τ × the error's; the washed-out reference's: twice the reference's;
     the reference acceleration's: twice the rate's / ``dt``, the control period in s)."""
@@ -118,8 +120,8 @@ class Features:
         self.kind = kind
         self.base, self.extra = KINDS[kind]
         self.dt = float(dt)
-        self.decay = math.exp(-self.dt / (REFERENCE_TAU if self.extra == "washed_ref"
-                                          else INTEGRAL_TAU))
+        tau = FILTER_TAU.get(self.extra)
+        self.decay = math.exp(-self.dt / tau) if tau else 0.0
         self.state: np.ndarray | None = None
 
     def _base(self, obs: np.ndarray) -> np.ndarray:

@@ -78,13 +78,9 @@ CONFIG_KEYS = {
     "smoothness": "{temporal: k_T, spatial: k_S, sigma: s}: CAPS-style penalties on the "
                   "change of the policy's mean action in its loss (agents/smoothness.py), "
                   "or null",
-    "obs_features": "error: append the sensed tracking error and its rate to the "
-                    "policy's observation; error_integral: also a leaky integral of the "
-                    "error; relative: the error, rates, tensions and last action only, "
-                    "without the absolute angles; relative_ref: also the washed-out "
-                    "reference; reference_accel: the observation plus the reference's "
-                    "acceleration; relative_accel: relative plus that acceleration "
-                    "(agents/features.py); or null",
+    "obs_features": f"one of {', '.join(FEATURES)}: inputs added to (or, for the "
+                    "relative ones, replacing) the policy's observation, each described "
+                    "in agents/features.py; or null",
     "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
                   "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.05, "
                   "high: 0.5, relative: false}}",
