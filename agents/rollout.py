@@ -106,7 +106,10 @@ def run_episodes(venv: Any, policy: Any, seeds: list[int], deterministic: bool =
         policy.reset()
     state = None
     start = np.ones(n, dtype=bool)
-    rec: dict[str, list[np.ndarray]] = {k: [] for k in (*RECORDED, *TERMS, "reward")}
+    # the info values and the reward terms in separate dicts: "slack" names both the
+    # info flag and a reward term
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in (*RECORDED, "reward")}
+    trec: dict[str, list[np.ndarray]] = {k: [] for k in TERMS}
     length = np.zeros(n, dtype=np.int64)
     alive = np.ones(n, dtype=bool)
     code = np.zeros(n, dtype=np.int64)
@@ -118,18 +121,19 @@ def run_episodes(venv: Any, policy: Any, seeds: list[int], deterministic: bool =
         for k in RECORDED:
             rec[k].append(np.array(info[k], dtype=np.float64))
         for k in TERMS:
-            rec[k].append(np.array(info["reward_terms"][k], dtype=np.float64))
+            trec[k].append(np.array(info["reward_terms"][k], dtype=np.float64))
         rec["reward"].append(np.array(r, dtype=np.float64))
         length += alive
         code = np.where(alive & term, info["termination_code"], code)
         alive &= ~(term | trunc)
     cols = {k: np.stack(v, axis=1) for k, v in rec.items()}  # (n, steps)
+    tcols = {k: np.stack(v, axis=1) for k, v in trec.items()}
     out = []
     for i in range(n):
         m = int(length[i])
         row = {k: v[i, :m] for k, v in cols.items()}
-        out.append(_episode(row, row["reward"], {k: row[k] for k in TERMS}, venv.dt,
-                            bool(code[i]), TERMINATION_REASONS[int(code[i])]))
+        out.append(_episode(row, row["reward"], {k: v[i, :m] for k, v in tcols.items()},
+                            venv.dt, bool(code[i]), TERMINATION_REASONS[int(code[i])]))
     return out
 
 

@@ -104,14 +104,33 @@ def test_lowpass_policy_limits_the_action_rate_and_restarts_at_the_held_action()
     assert zero.slack.sum() > 100
 
 
+def _same_episode(a, b) -> None:
+    """Every recorded array of two episodes equal, the reward terms included."""
+    for k in ("theta", "reference", "tension_flexor", "tension_extensor", "voltage_flexor",
+              "voltage_extensor", "reward", "slack", "cost"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert a.terms.keys() == b.terms.keys()
+    for k in a.terms:
+        assert np.array_equal(a.terms[k], b.terms[k]), f"reward term {k}"
+    assert (a.terminated, a.termination_reason) == (b.terminated, b.termination_reason)
+
+
 def test_batched_rollouts_equal_single_env_rollouts():
     venv = TendonArmVectorEnv(num_envs=3, task="step", max_episode_steps=500)
-    batched = run_episodes(venv, BaselineController(venv), [5, 6, 7])
     env = gym.make("TendonArmStep-v1")
+    batched = run_episodes(venv, BaselineController(venv), [5, 6, 7])
     for ep, s in zip(batched, [5, 6, 7], strict=True):
-        single = run_episode(env, BaselineController(env), seed=s)
-        assert np.array_equal(ep.theta, single.theta) and np.array_equal(ep.cost, single.cost)
-        assert ep.total_cost == single.total_cost and len(ep.cost) == 500
+        _same_episode(ep, run_episode(env, BaselineController(env), seed=s))
+        assert len(ep.cost) == 500
+    # a weak flexor pull and an idle extensor: tendons go slack at some steps and below
+    # the slack band at others, so the slack flags and the slack cost term differ (the
+    # info flag and the reward term share the name "slack"; a batched rollout once
+    # recorded both into one list, interleaved)
+    pull = ConstantPolicy(np.array([0.1, 0.0], dtype=np.float32))
+    for ep, s in zip(run_episodes(venv, pull, [5, 6, 7]), [5, 6, 7], strict=True):
+        single = run_episode(env, pull, seed=s)
+        _same_episode(ep, single)
+        assert 0 < single.slack.sum() < (single.terms["slack"] > 0).sum() < 500
 
 
 def test_batched_rollouts_stop_each_env_at_its_own_end():
