@@ -124,3 +124,41 @@ def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
     zero = [r for r in rows if r[1].strip() == "random_steps" and "zero" in r[0]][0]
     ratio, low = (float(x) for x in zero[5].replace("[", " ").replace(",", " ").split()[:2])
     assert low > 5 and ratio >= low  # the zero policy: far worse, with a CI
+
+
+def test_step_times_script_tells_a_policy_that_timed_the_benchmark(capsys, monkeypatch):
+    """A controller that starts the 25° move at 0.08 s by its own clock is cheaper than
+    the paper's controller with the step at 0.1 s and far dearer with it at 0.6 s."""
+    import importlib.util
+    from pathlib import Path
+
+    from agents.baseline import BaselineController
+    from tendon_gym.layout import O_REF, O_REF_RATE
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "step_times.py"
+    spec = importlib.util.spec_from_file_location("step_times", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+
+    class Clocked:
+        def __init__(self, venv):
+            self.inner, self.n = BaselineController(venv), None
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            self.n = np.where(episode_start, 0, self.n + 1) if self.n is not None \
+                else np.zeros(len(obs), dtype=int)
+            obs = np.array(obs)
+            obs[:, O_REF] = np.where(self.n >= 40, np.radians(25.0), 0.0)
+            obs[:, O_REF_RATE] = 0.0
+            return self.inner.predict(obs, state, episode_start)
+
+    real = mod.load_policy
+    monkeypatch.setattr(mod, "load_policy", lambda s, v, best=False: Clocked(v)
+                        if s == "clocked" else real(s, v, best=best))
+    assert mod.main(["--policy", "clocked", "--policy", "baseline-colocated",
+                     "--time", "0.1", "--time", "0.6", "--episodes", "3"]) == 0
+    rows = {r.split("|")[1].strip(): r.split("|")[2:-1]
+            for r in capsys.readouterr().out.splitlines() if r.startswith("| ")}
+    at = {k: [float(c.split()[0]) for c in v] for k, v in rows.items() if k != "policy"}
+    assert at["baseline-colocated"] == [1.0, 1.0]
+    assert at["clocked"][0] < 0.95 and at["clocked"][1] > 3.0
