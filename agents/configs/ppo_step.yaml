@@ -23,8 +23,9 @@ env_kwargs:              # training and model-selection envs only; the held-out
   randomize:             # the step time drawn per episode, s: no timing the step
     task.step_time: {low: 0.05, high: 0.5, relative: false}
   reward: {w_slack: 50.0, slack_band: 4.0}   # slack 5x dearer, from 4 N: without it one
-                                             # seed of three let a tendon go slack 20
-                                             # steps per sine episode (§17)
+                                             # seed of three let a tendon fall below 2 N
+                                             # on the sine (§17, §20); with it no seed's
+                                             # tension goes below 2 N there
 action_filter:
   cutoff_hz: 20
 obs_features: error_integral

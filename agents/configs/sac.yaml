@@ -9,7 +9,8 @@
 # it the calmer SAC hit the tension limit in 3 of 50 held-out episodes; §14), with the
 # sensed tracking error and a leaky integral of it as inputs (obs_features, as PPO's: on
 # seeds 0 and 1 random steps 0.960x / 0.964x of the paper's controller's cost against
-# 0.977x / 1.015x without them, and a fifth to a half of the slack steps; §16).
+# 0.977x / 1.015x without them; fewer slack steps too, by a count of §16 that the
+# slack-recording bug of §20 distorted; shipped: 0.9 slack steps per episode).
 # Budget: 1.2e6 timesteps, 26.5-27.4 min per seed with two runs side by side on 2 cores
 # (~730-760 timesteps/s each; the gradient steps dominate; §16).
 algo: sac
