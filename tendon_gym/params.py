@@ -211,7 +211,8 @@ class RewardParams(_Validated):
     w_fluct: float = _f(1e-2, "1/N²", "design: a 3 N tension jump in a step costs 0.09, "
                         "≈ a 5.4° error (v0: 1e-3, too small to discourage bang-bang)", NONNEG)
     w_slack: float = _f(10.0, "-", "design: a fully slack tendon costs 10 a step (≈ a 57° "
-                        "error): learned policies traded slack for speed at 2 (v0: 1)", NONNEG)
+                        "error): learned policies traded (near-)slack for speed at 2 (v0: 1)",
+                        NONNEG)
     slack_band: float = _f(2.0, "N", "design: slack term rises as tension falls below this")
     w_effort: float = _f(1e-3, "-", "design: full voltage on both motors costs 0.002", NONNEG)
     w_rate: float = _f(0.5, "-", "design: a full reversal (Δa = 2) of one motor in one step "
