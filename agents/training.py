@@ -82,7 +82,7 @@ CONFIG_KEYS = {
                     "relative ones, replacing) the policy's observation, each described "
                     "in agents/features.py; or null",
     "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
-                  "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.05, "
+                  "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.0, "
                   "high: 0.5, relative: false}}",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }

@@ -1,12 +1,12 @@
 # PPO from scratch that tracks its targets: the `ppo` recipe with the 25° step in the
-# training mix at a step time drawn per episode (0.05-0.5 s), model selection on the
+# training mix at a step time drawn per episode (0-0.5 s), model selection on the
 # weighted ratio to the paper's controller over the same mix, a falling learning rate,
-# and slack charged 5x in training (docs/experiments.md §15, §17). `ppo` holds every
+# and slack charged 5x in training (docs/experiments.md §15, §17, §20). `ppo` holds every
 # target short (0.87 of it on random steps), which pays on random steps and costs on the
-# step; this recipe comes to rest at 0.92-1.01 of the step's target and 0.84-0.94 of
+# step; this recipe comes to rest at 0.90-0.99 of the step's target and 0.80-0.93 of
 # random ones.
-# Budget: 4e6 timesteps, 12.0-12.6 min per seed (two runs side by side on 2 cores, or one
-# beside evaluations; ~5,300-5,500 timesteps/s, evaluations included).
+# Budget: 4e6 timesteps, 10.5-11.6 min per seed (two runs side by side on 2 cores, or one
+# beside a CI run; ~5,700-6,300 timesteps/s, evaluations included; §20).
 algo: ppo
 timesteps: 4000000
 n_envs: 16
@@ -20,8 +20,10 @@ selection_mix: {random_steps: 3, chirp: 1, step: 1}   # best model: lowest weigh
                                                        # ratio to the paper's controller
 env_kwargs:              # training and model-selection envs only; the held-out
                          # evaluation scores the registered env (step at 0.1 s, w_slack 10)
-  randomize:             # the step time drawn per episode, s: no timing the step
-    task.step_time: {low: 0.05, high: 0.5, relative: false}
+  randomize:             # the step time drawn per episode, s: no timing the step; from
+                         # 0.05 s the policies cost 1.13x the paper's controller on a step
+                         # at 0.05 s, from 0 s 0.86x (§20)
+    task.step_time: {low: 0.0, high: 0.5, relative: false}
   reward: {w_slack: 50.0, slack_band: 4.0}   # slack 5x dearer, from 4 N: without it one
                                              # seed of three let a tendon fall below 2 N
                                              # on the sine (§17, §20); with it no seed's
