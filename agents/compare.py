@@ -105,10 +105,13 @@ def check_policies(specs: list[str], env: Any, best: bool = False) -> str | None
     return None
 
 
-def _vector_env(task: str, episodes: int) -> Any:
+def vector_env(task: str, episodes: int, **task_fields: Any) -> Any:
+    """The native vector env of ``episodes`` envs on ``task`` at its default horizon;
+    ``task_fields`` change the task's fields (e.g. ``step_time=0.3``)."""
     from tendon_gym.vector import TendonArmVectorEnv
 
-    return TendonArmVectorEnv(num_envs=episodes, task=task,
+    return TendonArmVectorEnv(num_envs=episodes,
+                              task={"kind": task, **task_fields} if task_fields else task,
                               max_episode_steps=DEFAULT_HORIZON[task])
 
 
@@ -125,7 +128,7 @@ def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
     seeds = seeds[:mpc_episodes] if mpc_episodes else seeds
     eps = []
     for s in seeds:
-        one = _vector_env(task, 1)
+        one = vector_env(task, 1)
         eps += run_episodes(one, load_policy("mpc", one, mpc=mpc), [s])
     return eps, seeds, (time.perf_counter() - t0) / len(seeds)
 
@@ -142,7 +145,7 @@ def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
     bar = _bar(len(policies) * len(tasks), progress)
     all_seeds = [seed + i for i in range(episodes)]
     for task in tasks:
-        venv = _vector_env(task, episodes)
+        venv = vector_env(task, episodes)
         cfg = venv.configs[0]
         first[task] = {}
         for spec in policies:
@@ -195,14 +198,23 @@ def _ratio(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.mean(x) / np.mean(y))
 
 
+def paired_ratio(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """mean(x) / mean(y) of paired episodes, with its 95 % paired-bootstrap CI."""
+    return (_ratio(x, y), *_ci(x, _ratio, y))
+
+
+def paired_ratio_text(x: np.ndarray, y: np.ndarray, digits: int = 3) -> str:
+    """:func:`paired_ratio` as a table cell, ``ratio [low, high]``."""
+    return _fmt_ci(*paired_ratio(x, y), digits)
+
+
 def _paired(g: pd.DataFrame, ref: pd.DataFrame) -> tuple[float, float, float]:
     """Ratio of mean costs of ``g`` to ``ref`` over the seeds both ran, with its paired
     95 % CI (NaN when they share no seed)."""
     both = g.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
     if both.empty:
         return math.nan, math.nan, math.nan
-    x, y = both.cost.to_numpy(), both.cost_ref.to_numpy()
-    return (_ratio(x, y), *_ci(x, _ratio, y))
+    return paired_ratio(both.cost.to_numpy(), both.cost_ref.to_numpy())
 
 
 def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:

@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.baseline import BaselineController, ScaledReference  # noqa: E402
-from agents.compare import _ci, _fmt_ci, _ratio, _vector_env  # noqa: E402
+from agents.compare import paired_ratio_text, vector_env  # noqa: E402
 from agents.policies import load_policy  # noqa: E402
 from agents.rollout import run_episodes  # noqa: E402
 from tendon_gym.metrics import hold_metrics  # noqa: E402
@@ -36,7 +36,7 @@ TASKS = ("random_steps", "step", "sine")
 
 def costs_and_gain(policy_of, task: str, seeds: list[int]) -> tuple[np.ndarray, float]:
     """Episode costs of ``policy_of(venv)`` on ``task`` and its mean hold gain."""
-    venv = _vector_env(task, len(seeds))
+    venv = vector_env(task, len(seeds))
     eps = run_episodes(venv, policy_of(venv), seeds)
     dt = venv.configs[0].sim.dt
     venv.close()
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         for spec in args.policy:
             c, g = costs_and_gain(lambda v, s=spec: load_policy(s, v, best=True), task, seeds)
             rows.append((spec, task, c.mean(), c.mean() / ref.mean(), g,
-                         paired_ratio(c, hedged[k_best]) + f" (k = {k_best:g})"))
+                         paired_ratio_text(c, hedged[k_best]) + f" (k = {k_best:g})"))
     print(f"{args.episodes} episodes per task, seeds {seeds[0]}-{seeds[-1]}\n")
     print("| policy | task | mean cost | ratio to k = 1 | hold gain | ratio to the best k |")
     print("|---|---|---|---|---|---|")
@@ -81,12 +81,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {name} | {task} | {cost:.1f} | {ratio:.3f} | "
               f"{'–' if not np.isfinite(g) else f'{g:.3f}'} | {best} |")
     return 0
-
-
-def paired_ratio(x: np.ndarray, y: np.ndarray) -> str:
-    """mean(x) / mean(y) of paired episodes with its 95 % paired-bootstrap CI (the one
-    evaluate.py reports)."""
-    return _fmt_ci(_ratio(x, y), *_ci(x, _ratio, y), 3)
 
 
 if __name__ == "__main__":

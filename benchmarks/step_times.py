@@ -25,20 +25,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.compare import _ci, _fmt_ci, _ratio  # noqa: E402
+from agents.compare import REFERENCE, paired_ratio_text, vector_env  # noqa: E402
 from agents.policies import load_policy  # noqa: E402
 from agents.rollout import run_episodes  # noqa: E402
-from tendon_gym.env import DEFAULT_HORIZON  # noqa: E402
-from tendon_gym.vector import TendonArmVectorEnv  # noqa: E402
-
-REFERENCE = "baseline-colocated"
 
 
 def step_costs(spec: str, step_time: float, seeds: list[int]) -> np.ndarray:
     """Episode costs of policy ``spec`` (best model of a run) on the step at ``step_time``
     s, one episode per seed."""
-    venv = TendonArmVectorEnv(num_envs=len(seeds), max_episode_steps=DEFAULT_HORIZON["step"],
-                              task={"kind": "step", "step_time": step_time})
+    venv = vector_env("step", len(seeds), step_time=step_time)
     eps = run_episodes(venv, load_policy(spec, venv, best=True), seeds)
     venv.close()
     return np.array([e.total_cost for e in eps])
@@ -65,10 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|" + "---|" * len(times))
     ref = {t: step_costs(REFERENCE, t, seeds) for t in times}
     for spec in args.policy:
-        cells = []
-        for t in times:
-            c = step_costs(spec, t, seeds)
-            cells.append(_fmt_ci(_ratio(c, ref[t]), *_ci(c, _ratio, ref[t]), 3))
+        cells = [paired_ratio_text(step_costs(spec, t, seeds), ref[t]) for t in times]
         print(f"| {spec} | " + " | ".join(cells) + " |")
     return 0
 

@@ -90,14 +90,14 @@ def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():
 
 def test_hold_gain_tells_a_controller_that_stops_short_from_one_that_does_not():
     from agents.baseline import BaselineController, ScaledReference
-    from agents.compare import _vector_env
+    from agents.compare import vector_env
     from agents.rollout import run_episodes
     from tendon_gym.metrics import hold_metrics
 
     seeds = [1000, 1001, 1002]
     gains = {}
     for k in (1.0, 0.85):
-        venv = _vector_env("random_steps", len(seeds))
+        venv = vector_env("random_steps", len(seeds))
         eps = run_episodes(venv, ScaledReference(BaselineController(venv), k), seeds)
         gains[k] = np.mean([hold_metrics(e.theta, e.reference, 0.002)["hold_gain"]
                             for e in eps])
@@ -107,14 +107,20 @@ def test_hold_gain_tells_a_controller_that_stops_short_from_one_that_does_not():
         ScaledReference(BaselineController(venv), float("nan"))
 
 
-def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
+def _benchmark(name: str):
+    """The module benchmarks/NAME.py (a script, not a package)."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "hedging.py"
-    spec = importlib.util.spec_from_file_location("hedging", path)
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
+    mod = _benchmark("hedging")
     assert mod.main(["--episodes", "3", "--gain", "0.9", "--policy", "zero"]) == 0
     rows = [r.split("|")[1:-1] for r in capsys.readouterr().out.splitlines()
             if r.startswith("| paper's controller") or r.startswith("| zero")]
@@ -129,16 +135,10 @@ def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
 def test_step_times_script_tells_a_policy_that_timed_the_benchmark(capsys, monkeypatch):
     """A controller that starts the 25° move at 0.08 s by its own clock is cheaper than
     the paper's controller with the step at 0.1 s and far dearer with it at 0.6 s."""
-    import importlib.util
-    from pathlib import Path
-
     from agents.baseline import BaselineController
     from tendon_gym.layout import O_REF, O_REF_RATE
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "step_times.py"
-    spec = importlib.util.spec_from_file_location("step_times", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _benchmark("step_times")
 
     class Clocked:
         def __init__(self, venv):
