@@ -179,8 +179,10 @@ class FeaturesVecEnv(VecEnvWrapper):
     """Appends the :class:`Features` ``kind`` to every observation of a VecEnv (the final
     observation of a finished episode included)."""
 
-    def __init__(self, venv: VecEnv, kind: str = "error") -> None:
-        dt = venv.get_attr("config")[0].sim.dt
+    def __init__(self, venv: VecEnv, kind: str = "error", dt: float | None = None) -> None:
+        """``dt``: the time between the observations it sees (s; default the env's control
+        period, longer under an action repeat)."""
+        dt = venv.get_attr("config")[0].sim.dt if dt is None else float(dt)
         super().__init__(venv, observation_space=feature_space(venv.observation_space, kind,
                                                                dt))
         self.features = Features(kind, dt)

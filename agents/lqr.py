@@ -16,7 +16,15 @@ paper's controller does the same with its rectifier + bias). The gain comes from
 ``scipy.linalg.solve_discrete_are`` with the cross term. About a reference θ_ref (rate
 ω_ref) the target state has θ_j = θ_ref, the motors where both stretches give F_b, the
 holding currents. With ``w_integral`` > 0 the state also carries q = ∫(θ − θ_ref) dt
-(LQI), integrated while the error is inside ``integral_band``. A last guard adds a
+(LQI), integrated while the error is inside ``integral_band``.
+
+Preview: when the env's observation carries the reference ahead
+(``TaskParams.preview_points``), the LQR adds the optimal feedforward for that known
+future (LQ tracking with preview): the target's motion enters the deviation dynamics as
+w_j = x_e + A (x_ref,j − x_e) + B (a_b − a_0) − x_ref,j+1 (0 for a held target), and
+u = −K z − Σ_j S⁻¹ Bᵀ (A_clᵀ)^j X w_j over the previewed steps j (S = R + Bᵀ X B,
+A_cl = A − B K; the references between preview points interpolated linearly, held
+after the last). A last guard adds a
 common-mode command when a motor's command would fall below ``min_action`` (it changes
 no joint torque, only co-contraction).
 
@@ -39,7 +47,18 @@ import scipy.linalg as sla
 from agents.baseline import _config_of
 from agents.rollout import as_rows
 from tendon_gym.dynamics import linearize
-from tendon_gym.layout import O_AE, O_AF, O_ENCE, O_ENCF, O_POT, O_REF, O_REF_RATE, S_IE, S_IF
+from tendon_gym.layout import (
+    N_OBS,
+    O_AE,
+    O_AF,
+    O_ENCE,
+    O_ENCF,
+    O_POT,
+    O_REF,
+    O_REF_RATE,
+    S_IE,
+    S_IF,
+)
 from tendon_gym.params import NONNEG, EnvConfig, _f, _Validated
 
 STATES = ("sensors", "true")
@@ -142,6 +161,24 @@ def lqr_gain(cfg: EnvConfig, settings: LQRSettings | None = None) -> tuple[
     return k, az, bz, x
 
 
+def preview_gains(k: np.ndarray, az: np.ndarray, bz: np.ndarray, x: np.ndarray,
+                  cfg: EnvConfig, steps: int) -> np.ndarray:
+    """F (steps, 2, n_z): the feedforward −Σ_j F_j w_j of a known future disturbance w_j
+    of the deviation dynamics, F_j = S⁻¹ Bᵀ (A_clᵀ)^j X (see the module docstring)."""
+    r = cfg.reward
+    ad, bd = design_model(cfg)
+    g = _stretch_rows(cfg) @ bd
+    rr = (r.w_effort + r.w_rate) * np.eye(2) + r.w_fluct * g.T @ g
+    s_inv_bt = np.linalg.solve(rr + bz.T @ x @ bz, bz.T)
+    a_cl_t = (az - bz @ k).T
+    out = np.empty((steps, 2, az.shape[0]))
+    m = x.copy()
+    for j in range(steps):
+        out[j] = s_inv_bt @ m
+        m = a_cl_t @ m
+    return out
+
+
 def kalman_gain(cfg: EnvConfig, settings: LQRSettings | None = None) -> tuple[np.ndarray,
                                                                            np.ndarray]:
     """(L, C): steady-state Kalman gain of the design model for y = C x = [θ_j (pot),
@@ -206,6 +243,14 @@ class LQRController:
         self.x_e = np.zeros(N_X)
         self.x_e[6:] = i_0
         self.dt = cfg.sim.dt
+        tk = cfg.task
+        #: control periods between preview points, and the points (0: no preview)
+        self.spacing = max(1, round(tk.preview_spacing / self.dt))
+        self.points = tk.preview_points
+        if self.points:
+            _, az, bz, _ = lqr_gain(cfg, self.settings)
+            self.ff = preview_gains(self.k, az, bz, self.value, cfg,
+                                    self.points * self.spacing)[:, :, :N_X]
         self._xhat: np.ndarray | None = None
         self._q: np.ndarray | None = None  # ∫(θ − θ_ref) dt per row (rad·s), with LQI
 
@@ -238,6 +283,28 @@ class LQRController:
             q = self._q if self._q is not None and len(self._q) == len(x) else np.zeros(len(x))
             parts.append(q[:, None])
         return np.concatenate(parts, axis=1)
+
+    def feedforward(self, obs: np.ndarray) -> np.ndarray:
+        """The preview's feedforward (n, 2): 0 without preview points in ``obs``."""
+        if not self.points or obs.shape[1] < N_OBS + self.points:
+            return np.zeros((obs.shape[0], 2))
+        sp, n_steps = self.spacing, self.points * self.spacing
+        known = np.concatenate([obs[:, [O_REF]], obs[:, N_OBS:N_OBS + self.points]],
+                               axis=1).astype(np.float64)  # at steps 0, sp, 2 sp, …
+        j = np.arange(n_steps + 2)
+        pos = np.minimum(j / sp, self.points)
+        lo = np.minimum(pos.astype(int), self.points - 1)
+        frac = pos - lo
+        ref = known[:, lo] * (1 - frac) + known[:, lo + 1] * frac  # (n, steps + 2)
+        rate = np.diff(ref, axis=1) / self.dt
+        rate[:, 0] = obs[:, O_REF_RATE]
+        rate[:, -1] = 0.0  # held after the last point
+        xr = self.target(ref[:, :-1].reshape(-1), rate.reshape(-1)).reshape(
+            ref.shape[0], n_steps + 1, N_X)
+        # w_j = A x_ref,j − x_ref,j+1 + the model's affine term (x_e − A x_e + B (a_b − a_0))
+        c = self.x_e - self.ad @ self.x_e + self.bd @ np.full(2, self.a_b - self.a_0)
+        w = xr[:, :-1] @ self.ad.T + c - xr[:, 1:]
+        return -np.einsum("jcs,njs->nc", self.ff, w)
 
     def cost_to_go(self, obs: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The linear model's cost-to-go z' X z under the gain (n,)."""
@@ -278,7 +345,7 @@ class LQRController:
             self._q = np.zeros(n)
         if self._q is not None:
             self._q[start] = 0.0
-        a = self.a_b - self.deviation(obs2, x) @ self.k.T
+        a = self.a_b - self.deviation(obs2, x) @ self.k.T + self.feedforward(obs2)
         if self._q is not None:  # integrate inside the band only (no wind-up)
             err = x[:, _TJ] - obs2[:, O_REF]
             self._q += np.where(np.abs(err) < s.integral_band, self.dt * err, 0.0)

@@ -14,15 +14,25 @@ candidates for ``iterations`` rounds; the best candidate's first correction is a
 and the next plan starts from the rest of it (warm start).
 
 What it knows: the plant and its state exactly (privileged, not available to a
-deployed controller) and the task's rule; not the future. Each plan's rollouts share
-one fresh random stream (common random numbers), not the env's own, so they do not see
-the coming sensor noise, disturbances or random targets; on tasks whose reference is
-piecewise constant (``step``, ``random_steps``) the rollouts hold the current reference
-(``preview="auto"``: the planner does not know when the next change comes; sine and
-chirp follow their rule, which a policy can learn from the reference and its rate).
-``preview="task"`` lets the rollouts follow the task's schedule on every task (a step is
-then foreseen). Not real time on this hardware (see the README for the measured time
-per episode).
+deployed controller) and the task's rule. Each plan's rollouts share one fresh random
+stream (common random numbers), not the env's own, so they do not see the coming sensor
+noise, disturbances or random targets. What it knows of the reference ahead
+(``preview``):
+
+- ``auto`` (default): what the env's observation shows. With the env's preview on
+  (``TaskParams.preview_points``), the task's schedule over the preview horizon (the
+  plan's horizon is cut to it); without it, the current reference held
+  on step, random steps and moves (the planner does not know when the next change
+  comes), the task's rule on sine and chirp (which a policy can learn from the
+  reference and its rate);
+- ``task``: the task's schedule over the whole horizon, on every task (a step is
+  foreseen; on moves the schedule is drawn ahead, so this is a preview of the horizon);
+- ``hold``: the current reference held, on every task.
+
+``hold_gain`` k < 1 plans for k × the reference (held references, or the moves
+schedule) and has the executed LQR track k × the reference too: an oracle that holds
+targets short. Not real time on this hardware (see the docs for the measured time per
+episode).
 """
 
 from __future__ import annotations
@@ -36,10 +46,12 @@ import numpy as np
 from agents.baseline import _config_of
 from agents.lqr import LQRController, LQRSettings, true_state
 from agents.rollout import as_rows
+from tendon_gym.layout import N_OBS, O_REF, O_REF_RATE
 from tendon_gym.params import INT_NONNEG, INT_POS, NONNEG, _f, _Validated
 
-PREVIEWS = ("auto", "task")
-_HELD_TASKS = ("step", "random_steps")
+PREVIEWS = ("auto", "task", "hold")
+#: tasks whose reference, without a preview, is held in the rollouts under "auto"
+_HELD_TASKS = ("step", "random_steps", "moves")
 
 
 @dataclass(frozen=True)
@@ -55,12 +67,13 @@ class MPCSettings(_Validated):
     noise: float = _f(0.15, "-", "initial std of a knot (normalised action)")
     min_noise: float = _f(0.02, "-", "floor of the refitted std", NONNEG)
     replan: int = _f(1, "steps", "control steps between plans", INT_POS)
-    preview: str = _f("auto", "-", "auto: hold piecewise-constant references; task: "
-                      "follow the task's schedule", None)
+    preview: str = _f("auto", "-", "auto: what the env's observation previews (else held "
+                      "on step, random steps, moves); task: the task's schedule; hold: the "
+                      "current reference", None)
     seed: int = _f(0, "-", "the planner's generator", INT_NONNEG)
-    hold_gain: float = _f(1.0, "-", "with preview auto, plan for this fraction of a held "
-                          "target: below 1 the oracle holds targets short, towards 0 (what "
-                          "the learned policies do on random steps; README)", NONNEG)
+    hold_gain: float = _f(1.0, "-", "plan for and track this fraction of the reference "
+                          "(held references and moves): below 1 the oracle holds targets "
+                          "short, towards 0", NONNEG)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -98,14 +111,26 @@ class MPCPolicy:
         lqr = lqr or LQRSettings(w_integral=0.0)
         self.lqr_sim = LQRController(self.sim, state="true", settings=lqr)
         self.lqr_env = LQRController(self.env, state="true", settings=lqr)
-        self.hold = s.preview == "auto" and cfg.task.kind in _HELD_TASKS
-        n_knots = -(-s.horizon // s.knot) + 1
-        t = np.arange(s.horizon) / s.knot  # knot coordinate of each step
+        tk = cfg.task
+        if s.preview == "auto" and tk.preview_points:
+            mode, horizon = "task", min(s.horizon, max(1, round(tk.preview_horizon
+                                                                / cfg.sim.dt)))
+        elif s.preview == "auto":
+            mode, horizon = ("hold" if tk.kind in _HELD_TASKS else "task"), s.horizon
+        else:
+            mode, horizon = s.preview, s.horizon
+        self.hold = mode == "hold"
+        self.horizon = horizon
+        if s.hold_gain != 1.0 and not (self.hold or tk.kind == "moves"):
+            raise ValueError("MPCSettings.hold_gain needs held references or the moves task")
+        self.scaled = s.hold_gain != 1.0 and not self.hold  # (moves followed)
+        n_knots = -(-horizon // s.knot) + 1
+        t = np.arange(horizon) / s.knot  # knot coordinate of each step
         lo = np.minimum(t.astype(int), n_knots - 2)
         frac = t - lo
-        self.interp = np.zeros((s.horizon, n_knots))  # (H, K): knots → per-step correction
-        self.interp[np.arange(s.horizon), lo] = 1.0 - frac
-        self.interp[np.arange(s.horizon), lo + 1] = frac
+        self.interp = np.zeros((horizon, n_knots))  # (H, K): knots → per-step correction
+        self.interp[np.arange(horizon), lo] = 1.0 - frac
+        self.interp[np.arange(horizon), lo + 1] = frac
         self.n_knots = n_knots
         self.rng = np.random.default_rng(s.seed)
         self._plans: np.ndarray | None = None  # (rows, H, 2) corrections, from now on
@@ -128,7 +153,7 @@ class MPCPolicy:
         obs = sim.set_state(snap)
         cost = np.zeros(self.s.samples)
         alive = np.ones(self.s.samples, dtype=bool)
-        for k in range(self.s.horizon):
+        for k in range(self.horizon):
             a = self.lqr_sim.predict(obs)[0] + corr[:, k]
             obs, _, term, _, info = sim.step(np.clip(a, -1.0, 1.0))
             cost += np.where(alive, info["cost"], 0.0)
@@ -142,6 +167,8 @@ class MPCPolicy:
         snap = snap.with_rng(np.full(1, self.rng.integers(1, 2**63), dtype=np.uint64))
         if self.hold:
             snap = snap.with_held_reference(s.hold_gain)
+        elif self.scaled:
+            snap = snap.with_scaled_moves(s.hold_gain)
         mean = self._fit_knots(warm)
         std = np.full_like(mean, s.noise)
         best_seq, best_cost = warm, np.inf
@@ -162,7 +189,7 @@ class MPCPolicy:
                 deterministic: bool = True) -> tuple[np.ndarray, None]:
         obs2, single = as_rows(observation)
         n = obs2.shape[0]
-        h = self.s.horizon
+        h = self.horizon
         if self._plans is None or self._plans.shape[0] != n:
             self._plans = np.zeros((n, h, 2))
             self._age = 0
@@ -175,7 +202,12 @@ class MPCPolicy:
                 self._plans[i] = self._plan(snaps[i], self._plans[i])
             self.plan_seconds += time.perf_counter() - t0
             self._age = 0
-        a = self.lqr_env.predict(obs2)[0] + self._plans[:, 0]
+        seen = obs2
+        if self.s.hold_gain != 1.0:  # the executed LQR tracks k × the reference too
+            seen = obs2.astype(np.float32, copy=True)
+            seen[:, [O_REF, O_REF_RATE]] *= np.float32(self.s.hold_gain)
+            seen[:, N_OBS:] *= np.float32(self.s.hold_gain)
+        a = self.lqr_env.predict(seen)[0] + self._plans[:, 0]
         # the rest of the plan, shifted by one step, starts the next one (warm start)
         self._plans = np.concatenate([self._plans[:, 1:], self._plans[:, -1:]], axis=1)
         self._age += 1

@@ -137,20 +137,26 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
 
     cutoff, offset, washout = filter_settings(config, residual is not None)
     return as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"),
-                     washout)
+                     washout, int(config.get("action_repeat") or 1))
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
               residual: tuple[str, float] | None = None,
               cutoff_hz: float | None = None, offset: bool = False,
-              features: str | None = None, washout_s: float | None = None) -> Any:
+              features: str | None = None, washout_s: float | None = None,
+              repeat: int = 1) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
     its output passes the action low-pass (:mod:`agents.lowpass`), with ``offset`` added to
     the holding command, and with ``washout_s`` (s) the washout after it; with
     ``residual`` = (sensing, scale) it is added to the baseline controller's action;
-    ``features`` names the observation features the model was trained with."""
+    ``features`` names the observation features the model was trained with; ``repeat``:
+    the model decides every this many control periods (:mod:`agents.repeat`)."""
     policy: Any = SB3Policy(model, obs_norm, features,
-                            _config_of(env).sim.dt if features else 0.002)
+                            _config_of(env).sim.dt * repeat if features else 0.002)
+    if repeat > 1:
+        from agents.repeat import RepeatPolicy
+
+        policy = RepeatPolicy(policy, repeat)
     if cutoff_hz is not None:
         from agents.lowpass import LowPassPolicy, lowpass_alpha, washout_gain
         from tendon_gym.layout import holding_action

@@ -32,6 +32,7 @@ from agents.io import (
 )
 from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
+from agents.repeat import ActionRepeatVecEnv, check_repeat
 from agents.residual import BASES, ResidualVecEnv
 from agents.rollout import run_episodes
 from agents.shaping import ActionRateShaping, TaskRewardWeights, TerminationPenalty
@@ -84,6 +85,8 @@ CONFIG_KEYS = {
     "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
                   "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.0, "
                   "high: 0.5, relative: false}}",
+    "action_repeat": "k: the network decides every k control periods, its output held "
+                     "in between (agents/repeat.py); 1 or null: every period",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -172,6 +175,8 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
             raise ValueError(f"config key '{key}' must be null or a number >= 0, got {k!r}")
     _validate_task_weights(config.get("task_weights"), config.get("task_mix"))
     smoothness.validate(config.get("smoothness"))
+    if config.get("action_repeat") is not None:
+        check_repeat(config["action_repeat"])
     if config.get("obs_features") not in (None, *FEATURES):
         raise ValueError(f"config key 'obs_features' must be null or one of {FEATURES}")
     if config.get("action_offset") not in (None, "hold"):
@@ -259,6 +264,11 @@ class RunSpec:
     def washout_s(self) -> float | None:
         return filter_settings(self.config, self.residual)[2]
 
+    @property
+    def repeat(self) -> int:
+        """Control periods per decision of the network (``action_repeat``)."""
+        return int(self.config.get("action_repeat") or 1)
+
 
 def is_tendon_env(env_id: str) -> bool:
     spec = gym.spec(env_id)
@@ -315,6 +325,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         offset = holding_action(cfg) if spec.offset else 0.0
         venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset,
                              spec.washout_s)
+    if spec.repeat > 1:
+        venv = ActionRepeatVecEnv(venv, spec.repeat)
     if spec.config.get("rate_shaping"):
         venv = ActionRateShaping(venv, spec.config["rate_shaping"])
     if spec.config.get("termination_penalty"):
@@ -324,7 +336,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         venv = TaskRewardWeights(venv, np.array(
             [w.get(t, 1.0) for t in split(spec.config["task_mix"], spec.n_envs)]))
     if spec.config.get("obs_features"):
-        venv = FeaturesVecEnv(venv, spec.config["obs_features"])
+        venv = FeaturesVecEnv(venv, spec.config["obs_features"],
+                              venv.get_attr("config")[0].sim.dt * spec.repeat)
     if spec.config.get("normalize", True):
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0,
                             gamma=spec.config["hyperparameters"].get("gamma", 0.99))
@@ -338,7 +351,7 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
     residual = (spec.sensing, spec.residual_scale) if spec.residual else None
     return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset,
-                     spec.config.get("obs_features"), spec.washout_s)
+                     spec.config.get("obs_features"), spec.washout_s, spec.repeat)
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:
@@ -353,7 +366,8 @@ def save_run(model: Any, venv: VecEnv, path: Path) -> None:
 REPLAY_BUFFER = "latest_replay_buffer.pkl"
 
 #: eval_score: what the best model is chosen on (lowest): the mean cost, or with a
-#: ``selection_mix`` the weighted ratio to the paper's controller (:func:`selection_score`)
+#: ``selection_mix`` the weighted ratio to the paper's controller (:func:`selection_score`);
+#: with a ``selection_mix`` each task's ratio follows in a column ``ratio_<task>``
 CURVE_COLUMNS = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem",
                  "eval_cost_iqm", "eval_slack_steps", "eval_terminated", "train_return_mean",
                  "eval_score"]
@@ -382,12 +396,19 @@ def baseline_costs(venv: Any, seeds: list[int]) -> np.ndarray:
     return np.array([e.total_cost for e in run_episodes(venv, BaselineController(venv), seeds)])
 
 
+def task_ratios(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> dict[str, float]:
+    """Per task: mean cost / mean reference cost over that task's episodes."""
+    names = np.array(tasks)
+    return {t: float(cost[names == t].mean() / reference[names == t].mean())
+            for t in dict.fromkeys(tasks)}
+
+
 def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> float:
     """Σ_task (n_task / n) · mean cost / mean reference cost over that task's episodes:
     each task counts by its share of the episodes, not by the size of its costs."""
     names = np.array(tasks)
-    return float(sum(np.mean(names == t) * cost[names == t].mean() / reference[names == t].mean()
-                     for t in dict.fromkeys(tasks)))
+    return float(sum(np.mean(names == t) * r
+                     for t, r in task_ratios(cost, reference, tasks).items()))
 
 
 class EvalCheckpointCallback(BaseCallback):
@@ -450,7 +471,9 @@ class EvalCheckpointCallback(BaseCallback):
         cost = np.array([e.total_cost for e in eps])
         score = (float(cost.mean()) if self.reference is None
                  else selection_score(cost, self.reference, self.tasks))
-        return {"mean": float(cost.mean()), "score": score,
+        ratios = ({} if self.reference is None
+                  else task_ratios(cost, self.reference, self.tasks))
+        return {"mean": float(cost.mean()), "score": score, "ratios": ratios,
                 "sem": float(cost.std(ddof=1) / np.sqrt(len(cost))) if len(cost) > 1 else 0.0,
                 "iqm": iqm(cost), "slack": float(np.mean([e.slack.sum() for e in eps])),
                 "terminated": float(np.mean([e.terminated for e in eps]))}
@@ -470,14 +493,15 @@ class EvalCheckpointCallback(BaseCallback):
         r = self.evaluate()
         buf = self.model.ep_info_buffer
         train = float(np.mean([e["r"] for e in buf])) if buf else float("nan")
+        ratios = r["ratios"]
         if not self.curve_path.exists():
             with open(self.curve_path, "w", newline="") as fh:
-                csv.writer(fh).writerow(CURVE_COLUMNS)
+                csv.writer(fh).writerow(CURVE_COLUMNS + [f"ratio_{t}" for t in ratios])
         with open(self.curve_path, "a", newline="") as fh:
             csv.writer(fh).writerow([self.num_timesteps,
                                      round(self.wall_offset + time.time() - self.t0, 2),
                                      r["mean"], r["sem"], r["iqm"], r["slack"],
-                                     r["terminated"], train, r["score"]])
+                                     r["terminated"], train, r["score"], *ratios.values()])
         if r["score"] < self.best:
             self.best = r["score"]
             save_run(self.model, self.training_env, self.spec.out / "best_model.zip")

@@ -155,7 +155,13 @@ class KernelBatch:
             rows[i] = packed[id(c)]
         self._blocks[:, :N_PARAMS, :] = rows.reshape(-1, W_LANES, N_PARAMS).transpose(0, 2, 1)
         self.rng = np.zeros(n, dtype=np.uint64)
-        self.obs = np.zeros((n, N_OBS), dtype=np.float32)
+        points = {c.task.preview_points for c in self.configs}
+        if len(points) > 1:
+            raise ValueError("every env of a batch must have the same TaskParams."
+                             f"preview_points, got {sorted(points)}")
+        #: observation entries: layout.OBS and the preview points
+        self.n_obs = N_OBS + points.pop()
+        self.obs = np.zeros((n, self.n_obs), dtype=np.float32)
         # a row per quantity, the first ``aux_rows`` of layout.AUX_NAMES
         self.aux = np.zeros((aux_rows, n), dtype=np.float64)
         self.action = np.zeros((n, 2), dtype=np.float64)
@@ -370,7 +376,7 @@ class KernelBatch:
             self.delays.delay_actions(self.action)
         n = self.n
         if fresh:
-            obs = np.empty((n, N_OBS), dtype=np.float32)
+            obs = np.empty((n, self.n_obs), dtype=np.float32)
             aux = np.empty((self.aux.shape[0], n), dtype=np.float64)
             flags, code = np.empty((3, n), dtype=bool), np.empty(n, dtype=np.int8)
         else:

@@ -15,10 +15,10 @@ from tendon_gym.layout import (
     A_SLACK,
     A_TERM,
     INFO_COLUMNS,
-    OBS_NAMES,
     REWARD_TERM_COLUMNS,
     TERMINATION_REASONS,
     observation_high,
+    observation_names,
 )
 from tendon_gym.params import EnvConfig
 from tendon_gym.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
@@ -26,7 +26,8 @@ from tendon_gym.snapshot import Snapshot
 
 #: Default episode length (control steps of 2 ms) per task, used for the registered
 #: variants' ``max_episode_steps`` and the terminal cost's horizon.
-DEFAULT_HORIZON = {"step": 500, "sine": 1000, "random_steps": 2000, "chirp": 2500}
+DEFAULT_HORIZON = {"step": 500, "sine": 1000, "random_steps": 2000, "chirp": 2500,
+                   "moves": 2000}
 
 
 def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +165,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low, high = observation_bounds(self.config)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self.observation_names = OBS_NAMES
+        self.observation_names = observation_names(self.config)
 
         self._batch = KernelBatch([self.config], self.horizon, self.variation)
         # views of the batch of one (the kernel's arrays themselves)

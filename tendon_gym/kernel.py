@@ -47,7 +47,6 @@ from tendon_gym.layout import (
     F_TRUNCATED,
     N_AUX,
     N_CHANNELS,
-    N_OBS,
     N_STATE,
     N_WORK,
     P_AHOLD,
@@ -201,7 +200,7 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
             a[e] = st[e]
     o = obs[lo:lo + m]
     for e in range(m):
-        for k in range(N_OBS):
+        for k in range(obs.shape[1]):  # N_OBS entries and the preview points
             o[e, k] = w[(W_OBS + k) * L + e]
 
 
@@ -264,11 +263,11 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
     finite.
 
     ``lanes`` from :func:`lane_blocks`; ``rng`` (n,) uint64; ``action`` (n, 2) normalised
-    voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS) float32; ``aux`` (≤ N_AUX, n) float64,
-    a row per quantity (``layout.A_*``): true values, reward and termination code, reward
-    terms. ``flags`` (3, n) bool receive terminated, truncated (``max_steps`` steps
-    reached without terminating) and slack (rows ``layout.F_*``), ``code`` (n,) int8 the
-    termination code.
+    voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS + preview points) float32;
+    ``aux`` (≤ N_AUX, n) float64, a row per quantity (``layout.A_*``): true values, reward
+    and termination code, reward terms. ``flags`` (3, n) bool receive terminated,
+    truncated (``max_steps`` steps reached without terminating) and slack (rows
+    ``layout.F_*``), ``code`` (n,) int8 the termination code.
     Next-step autoreset: envs with ``reset[i]`` (bool) start a new episode instead, their
     kernel generator seeded with ``seeds[i]`` (uint64, drawn ahead by the caller from the
     env's own generator: ``KernelBatch.enable_autoreset``); with ``autoreset`` the step
@@ -339,7 +338,7 @@ def reset_rows(lanes: np.ndarray, rng: np.ndarray, seeds: np.ndarray, rows: np.n
         e = b - c * W_LANES
         w = lanes[c]
         _reset_lane(w, e, rng, b, seeds[j])
-        for k in range(N_OBS):
+        for k in range(obs.shape[1]):
             obs[b, k] = w[(W_OBS + k) * L + e]
         for k in range(aux.shape[0]):
             aux[k, b] = w[(W_AUX + k) * L + e]

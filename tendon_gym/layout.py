@@ -20,6 +20,9 @@ import numpy as np
 
 from tendon_gym.params import (
     DISTURBANCE_KINDS,
+    MAX_PREVIEW,
+    MOVE_PEAKS,
+    MOVE_PROFILES,
     SECTIONS,
     TASK_KINDS,
     TERMINATION_FORMS,
@@ -166,6 +169,17 @@ PARAMS = (
     _copy("TRANGE", "task.target_range"),
     _copy("HOLD_MIN", "task.hold_min"),
     _copy("HOLD_MAX", "task.hold_max"),
+    _copy("MOVE_TMIN", "task.move_time_min"),
+    _copy("MOVE_TMAX", "task.move_time_max"),
+    Row("MOVE_PROFILE", "-", lambda c, n: MOVE_PROFILES.index(c.task.move_profile),
+        "move profile (PROFILE_*)"),
+    Row("MOVE_KV", "s/rad", lambda c, n: MOVE_PEAKS[c.task.move_profile][0]
+        / c.task.move_speed_max, "shortest move time per rad of distance (speed limit)"),
+    Row("MOVE_KA", "s²/rad", lambda c, n: MOVE_PEAKS[c.task.move_profile][1]
+        / c.task.move_accel_max, "shortest move time² per rad of distance (acceleration "
+        "limit)"),
+    _copy("NPREV", "task.preview_points"),
+    _copy("PREV_DT", "task.preview_spacing"),
     Row("HORIZON", "step", lambda c, n: n, "episode horizon (for the terminal cost)"),
     # disturbance force and sensor faults
     Row("DIST_KIND", "-", lambda c, n: DISTURBANCE_KINDS.index(c.disturbance.kind),
@@ -244,6 +258,8 @@ P_W_RATE, P_SURVIVAL = P["W_RATE"], P["SURVIVAL"]
 P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIME"], P["AMP"]
 P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
 P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
+P_MOVE_TMIN, P_MOVE_TMAX, P_MOVE_PROFILE = P["MOVE_TMIN"], P["MOVE_TMAX"], P["MOVE_PROFILE"]
+P_MOVE_KV, P_MOVE_KA, P_NPREV, P_PREV_DT = P["MOVE_KV"], P["MOVE_KA"], P["NPREV"], P["PREV_DT"]
 P_DIST_KIND, P_DIST_MAG, P_DIST_RATE = P["DIST_KIND"], P["DIST_MAG"], P["DIST_RATE"]
 P_DIST_DUR, P_DIST_BW, P_DROP_PROB, P_DROP_STEPS = (
     P["DIST_DUR"], P["DIST_BW"], P["DROP_PROB"], P["DROP_STEPS"]
@@ -263,8 +279,10 @@ DIST_NONE, DIST_IMPULSES, DIST_STEPS, DIST_NOISE = 0, 1, 2, 3
 assert DISTURBANCE_KINDS == ("none", "impulses", "steps", "noise")
 
 assert TERMINATION_FORMS == ("survival", "lump")
-TASK_STEP, TASK_SINE, TASK_RANDOM_STEPS, TASK_CHIRP = 0, 1, 2, 3
-assert TASK_KINDS == ("step", "sine", "random_steps", "chirp")
+TASK_STEP, TASK_SINE, TASK_RANDOM_STEPS, TASK_CHIRP, TASK_MOVES = 0, 1, 2, 3, 4
+assert TASK_KINDS == ("step", "sine", "random_steps", "chirp", "moves")
+PROFILE_MINJERK, PROFILE_TRAPEZOID = 0, 1
+assert MOVE_PROFILES == ("minjerk", "trapezoid")
 
 # ---------------------------------------------------------------- sensor channels
 @dataclass(frozen=True)
@@ -323,6 +341,15 @@ STATE = (
     StateRow("STEP", "step", "step counter"),
     StateRow("REF_TARGET", "rad", "current random-step target"),
     StateRow("REF_NEXT", "s", "time of the next random target"),
+    # the moves task: the move under way (then its hold) and the one after, drawn ahead
+    StateRow("MOVE_FROM", "rad", "start angle of the current move"),
+    StateRow("MOVE_TO", "rad", "target of the current move"),
+    StateRow("MOVE_T0", "s", "start time of the current move"),
+    StateRow("MOVE_DUR", "s", "duration of the current move"),
+    StateRow("MOVE_END", "s", "end of its hold: start time of the next move"),
+    StateRow("NEXT_TO", "rad", "target of the next move"),
+    StateRow("NEXT_DUR", "s", "duration of the next move"),
+    StateRow("NEXT_HOLD", "s", "hold after the next move"),
     StateRow("REF", "rad", "reference θ_ref"),
     StateRow("REF_RATE", "rad/s", "reference rate"),
     StateRow("FDIST", "N", "disturbance force at the tip"),
@@ -342,6 +369,10 @@ S_PREV_POT, S_PREV_ENCF, S_PREV_ENCE = S["PREV_POT"], S["PREV_ENCF"], S["PREV_EN
 S_FF, S_FE, S_AF, S_AE = S["FF"], S["FE"], S["AF"], S["AE"]
 S_STEP, S_REF_TARGET, S_REF_NEXT = S["STEP"], S["REF_TARGET"], S["REF_NEXT"]
 S_REF, S_REF_RATE = S["REF"], S["REF_RATE"]
+S_MOVE_FROM, S_MOVE_TO, S_MOVE_T0, S_MOVE_DUR = (S[k] for k in ("MOVE_FROM", "MOVE_TO",
+                                                                 "MOVE_T0", "MOVE_DUR"))
+S_MOVE_END, S_NEXT_TO, S_NEXT_DUR, S_NEXT_HOLD = (S[k] for k in ("MOVE_END", "NEXT_TO",
+                                                                  "NEXT_DUR", "NEXT_HOLD"))
 S_FDIST, S_DIST_LEFT = S["FDIST"], S["DIST_LEFT"]
 S_DROP_POT = S["DROP_POT"]  # then the other CHANNELS in order
 S_HOLD_FF, S_HOLD_FE = S["HOLD_FF"], S["HOLD_FE"]
@@ -403,9 +434,18 @@ O_FF, O_FE, O_REF, O_REF_RATE = (O["tension_flexor"], O["tension_extensor"], O["
 O_AF, O_AE = O["last_action_flexor"], O["last_action_extensor"]
 
 
+def observation_names(cfg: EnvConfig) -> tuple[str, ...]:
+    """The names of the observation entries: :data:`OBS`, then the preview points
+    ``reference_preview_K`` (θ_ref at t + K · preview_spacing) if the task has them."""
+    return OBS_NAMES + tuple(f"reference_preview_{k + 1}"
+                             for k in range(cfg.task.preview_points))
+
+
 def observation_high(cfg: EnvConfig) -> np.ndarray:
-    """The upper bounds of the observation entries (float32; the lower ones are −these)."""
-    return np.array([o.bound(cfg) for o in OBS], dtype=np.float32)
+    """The upper bounds of the observation entries (float32; the lower ones are −these);
+    a preview point's is the reference's."""
+    return np.array([o.bound(cfg) for o in OBS] + [cfg.link.joint_limit]
+                    * cfg.task.preview_points, dtype=np.float32)
 
 
 # ---------------------------------------------------------------- aux row (true values)
@@ -490,7 +530,9 @@ _W_NAMES = (
 )
 W_ROW = {name: W_STATE + N_STATE + i for i, name in enumerate(_W_NAMES)}
 W_OBS = W_STATE + N_STATE + len(_W_NAMES)  # staged observation rows (O_ index)
-W_AUX = W_OBS + N_OBS  # staged aux rows (A_ index)
+#: staged rows of the preview points, after the observation's
+W_PREVIEW = W_OBS + N_OBS
+W_AUX = W_PREVIEW + MAX_PREVIEW  # staged aux rows (A_ index)
 N_WORK = W_AUX + N_AUX
 W_TMF, W_WMF, W_TME, W_WME, W_TJ, W_WJ = (W_STATE + k for k in (S_TMF, S_WMF, S_TME, S_WME,
                                                                S_TJ, S_WJ))

@@ -253,7 +253,8 @@ class DisturbanceParams(_Validated):
     band-limited Gaussian noise of std ``magnitude`` and bandwidth ``bandwidth``.
     """
 
-    kind: str = field(default="none", metadata={"unit": "-", "source": "issue #6; off"})
+    kind: str = field(default="none", metadata={
+        "unit": "-", "source": "design: none (the paper's test bed has no external load)"})
     magnitude: float = _f(2.0, "N", "design: 2 N at 0.25 m = 0.5 N·m, ≈ 1/4 of the peak", NONNEG)
     rate: float = _f(1.0, "1/s", "design: mean events per second (impulses, steps)", NONNEG)
     duration: float = _f(0.02, "s", "design: impulse length")
@@ -266,14 +267,25 @@ class DisturbanceParams(_Validated):
                              f"got {self.kind!r}")
 
 
-TASK_KINDS = ("step", "sine", "random_steps", "chirp")
+TASK_KINDS = ("step", "sine", "random_steps", "chirp", "moves")
+#: shapes of a ``moves`` move: the fraction s(u) of the distance covered at the fraction u
+#: of the move time (docs: the choice between them is a measurement)
+MOVE_PROFILES = ("minjerk", "trapezoid")
+#: peak speed and peak acceleration of each profile for a unit distance in a unit time
+#: (minimum jerk s = 10u³ − 15u⁴ + 6u⁵: 15/8 and 10/√3; trapezoid, a third of the time
+#: each accelerating, cruising and braking: 3/2 and 9/2)
+MOVE_PEAKS = {"minjerk": (1.875, 10.0 / math.sqrt(3.0)), "trapezoid": (1.5, 4.5)}
+#: most preview points the observation can carry
+MAX_PREVIEW = 10
 
 
 @dataclass(frozen=True)
 class TaskParams(_Validated):
-    """The joint reference. ``kind`` is one of ``step``, ``sine``, ``random_steps``, ``chirp``."""
+    """The joint reference. ``kind`` is one of ``step``, ``sine``, ``random_steps``,
+    ``chirp``, ``moves``."""
 
-    kind: str = field(default="random_steps", metadata={"unit": "-", "source": "issue #2"})
+    kind: str = field(default="random_steps", metadata={
+        "unit": "-", "source": "design: the v1 default task (random_steps); v2's is moves"})
     step_size: float = _f(math.radians(25.0), "rad", "paper: 25° step (Figs 7, 8)", ANY)
     step_time: float = _f(0.1, "s", "design: time of the step", NONNEG)
     amplitude: float = _f(math.radians(20.0), "rad", "estimate: sine/chirp amplitude (Figs 10-11)")
@@ -284,6 +296,22 @@ class TaskParams(_Validated):
     target_range: float = _f(math.radians(60.0), "rad", "design: random targets in ±this")
     hold_min: float = _f(0.3, "s", "design: shortest hold of a random target")
     hold_max: float = _f(1.0, "s", "design: longest hold of a random target")
+    move_time_min: float = _f(0.2, "s", "design (moves): shortest move time drawn, before "
+                              "the speed and acceleration limits lengthen it")
+    move_time_max: float = _f(0.6, "s", "design (moves): longest move time drawn")
+    move_speed_max: float = _f(4.0, "rad/s", "design (moves): peak joint speed of a move, "
+                               "half the no-load speed V_bus/k_e · r_a/r_j = 8.0 rad/s")
+    move_accel_max: float = _f(40.0, "rad/s²", "design (moves): peak joint acceleration of a "
+                               "move, ≈ 1/4 of what the peak motor torque gives the loaded "
+                               "joint (154 rad/s²)")
+    move_profile: str = field(default="minjerk", metadata={
+        "unit": "-", "source": "design (moves): minjerk or trapezoid; minimum jerk measured "
+        "easier to follow for every controller (docs)"})
+    preview_points: int = _f(0, "-", f"design: reference values at t + k·preview_spacing, "
+                             f"k = 1 … this, appended to the observation (0 = off, at most "
+                             f"{MAX_PREVIEW})", INT_NONNEG)
+    preview_spacing: float = _f(0.02, "s", "design: spacing of the preview points (10 "
+                                "control periods)")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -295,6 +323,29 @@ class TaskParams(_Validated):
             )
         if self.chirp_f1 < self.chirp_f0:
             raise ValueError("TaskParams.chirp_f1 must be >= chirp_f0")
+        if self.move_time_max < self.move_time_min:
+            raise ValueError(f"TaskParams.move_time_max ({self.move_time_max}) must be >= "
+                             f"move_time_min ({self.move_time_min})")
+        if self.move_profile not in MOVE_PROFILES:
+            raise ValueError(f"TaskParams.move_profile must be one of {MOVE_PROFILES}, "
+                             f"got {self.move_profile!r}")
+        if self.preview_points > MAX_PREVIEW:
+            raise ValueError(f"TaskParams.preview_points must be <= {MAX_PREVIEW}, "
+                             f"got {self.preview_points}")
+        if self.preview_points and self.kind == "random_steps":
+            raise ValueError("TaskParams.preview_points: random_steps draws each target when "
+                             "it starts, so it has no future to preview; use kind 'moves'")
+        if self.preview_points and self.kind == "moves" and (
+                self.preview_horizon > self.move_time_min + self.hold_min):
+            raise ValueError(
+                f"TaskParams.preview_points × preview_spacing ({self.preview_horizon:g} s) "
+                f"must not exceed move_time_min + hold_min ({self.move_time_min + self.hold_min:g}"
+                " s): moves are drawn one ahead")
+
+    @property
+    def preview_horizon(self) -> float:
+        """How far ahead the preview reaches (s; 0 when off)."""
+        return self.preview_points * self.preview_spacing
 
 
 SECTIONS: dict[str, type] = {
@@ -332,6 +383,7 @@ class EnvConfig:
             raise ValueError("TaskParams: references must stay inside LinkParams.joint_limit")
         if self.sensors.pot_span / 2 < self.link.joint_limit:
             raise ValueError("SensorParams.pot_span must cover ±LinkParams.joint_limit")
+        check_moves(self)
         check_stability(self)
 
     def with_overrides(self, **sections: Any) -> EnvConfig:
@@ -370,6 +422,32 @@ def _build_sections(sections: dict[str, Any], base: EnvConfig | None) -> dict[st
                 f"{name} must be a {sec_cls.__name__} or a dict of its fields, got {value!r}"
             )
     return built
+
+
+def move_limits(cfg: EnvConfig) -> tuple[float, float]:
+    """What the plant can deliver to the joint: (no-load speed (rad/s), peak acceleration
+    (rad/s²)). Speed: the supply V_bus against the back-EMF k_e, V_bus / k_e at the motor
+    output, × r_a / r_j at the joint (inf without back-EMF). Acceleration: the peak torque
+    A_t i_max of one motor, × r_j / r_a at the joint, over the joint's inertia with both
+    motors reflected, J_j + 2 (r_j / r_a)² J_eq."""
+    m, t = cfg.motor, cfg.tendon
+    n = t.joint_radius / t.drive_radius
+    speed = math.inf if m.back_emf == 0 else m.bus_voltage / m.back_emf / n
+    accel = m.torque_constant * m.current_max * n / (cfg.link.inertia + 2 * n * n * m.inertia)
+    return speed, accel
+
+
+def check_moves(cfg: EnvConfig) -> None:
+    """``ValueError`` unless the moves' speed and acceleration limits are below what the
+    plant can deliver (:func:`move_limits`)."""
+    speed, accel = move_limits(cfg)
+    tk = cfg.task
+    if tk.move_speed_max >= speed:
+        raise ValueError(f"TaskParams.move_speed_max ({tk.move_speed_max:g} rad/s) must be "
+                         f"below the joint's no-load speed ({speed:.3g} rad/s)")
+    if tk.move_accel_max >= accel:
+        raise ValueError(f"TaskParams.move_accel_max ({tk.move_accel_max:g} rad/s²) must be "
+                         f"below the joint's peak acceleration ({accel:.3g} rad/s²)")
 
 
 def check_stability(cfg: EnvConfig) -> None:

@@ -37,6 +37,8 @@ FIXED_FIELDS = {
     "motor.gear_ratio": "sets the observation bounds",
     "link.joint_limit": "sets the observation bounds",
     "task.kind": "is the task's kind, not a number",
+    "task.move_profile": "is a name, not a number",
+    "task.preview_points": "sets the observation's length",
 }
 
 

@@ -7,9 +7,16 @@ import gymnasium as gym
 from tendon_gym.env import DEFAULT_HORIZON
 
 #: id -> task of each registered variant; episode length from DEFAULT_HORIZON.
-#: v1 (the reward redesign) replaced v0: Gymnasium answers ``gym.make("TendonArm-v0")``
-#: with ``DeprecatedEnv`` naming v1; v0's reward is ``reward=RewardParams.v0()``.
+#: v2 (the default task became ``moves``, references a controller can follow) is the
+#: current version; v1's ids stay registered with their trajectories unchanged, so that
+#: v1 results reproduce. v1 (the reward redesign) replaced v0: Gymnasium answers
+#: ``gym.make("TendonArm-v0")`` with ``DeprecatedEnv``; v0's reward is
+#: ``reward=RewardParams.v0()``.
 VARIANTS = {
+    "TendonArm-v2": "moves",
+    "TendonArmStep-v2": "step",
+    "TendonArmSine-v2": "sine",
+    "TendonArmChirp-v2": "chirp",
     "TendonArm-v1": "random_steps",
     "TendonArmStep-v1": "step",
     "TendonArmSine-v1": "sine",

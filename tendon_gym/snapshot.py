@@ -35,7 +35,19 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.layout import P_HORIZON, S_REF, S_STEP, pack_params
+from tendon_gym.layout import (
+    N_OBS,
+    O_REF,
+    O_REF_RATE,
+    P_HORIZON,
+    S_MOVE_FROM,
+    S_MOVE_TO,
+    S_NEXT_TO,
+    S_REF,
+    S_REF_RATE,
+    S_STEP,
+    pack_params,
+)
 from tendon_gym.params import EnvConfig
 
 _MASK64 = (1 << 64) - 1
@@ -49,7 +61,7 @@ class Snapshot:
     params: np.ndarray  #: (n, N_PARAMS) float64
     rng: np.ndarray  #: (n,) uint64
     generator: np.ndarray  #: (n, 6) uint64
-    obs: np.ndarray  #: (n, N_OBS) float32
+    obs: np.ndarray  #: (n, N_OBS + preview points) float32
     pending: np.ndarray  #: (n,) bool
     episode_configs: tuple[EnvConfig, ...]
     action_hist: np.ndarray | None = None  #: (n, max_delay + 1, 2) float64, newest first
@@ -92,6 +104,17 @@ class Snapshot:
         params = np.stack([pack_params(c, int(h)) for c, h in
                            zip(configs, self.params[:, P_HORIZON], strict=True)])
         return replace(self, params=params, episode_configs=configs)
+
+    def with_scaled_moves(self, gain: float) -> Snapshot:
+        """A copy whose ``moves`` schedule (the current move, the next one drawn ahead, the
+        reference, its rate and preview in the observation) is ``gain`` × the original:
+        a planner's model of holding every target short, towards 0."""
+        state, obs = self.state.copy(), self.obs.copy()
+        for row in (S_MOVE_FROM, S_MOVE_TO, S_NEXT_TO, S_REF, S_REF_RATE):
+            state[:, row] *= gain
+        obs[:, [O_REF, O_REF_RATE]] *= np.float32(gain)
+        obs[:, N_OBS:] *= np.float32(gain)
+        return replace(self, state=state, obs=obs)
 
     def with_rng(self, rng: np.ndarray) -> Snapshot:
         """A copy with other kernel generator states (n,) uint64: the same plant state
