@@ -25,7 +25,9 @@ import argparse
 import sys
 from pathlib import Path
 
-TASKS = ("step", "sine", "random_steps", "chirp")
+TASKS = ("moves", "step", "sine", "chirp", "random_steps")
+#: the tasks compared by default: TendonArm-v2's default task and the paper's tasks
+DEFAULT_TASKS = ["moves", "step", "sine", "chirp"]
 
 
 def compare_parser() -> argparse.ArgumentParser:
@@ -35,7 +37,8 @@ def compare_parser() -> argparse.ArgumentParser:
                    help="a run folder / .zip, or baseline-colocated, baseline-noncolocated, "
                         "zero, random (repeat the flag for several)")
     p.add_argument("--task", action="append", choices=TASKS, default=None,
-                   help="task(s) to run (repeatable; default: step, sine, random_steps)")
+                   help="task(s) to run (repeatable; default: moves, step, sine, chirp; "
+                        "random_steps is v1's default task)")
     p.add_argument("--episodes", type=int, default=50,
                    help="episodes (seeds) per task and policy (default 50)")
     p.add_argument("--seed", type=int, default=1000,
@@ -59,9 +62,10 @@ def compare_parser() -> argparse.ArgumentParser:
     g.add_argument("--mpc-elites", type=int, default=16, help="elites refitted (default 16)")
     g.add_argument("--mpc-replan", type=int, default=1,
                    help="control steps between plans (default 1)")
-    g.add_argument("--mpc-preview", choices=("auto", "task"), default="auto",
-                   help="auto: rollouts hold piecewise-constant references (no foresight "
-                        "of a step); task: they follow the task's schedule")
+    g.add_argument("--mpc-preview", choices=("auto", "task", "hold"), default="auto",
+                   help="auto: what the env previews (without a preview the rollouts hold "
+                        "the reference on step, moves and random steps); task: they follow "
+                        "the task's schedule; hold: they hold the current reference")
     g.add_argument("--mpc-hold-gain", type=float, default=1.0,
                    help="plan for this fraction of a held target (default 1; 0.9 holds "
                         "random-step targets short, as the learned policies do)")
@@ -117,10 +121,10 @@ def main(argv: list[str] | None = None) -> int:
     import tendon_gym  # noqa: F401
     from agents.compare import check_policies, compare, markdown_table
 
-    problem = check_policies(args.policy, gym.make("TendonArmStep-v1"), best=args.best)
+    problem = check_policies(args.policy, gym.make("TendonArmStep-v2"), best=args.best)
     if problem:
         parser.error(problem)
-    results = compare(args.policy, args.task or ["step", "sine", "random_steps"],
+    results = compare(args.policy, args.task or DEFAULT_TASKS,
                       args.episodes, args.seed, args.out, best=args.best,
                       progress=not args.no_progress, mpc=mpc,
                       mpc_episodes=min(args.mpc_episodes, args.episodes))

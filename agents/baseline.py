@@ -108,8 +108,10 @@ class BaselineController:
 
     # ------------------------------------------------------------------ SB3 interface
     def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
-                episode_start: np.ndarray | None = None,
-                deterministic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                episode_start: np.ndarray | None = None, deterministic: bool = True,
+                tension_offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """SB3's ``predict``; ``tension_offset`` (n, 2) N, added to the tension set-points
+        F_f*, F_e* (a residual policy's correction, carried out by the tension loops)."""
         obs2, single = as_rows(observation)
         n = obs2.shape[0]
         if state is None:
@@ -121,7 +123,7 @@ class BaselineController:
             state = np.array(state, dtype=np.float64, copy=True)
         if episode_start is not None:
             state[np.asarray(episode_start, dtype=bool).reshape(n)] = 0.0
-        action, state = self.control(obs2, state)
+        action, state = self.control(obs2, state, tension_offset)
         self._state = state
         return (action[0] if single else action), state
 
@@ -137,8 +139,10 @@ class BaselineController:
         return (self.ra * (obs[:, O_ENCF] - obs[:, O_ENCE])
                 - (obs[:, O_FF] - obs[:, O_FE]) / self.kt) / (2.0 * self.rj)
 
-    def control(self, obs: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pure control law: (actions (n, 2) float32, new state) from obs and state."""
+    def control(self, obs: np.ndarray, state: np.ndarray,
+                tension_offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Pure control law: (actions (n, 2) float32, new state) from obs and state;
+        ``tension_offset`` (n, 2) N shifts the set-points F* (kept ≥ 0)."""
         g = self.gains
         st = state.copy()
         theta = self.joint_angle(obs)
@@ -155,6 +159,10 @@ class BaselineController:
         t_c = t_d + g.torque * (t_d - t_hat)
         f_star_f = g.bias_tension + np.maximum(t_c, 0.0) / self.rj
         f_star_e = g.bias_tension + np.maximum(-t_c, 0.0) / self.rj
+        if tension_offset is not None:
+            off = np.asarray(tension_offset, dtype=np.float64).reshape(-1, 2)
+            f_star_f = np.maximum(f_star_f + off[:, 0], 0.0)
+            f_star_e = np.maximum(f_star_e + off[:, 1], 0.0)
 
         # common-mode motor speed = tendon stretch rate / r_a: damps the tension loop
         # without damping the joint motion the differential mode carries

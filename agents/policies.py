@@ -124,8 +124,9 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
             raise ValueError(f"{zip_path} is neither a PPO nor a SAC model")
     else:
         model = _algo_class(algo).load(zip_path, device="cpu")
-    residual = (meta["sensing"], meta["residual_scale"]) if meta.get("residual") else None
     config = meta.get("config") or {}
+    residual = ((meta["sensing"], meta["residual_scale"], config.get("residual_at") or "voltage")
+                if meta.get("residual") else None)
     norm = load_obs_norm(run_dir, zip_path)
     if norm is None and config.get("normalize", False):
         import warnings
@@ -141,14 +142,15 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
-              residual: tuple[str, float] | None = None,
+              residual: tuple[str, float, str] | None = None,
               cutoff_hz: float | None = None, offset: bool = False,
               features: str | None = None, washout_s: float | None = None,
               repeat: int = 1) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
     its output passes the action low-pass (:mod:`agents.lowpass`), with ``offset`` added to
     the holding command, and with ``washout_s`` (s) the washout after it; with
-    ``residual`` = (sensing, scale) it is added to the baseline controller's action;
+    ``residual`` = (sensing, scale, where) it corrects the base controller
+    (:mod:`agents.residual`);
     ``features`` names the observation features the model was trained with; ``repeat``:
     the model decides every this many control periods (:mod:`agents.repeat`)."""
     policy: Any = SB3Policy(model, obs_norm, features,
@@ -169,8 +171,8 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
     if residual is not None:
         from agents.residual import ResidualPolicy, base_controller
 
-        sensing, scale = residual
-        policy = ResidualPolicy(policy, base_controller(env, sensing), scale)
+        sensing, scale, at = residual
+        policy = ResidualPolicy(policy, base_controller(env, sensing), scale, at)
     return policy
 
 

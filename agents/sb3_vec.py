@@ -26,7 +26,7 @@ class TendonArmSB3VecEnv(VecEnv):
     ``num_threads`` as for :class:`~tendon_gym.vector.TendonArmVectorEnv` (None: serial
     or every core, whichever is faster at the moment)."""
 
-    def __init__(self, num_envs: int, max_episode_steps: int | None = None,
+    def __init__(self, num_envs: int, max_episode_steps: int | list[int] | None = None,
                  num_threads: int | None = None, **env_kwargs: Any) -> None:
         self.venv = TendonArmVectorEnv(num_envs=num_envs, max_episode_steps=max_episode_steps,
                                        autoreset_mode=AutoresetMode.SAME_STEP,

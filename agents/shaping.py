@@ -15,6 +15,14 @@ ends forgoes rewards of C − min(c, C), which are ≈ 0 in the far-off, slack s
 lead to a termination (the cost is capped at C there), so in reward terms ending early
 costs almost nothing exactly where a policy drifts towards it; k makes the edge a cliff.
 
+``cost_reward: true``: the training reward becomes −min(c, C), the env's survival reward
+C − min(c, C) without its constant C. The optimum is the same for episodes that do not
+terminate (the constant adds C / (1 − γ) to every state's value), but the critic no
+longer carries a value of ≈ C / (1 − γ) whose small differences are all that matters,
+and the reward normalisation no longer sees the return climb from 0 to C / (1 − γ) at
+every episode start. Ending early would then save the costs left, so it needs a
+``termination_penalty``.
+
 ``task_weights: {task: w}``: with a ``task_mix``, every reward of an env training on
 ``task`` is multiplied by w (1 for the tasks not named). A 25° step episode costs about
 1/25 of a random-steps one, so in an unweighted mix its cost differences are a small
@@ -56,6 +64,22 @@ class ActionRateShaping(VecEnvWrapper):
         penalty = self.k * np.abs(applied - self.prev).sum(axis=1)
         self.prev = obs[:, _LAST].astype(np.float64)  # (a new episode's: its held action)
         return obs, (rew - penalty).astype(np.float32), done, infos
+
+
+class CostReward(VecEnvWrapper):
+    """Subtracts env i's survival constant ``caps[i]`` (its ``terminal_step_cost``) from
+    every reward: r − C = −min(c, C)."""
+
+    def __init__(self, venv: VecEnv, caps: np.ndarray) -> None:
+        super().__init__(venv)
+        self.caps = np.asarray(caps, dtype=np.float32)
+
+    def reset(self) -> np.ndarray:
+        return self.venv.reset()
+
+    def step_wait(self) -> Any:
+        obs, rew, done, infos = self.venv.step_wait()
+        return obs, (rew - self.caps).astype(np.float32), done, infos
 
 
 class TerminationPenalty(VecEnvWrapper):

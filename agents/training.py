@@ -33,9 +33,9 @@ from agents.io import (
 from agents.lowpass import LowPassVecEnv, filter_settings
 from agents.policies import _algo_class, as_policy
 from agents.repeat import ActionRepeatVecEnv, check_repeat
-from agents.residual import BASES, ResidualVecEnv
+from agents.residual import BASES, ResidualVecEnv, check_residual_at
 from agents.rollout import run_episodes
-from agents.shaping import ActionRateShaping, TaskRewardWeights, TerminationPenalty
+from agents.shaping import ActionRateShaping, CostReward, TaskRewardWeights, TerminationPenalty
 from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
@@ -65,12 +65,22 @@ CONFIG_KEYS = {
                      "tasks instead, and the best model chosen on the episode-weighted "
                      "mean over tasks of its cost / the paper's controller's on the same "
                      "episodes (a 25° step costs 1/25 of a random-steps episode), or null",
+    "selection_score": "with a selection_mix, what the best model is chosen on: mean (the "
+                       "episode-weighted mean of the tasks' ratios, default) or worst (the "
+                       "largest task ratio: the model that beats the paper's controller on "
+                       "every task by the most)",
     "residual": "learn a correction to the paper's controller",
-    "residual_scale": "scale of the residual action (fraction of full voltage)",
+    "residual_scale": "scale of the residual action: a fraction of full voltage "
+                      "(residual_at voltage) or of the tendon's safe tension (tension)",
+    "residual_at": "where the residual enters: voltage (added to the base's voltages) or "
+                   "tension (added to the paper's controller's tension set-points; "
+                   "agents/residual.py)",
     "sensing": "base controller of a residual policy: colocated, noncolocated (the "
                "paper's controller) or lqr",
     "rate_shaping": "k (per unit action): train on r − k Σ|Δa| of the applied action "
                     "(agents/shaping.py; evaluation keeps the env's cost), or null",
+    "cost_reward": "true: train on −min(c, C), the survival reward without its constant "
+                   "(agents/shaping.py; needs termination_penalty), or null",
     "termination_penalty": "k: train on r − k at a step that terminates the episode "
                            "(agents/shaping.py; evaluation keeps the env's cost), or null",
     "task_weights": "{task: w, ...}: train on w × the reward of the envs of each task of "
@@ -174,6 +184,11 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         if k is not None and not _nonnegative(k):
             raise ValueError(f"config key '{key}' must be null or a number >= 0, got {k!r}")
     _validate_task_weights(config.get("task_weights"), config.get("task_mix"))
+    if config.get("cost_reward") not in (None, False, True):
+        raise ValueError("config key 'cost_reward' must be null, true or false")
+    if config.get("cost_reward") and not config.get("termination_penalty"):
+        raise ValueError("config key 'cost_reward: true' needs a termination_penalty (ending "
+                         "early would otherwise save the costs left)")
     smoothness.validate(config.get("smoothness"))
     if config.get("action_repeat") is not None:
         check_repeat(config["action_repeat"])
@@ -185,8 +200,14 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         raise ValueError("config key 'action_offset: hold' needs an action_filter")
     for key in ("task_mix", "selection_mix"):
         _validate_mix(key, config.get(key))
+    if config.get("selection_score") not in (None, "mean", "worst"):
+        raise ValueError("config key 'selection_score' must be null, mean or worst")
+    if config.get("selection_score") and not config.get("selection_mix"):
+        raise ValueError("config key 'selection_score' needs a selection_mix")
     if config.get("sensing", "colocated") not in BASES:
         raise ValueError(f"config key 'sensing' must be one of {BASES}")
+    if config.get("residual_at") is not None:
+        check_residual_at(config["residual_at"], config.get("sensing", "colocated"))
     scale = config.get("residual_scale", 0.3)
     if not _positive(scale):
         raise ValueError(f"config key 'residual_scale' must be positive, got {scale!r}")
@@ -287,19 +308,24 @@ def split(weights: dict[str, float], n: int) -> list[str]:
 
 def env_kwargs_for(spec: RunSpec, n: int, mix: dict[str, float] | None = None
                    ) -> dict[str, Any]:
-    """The native vector env's kwargs for ``n`` envs of the run (per-env configs split
-    over ``mix``, by default the config's ``task_mix``, when there is one)."""
+    """The native vector env's kwargs for ``n`` envs of the run: ``max_episode_steps``
+    and, when there is a ``mix`` (by default the config's ``task_mix``), per-env configs
+    split over it, each env with its own task's episode length (a 25° step 1 s, a chirp
+    5 s, ...)."""
     import dataclasses
 
-    from tendon_gym.env import TendonArmEnv
+    from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv
 
     gspec = gym.spec(spec.env_id)
-    kwargs = {**gspec.kwargs, **spec.env_kwargs}
+    kwargs = {**gspec.kwargs, **spec.env_kwargs, "max_episode_steps": gspec.max_episode_steps}
     mix = mix or spec.config.get("task_mix")
     if mix:
-        base = TendonArmEnv(**kwargs).config
+        base = TendonArmEnv(**{k: v for k, v in kwargs.items()
+                               if k != "max_episode_steps"}).config
+        tasks = split(mix, n)
         kwargs["configs"] = [dataclasses.replace(base, task=dataclasses.replace(
-            base.task, kind=task)) for task in split(mix, n)]
+            base.task, kind=task)) for task in tasks]
+        kwargs["max_episode_steps"] = [DEFAULT_HORIZON[t] for t in tasks]
     return kwargs
 
 
@@ -311,15 +337,19 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if use_native:
         from agents.sb3_vec import TendonArmSB3VecEnv
 
-        gspec = gym.spec(spec.env_id)
-        venv: VecEnv = TendonArmSB3VecEnv(spec.n_envs, max_episode_steps=gspec.max_episode_steps,
-                                          **env_kwargs_for(spec, spec.n_envs))
+        venv: VecEnv = TendonArmSB3VecEnv(spec.n_envs, **env_kwargs_for(spec, spec.n_envs))
     else:
         venv = make_vec_env(spec.env_id, n_envs=spec.n_envs, env_kwargs=spec.env_kwargs)
     venv.seed(spec.seed)
     venv = VecMonitor(venv)
+    if spec.config.get("cost_reward"):
+        cfgs = venv.get_attr("config")
+        venv = CostReward(venv, np.array([c.reward.terminal_step_cost
+                                          if c.reward.termination == "survival" else 0.0
+                                          for c in cfgs]))
     if spec.residual:
-        venv = ResidualVecEnv(venv, sensing=spec.sensing, scale=spec.residual_scale)
+        venv = ResidualVecEnv(venv, sensing=spec.sensing, scale=spec.residual_scale,
+                              at=spec.config.get("residual_at") or "voltage")
     if spec.cutoff_hz is not None:
         cfg = venv.get_attr("config")[0]
         offset = holding_action(cfg) if spec.offset else 0.0
@@ -349,7 +379,8 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
     norm = None
     if isinstance(venv, VecNormalize):
         norm = (copy.deepcopy(venv.obs_rms), venv.clip_obs, venv.epsilon)
-    residual = (spec.sensing, spec.residual_scale) if spec.residual else None
+    residual = ((spec.sensing, spec.residual_scale, spec.config.get("residual_at") or "voltage")
+                if spec.residual else None)
     return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset,
                      spec.config.get("obs_features"), spec.washout_s, spec.repeat)
 
@@ -379,8 +410,7 @@ def make_eval_env(spec: RunSpec, episodes: int) -> Any:
     training envs are."""
     from tendon_gym.vector import TendonArmVectorEnv
 
-    gspec = gym.spec(spec.env_id)
-    return TendonArmVectorEnv(num_envs=episodes, max_episode_steps=gspec.max_episode_steps,
+    return TendonArmVectorEnv(num_envs=episodes,
                               **env_kwargs_for(spec, episodes, spec.config.get("selection_mix")))
 
 
@@ -469,10 +499,14 @@ class EvalCheckpointCallback(BaseCallback):
 
         eps = run_episodes(self.eval_env, policy, self.seeds)
         cost = np.array([e.total_cost for e in eps])
-        score = (float(cost.mean()) if self.reference is None
-                 else selection_score(cost, self.reference, self.tasks))
         ratios = ({} if self.reference is None
                   else task_ratios(cost, self.reference, self.tasks))
+        if self.reference is None:
+            score = float(cost.mean())
+        elif self.spec.config.get("selection_score") == "worst":
+            score = max(ratios.values())
+        else:
+            score = selection_score(cost, self.reference, self.tasks)
         return {"mean": float(cost.mean()), "score": score, "ratios": ratios,
                 "sem": float(cost.std(ddof=1) / np.sqrt(len(cost))) if len(cost) > 1 else 0.0,
                 "iqm": iqm(cost), "slack": float(np.mean([e.slack.sum() for e in eps])),

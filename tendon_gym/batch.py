@@ -137,22 +137,24 @@ class KernelBatch:
     :meth:`set_state` and :meth:`set_config` write single envs.
     """
 
-    def __init__(self, configs: list[EnvConfig], horizon: int,
+    def __init__(self, configs: list[EnvConfig], horizon: int | list[int],
                  variation: EpisodeVariation, aux_rows: int = N_AUX,
                  num_threads: int | None = None) -> None:
         n = len(configs)
         self.n = n
         self.configs = list(configs)
         self.episode_configs = list(configs)
-        self.horizon = int(horizon)
+        #: each env's horizon (steps) of the terminal cost C × steps left
+        self.horizons = [int(h) for h in (horizon if isinstance(horizon, (list, tuple))
+                                          else [horizon] * n)]
         self.variation = variation
         self.lanes = lane_blocks(n)
-        packed: dict[int, np.ndarray] = {}
+        packed: dict[tuple[int, int], np.ndarray] = {}
         rows = np.zeros((self.lanes.shape[0] * W_LANES, N_PARAMS))
-        for i, c in enumerate(self.configs):
-            if id(c) not in packed:
-                packed[id(c)] = pack_params(c, self.horizon)
-            rows[i] = packed[id(c)]
+        for i, (c, h) in enumerate(zip(self.configs, self.horizons, strict=True)):
+            if (id(c), h) not in packed:
+                packed[(id(c), h)] = pack_params(c, h)
+            rows[i] = packed[(id(c), h)]
         self._blocks[:, :N_PARAMS, :] = rows.reshape(-1, W_LANES, N_PARAMS).transpose(0, 2, 1)
         self.rng = np.zeros(n, dtype=np.uint64)
         points = {c.task.preview_points for c in self.configs}
@@ -183,7 +185,8 @@ class KernelBatch:
         self._chooser = ThreadChooser() if parallel and self.num_threads is None else None
         self._varied = variation.active  # plants or delays drawn per episode (in Python)
         self.reset_extras: list[dict[str, Any]] = _NO_EXTRAS
-        self.max_steps = math.inf  # truncation after this many steps (vector env's limit)
+        #: each env's truncation after this many steps (the vector env's limits)
+        self.max_steps = np.full(n, math.inf)
 
     def enable_autoreset(self, generators: list[np.random.Generator]) -> None:
         """Let the kernel restart each env in the step after it finished (Gymnasium's
@@ -277,7 +280,7 @@ class KernelBatch:
         """Give env ``env`` the plant, sensors, reward and task of ``cfg`` (packed by
         ``layout.pack_params``; the only way parameters change)."""
         c, e = divmod(int(env), W_LANES)
-        self._blocks[c, :N_PARAMS, e] = pack_params(cfg, self.horizon)
+        self._blocks[c, :N_PARAMS, e] = pack_params(cfg, self.horizons[int(env)])
 
     def snapshot(self, generators: list[np.random.Generator], pending: np.ndarray) -> Snapshot:
         """A :class:`~tendon_gym.snapshot.Snapshot` of every env; ``generators[i]`` is env

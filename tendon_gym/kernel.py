@@ -207,7 +207,7 @@ def _copy_out(w: np.ndarray, lo: int, m: int, obs: np.ndarray, aux: np.ndarray) 
 @njit(**JIT)
 def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
                 obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
-                max_steps: float, autoreset: bool, flags: np.ndarray,
+                max_steps: np.ndarray, autoreset: bool, flags: np.ndarray,
                 code: np.ndarray) -> int:
     """One control period for the envs of lane block ``c`` (see :func:`step_batch`);
     returns how many of them are done."""
@@ -230,7 +230,7 @@ def _step_chunk(lanes: np.ndarray, c: int, rng: np.ndarray, action: np.ndarray,
     for e in range(m):
         c_term = w[(W_AUX + A_TERM) * L + e]
         term = c_term != 0.0
-        trunc = (w[(W_AUX + A_STEP) * L + e] >= max_steps) & ~term
+        trunc = (w[(W_AUX + A_STEP) * L + e] >= max_steps[lo + e]) & ~term
         flags[F_TERMINATED, lo + e], flags[F_TRUNCATED, lo + e] = term, trunc
         flags[F_SLACK, lo + e] = w[(W_AUX + A_SLACK) * L + e] != 0.0
         code[lo + e] = np.int8(c_term)
@@ -256,7 +256,7 @@ def finite_actions(action: np.ndarray) -> bool:
 
 @njit(**JIT)
 def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.ndarray,
-               aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: float,
+               aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray, max_steps: np.ndarray,
                autoreset: bool, flags: np.ndarray, code: np.ndarray) -> int:
     """One control period for every env of the batch (all arrays updated in place);
     returns the number of envs done, or −1 (and changes nothing) if an action is not
@@ -266,7 +266,8 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
     voltages, clipped to [-1, 1]; ``obs`` (n, N_OBS + preview points) float32;
     ``aux`` (≤ N_AUX, n) float64, a row per quantity (``layout.A_*``): true values, reward
     and termination code, reward terms. ``flags`` (3, n) bool receive terminated,
-    truncated (``max_steps`` steps reached without terminating) and slack (rows
+    truncated (``max_steps[i]`` steps, (n,) float64, reached without terminating) and
+    slack (rows
     ``layout.F_*``), ``code`` (n,) int8 the termination code.
     Next-step autoreset: envs with ``reset[i]`` (bool) start a new episode instead, their
     kernel generator seeded with ``seeds[i]`` (uint64, drawn ahead by the caller from the
@@ -285,7 +286,7 @@ def step_batch(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray, obs: np.n
 @njit(**JIT, parallel=True)
 def step_batch_parallel(lanes: np.ndarray, rng: np.ndarray, action: np.ndarray,
                         obs: np.ndarray, aux: np.ndarray, reset: np.ndarray, seeds: np.ndarray,
-                        max_steps: float, autoreset: bool, flags: np.ndarray,
+                        max_steps: np.ndarray, autoreset: bool, flags: np.ndarray,
                         code: np.ndarray) -> int:
     """:func:`step_batch` with the chunks spread over the CPU cores (same results: every
     env's arithmetic is independent and identical)."""

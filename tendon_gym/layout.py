@@ -179,7 +179,9 @@ PARAMS = (
         / c.task.move_accel_max, "shortest move time² per rad of distance (acceleration "
         "limit)"),
     _copy("NPREV", "task.preview_points"),
-    _copy("PREV_DT", "task.preview_spacing"),
+    Row("PREV_STEPS", "step", lambda c, n: c.task.preview_spacing / c.sim.dt,
+        "preview spacing in control periods (a point's time is (step + k · this) · dt, "
+        "exactly a later step's time when it is a whole number)"),
     Row("HORIZON", "step", lambda c, n: n, "episode horizon (for the terminal cost)"),
     # disturbance force and sensor faults
     Row("DIST_KIND", "-", lambda c, n: DISTURBANCE_KINDS.index(c.disturbance.kind),
@@ -259,7 +261,8 @@ P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIM
 P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
 P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
 P_MOVE_TMIN, P_MOVE_TMAX, P_MOVE_PROFILE = P["MOVE_TMIN"], P["MOVE_TMAX"], P["MOVE_PROFILE"]
-P_MOVE_KV, P_MOVE_KA, P_NPREV, P_PREV_DT = P["MOVE_KV"], P["MOVE_KA"], P["NPREV"], P["PREV_DT"]
+P_MOVE_KV, P_MOVE_KA, P_NPREV = P["MOVE_KV"], P["MOVE_KA"], P["NPREV"]
+P_PREV_STEPS = P["PREV_STEPS"]
 P_DIST_KIND, P_DIST_MAG, P_DIST_RATE = P["DIST_KIND"], P["DIST_MAG"], P["DIST_RATE"]
 P_DIST_DUR, P_DIST_BW, P_DROP_PROB, P_DROP_STEPS = (
     P["DIST_DUR"], P["DIST_BW"], P["DROP_PROB"], P["DROP_STEPS"]

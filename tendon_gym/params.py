@@ -284,8 +284,8 @@ class TaskParams(_Validated):
     """The joint reference. ``kind`` is one of ``step``, ``sine``, ``random_steps``,
     ``chirp``, ``moves``."""
 
-    kind: str = field(default="random_steps", metadata={
-        "unit": "-", "source": "design: the v1 default task (random_steps); v2's is moves"})
+    kind: str = field(default="moves", metadata={
+        "unit": "-", "source": "design: the default task of TendonArm-v2 (v1's: random_steps)"})
     step_size: float = _f(math.radians(25.0), "rad", "paper: 25° step (Figs 7, 8)", ANY)
     step_time: float = _f(0.1, "s", "design: time of the step", NONNEG)
     amplitude: float = _f(math.radians(20.0), "rad", "estimate: sine/chirp amplitude (Figs 10-11)")

@@ -46,7 +46,7 @@ from tendon_gym.layout import (
     P_MOVE_TMAX,
     P_MOVE_TMIN,
     P_NPREV,
-    P_PREV_DT,
+    P_PREV_STEPS,
     P_STEP_SIZE,
     P_STEP_TIME,
     P_TASK,
@@ -176,7 +176,8 @@ def reference_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int) -> None:
     arrays cost reference-count updates.)"""
     g = rng[lo:lo + m]
     for e in range(m):
-        t = w[(S0 + S_STEP) * L + e] * w[P_DT * L + e]
+        step, dt = w[(S0 + S_STEP) * L + e], w[P_DT * L + e]
+        t = step * dt
         kind = int(w[P_TASK * L + e])
         if kind == TASK_RANDOM_STEPS:
             target, nxt = (S0 + S_REF_TARGET) * L + e, (S0 + S_REF_NEXT) * L + e
@@ -190,7 +191,7 @@ def reference_lanes(w: np.ndarray, rng: np.ndarray, lo: int, m: int) -> None:
                 _next_moves(w, g, e, t)
             ref, rate = _rule_at(w, e, kind, t)
         w[(S0 + S_REF) * L + e], w[(S0 + S_REF_RATE) * L + e] = ref, rate
-        spacing, lim = w[P_PREV_DT * L + e], w[P_JLIM * L + e]
+        spacing, lim = w[P_PREV_STEPS * L + e], w[P_JLIM * L + e]
         for k in range(int(w[P_NPREV * L + e])):
-            r = _rule_at(w, e, kind, t + (k + 1) * spacing)[0]
+            r = _rule_at(w, e, kind, (step + (k + 1) * spacing) * dt)[0]
             w[(W_PREVIEW + k) * L + e] = min(max(r, -lim), lim)

@@ -59,7 +59,7 @@ class TendonArmVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        max_episode_steps: int | None = None,
+        max_episode_steps: int | list[int] | None = None,
         configs: list[EnvConfig] | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
@@ -79,11 +79,24 @@ class TendonArmVectorEnv(VectorEnv):
             configs = [template.config] * num_envs
         if len(configs) != num_envs or not all(isinstance(c, EnvConfig) for c in configs):
             raise ValueError("configs must be a list of num_envs EnvConfig")
-        if max_episode_steps is None:
-            max_episode_steps = env_kwargs.get("horizon") or DEFAULT_HORIZON[
-                template.config.task.kind]
-        self.max_episode_steps = int(max_episode_steps)
+        if max_episode_steps is None:  # each env's task's own (or the horizon given)
+            max_episode_steps = [env_kwargs.get("horizon") or DEFAULT_HORIZON[c.task.kind]
+                                 for c in configs]
+        steps = (list(max_episode_steps) if isinstance(max_episode_steps, (list, tuple))
+                 else [max_episode_steps] * num_envs)
+        if len(steps) != num_envs or any(isinstance(m, bool) or not isinstance(
+                m, (int, np.integer)) or m < 1 for m in steps):
+            raise ValueError("max_episode_steps must be a positive integer or a list of "
+                             f"num_envs of them, got {max_episode_steps!r}")
+        #: each env's episode length (steps); ``max_episode_steps`` the longest
+        self.episode_steps = np.array(steps, dtype=np.int64)
+        self.max_episode_steps = int(self.episode_steps.max())
+        # the terminal cost's horizon: the ``horizon`` given, else each env's episode
+        # length when the envs differ (a task mix), else the template's
         self.horizon = template.horizon
+        horizons: int | list[int] = self.horizon
+        if "horizon" not in env_kwargs and len(set(steps)) > 1:
+            horizons = [int(m) for m in steps]
         self.num_envs = int(num_envs)
         self.configs = list(configs)
         self.render_mode = None
@@ -99,14 +112,14 @@ class TendonArmVectorEnv(VectorEnv):
         n = self.num_envs
         self.variation = template.variation
         # only the aux rows of the float info values, reward terms and the reward
-        self._batch = KernelBatch(self.configs, self.horizon, self.variation, N_AUX_STEP,
+        self._batch = KernelBatch(self.configs, horizons, self.variation, N_AUX_STEP,
                                   num_threads)
         self._np_randoms: list[np.random.Generator] = [
             seeding.np_random(None)[0] for _ in range(n)
         ]
         self.episode_values: dict[str, np.ndarray] = {
             r.key: np.full(n, np.nan) for r in self.variation.ranges}
-        self._batch.max_steps = float(self.max_episode_steps)
+        self._batch.max_steps = self.episode_steps.astype(np.float64)
         # next-step autoreset inside the kernel unless episode variation draws in Python
         self._fused = self._next_step and not self.variation.active
         if self._fused:

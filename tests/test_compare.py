@@ -119,17 +119,22 @@ def _benchmark(name: str):
     return mod
 
 
-def test_hedging_script_shows_that_holding_short_costs_on_the_step(capsys):
+def test_hedging_script_shows_that_holding_short_costs_on_the_v2_task(capsys):
     mod = _benchmark("hedging")
-    assert mod.main(["--episodes", "3", "--gain", "0.9", "--policy", "zero"]) == 0
-    rows = [r.split("|")[1:-1] for r in capsys.readouterr().out.splitlines()
+    assert mod.main(["--episodes", "4", "--gain", "0.9", "--policy", "zero",
+                     "--task", "moves", "--task", "step", "--task", "random_steps"]) == 0
+    out = capsys.readouterr().out
+    rows = [r.split("|")[1:-1] for r in out.splitlines()
             if r.startswith("| paper's controller") or r.startswith("| zero")]
+    first = {(r[0].strip(), r[1].strip()): float(r[3].split()[0]) for r in rows}
+    assert first[("paper's controller, k = 0.9", "step")] > 1.1  # 25° held at 22.5°
+    assert first[("paper's controller, k = 0.9", "moves")] > 1.1
     step = [r for r in rows if r[1].strip() == "step" and "paper" in r[0]][0]
-    assert float(step[3]) > 1.1  # 25° held at 22.5°: ~15 % dearer (README)
     assert float(step[4]) == pytest.approx(0.9, abs=0.02)
     zero = [r for r in rows if r[1].strip() == "random_steps" and "zero" in r[0]][0]
     ratio, low = (float(x) for x in zero[5].replace("[", " ").replace(",", " ").split()[:2])
     assert low > 5 and ratio >= low  # the zero policy: far worse, with a CI
+    assert "on moves" in out and "holding short does not pay" in out
 
 
 def test_step_times_script_tells_a_policy_that_timed_the_benchmark(capsys, monkeypatch):

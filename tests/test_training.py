@@ -584,3 +584,105 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
     model.learn(64, reset_num_timesteps=False)
     assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(5e-5)
     venv.close()
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"action_repeat": 0}, "action_repeat"),
+    ({"action_repeat": 2.5}, "action_repeat"),
+    ({"residual_at": "torque"}, "residual_at"),
+    ({"residual_at": "tension", "sensing": "lqr"}, "no tension set-points"),
+    ({"cost_reward": True, "termination_penalty": None}, "needs a termination_penalty"),
+    ({"selection_score": "best"}, "selection_score"),
+    ({"selection_score": "worst", "selection_mix": None}, "needs a selection_mix"),
+])
+def test_validate_config_names_the_problem_of_the_v2_keys(change, message):
+    cfg = {**default_config("ppo"), **change}
+    with pytest.raises(ValueError, match=message):
+        validate_config(cfg, "ppo")
+
+
+def test_action_repeat_sums_the_rewards_of_the_held_action():
+    """``action_repeat: k``: one agent step is k env steps of the same action; its
+    reward is their sum, and an episode of k · m steps ends after m agent steps."""
+    from agents.repeat import ActionRepeatVecEnv
+    from agents.sb3_vec import TendonArmSB3VecEnv
+
+    acts = np.random.default_rng(1).uniform(0.0, 0.4, (8, 2, 2)).astype(np.float32)
+    plain = TendonArmSB3VecEnv(2, max_episode_steps=12, task="step")
+    held = ActionRepeatVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=12, task="step"), 3)
+    plain.seed(0)
+    held.seed(0)
+    plain.reset()
+    held.reset()
+    for i, a in enumerate(acts):
+        rewards = [plain.step(a)[1] for _ in range(3)]
+        obs, r, done, infos = held.step(a)
+        np.testing.assert_allclose(r, np.sum(rewards, axis=0), rtol=1e-6)
+        assert done.all() == (i % 4 == 3)
+        if done.all():
+            assert "terminal_observation" in infos[0]
+
+
+def test_repeat_policy_asks_every_k_steps_and_at_each_episode_start():
+    from agents.repeat import RepeatPolicy
+
+    class Counter:
+        def __init__(self):
+            self.calls = 0
+
+        def predict(self, obs, episode_start=None, deterministic=True):
+            self.calls += 1
+            return np.full((len(obs), 2), self.calls, dtype=np.float32), None
+
+    inner = Counter()
+    pol = RepeatPolicy(inner, 4)
+    obs = np.zeros((3, 12), dtype=np.float32)
+    out = [pol.predict(obs, episode_start=np.array([i == 0] * 3))[0][0, 0] for i in range(9)]
+    assert out == [1, 1, 1, 1, 2, 2, 2, 2, 3]
+    pol.predict(obs, episode_start=np.ones(3, dtype=bool))
+    assert inner.calls == 4  # a new episode asks at once
+
+
+def test_a_tension_residual_shifts_the_set_points_and_zero_is_the_base():
+    """``residual_at: tension``: a zero correction is the paper's controller itself; a
+    flexor correction raises the flexor's set-point, so its voltage, and the tension
+    loops carry it out (the flexor's tension rises by about the correction)."""
+    from agents.residual import Residual
+
+    env = gym.make("TendonArmStep-v2")
+    obs, _ = env.reset(seed=0)
+    base, res = BaselineController(env), Residual(BaselineController(env), 0.1, "tension")
+    start = np.ones(1, dtype=bool)
+    a0, _ = base.predict(obs[None], episode_start=start)
+    a1, _ = res.act(obs[None], np.zeros((1, 2)), episode_start=start)
+    np.testing.assert_array_equal(a0, a1)
+    a2, _ = Residual(BaselineController(env), 0.1, "tension").act(
+        obs[None], np.array([[1.0, 0.0]]), episode_start=start)
+    assert a2[0, 0] > a1[0, 0] and a2[0, 1] == a1[0, 1]
+    tension = {}
+    for corr in (0.0, 1.0):  # held 0.2 s at rest (before the step)
+        r = Residual(BaselineController(env), 0.1, "tension")
+        o, _ = env.reset(seed=0)
+        first = np.ones(1, dtype=bool)
+        for _ in range(40):
+            a, _ = r.act(o[None], np.array([[corr, corr]]), episode_start=first)
+            first = np.zeros(1, dtype=bool)
+            o, *_ = env.step(a[0])
+        tension[corr] = float(o[6])
+    assert tension[1.0] - tension[0.0] == pytest.approx(10.0, abs=2.0)  # 0.1 × 100 N
+
+
+def test_cost_reward_removes_the_survival_constant():
+    from agents.sb3_vec import TendonArmSB3VecEnv
+    from agents.shaping import CostReward
+
+    a = np.full((2, 2), 0.2, dtype=np.float32)
+    plain = TendonArmSB3VecEnv(2, task="step")
+    shifted = CostReward(TendonArmSB3VecEnv(2, task="step"), np.array([25.0, 25.0]))
+    for v in (plain, shifted):
+        v.seed(0)
+        v.reset()
+    for _ in range(5):
+        r0, r1 = plain.step(a)[1], shifted.step(a)[1]
+        np.testing.assert_allclose(r1, r0 - 25.0, rtol=1e-6)
+        assert (r1 <= 0).all()
