@@ -109,8 +109,9 @@ def main(argv: list[str] | None = None) -> int:
                 rows.append((f"MPC oracle, k = {k:g} ({len(few)} episodes)", task,
                              mpc[k].mean(), paired_ratio_text(mpc[k], ref[:len(few)]), g, ""))
             low = paired_ratio(mpc[0.9], mpc[1.0])[1]
-            verdicts.append(f"MPC oracle at k = 0.9 on {task}: {paired_ratio_text(mpc[0.9], mpc[1.0])}"
-                            f"x the plain MPC ({'holding short does not pay' if low >= 1.0 else 'PAYS'})")
+            verdict = "holding short does not pay" if low >= 1.0 else "PAYS"
+            verdicts.append(f"MPC oracle at k = 0.9 on {task}: "
+                            f"{paired_ratio_text(mpc[0.9], mpc[1.0])}x the plain MPC ({verdict})")
     print(f"{args.episodes} episodes per task, seeds {seeds[0]}-{seeds[-1]}\n")
     print("| policy | task | mean cost | ratio to the paper's controller (k = 1) | hold gain "
           "| ratio to the best k |")
