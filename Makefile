@@ -34,7 +34,7 @@ test: $(STAMP)
 
 # Retrain the shipped models (two seeds at a time on the two cores; see
 # docs/experiments.md for the time this takes), then copy each run's best model to
-# models/NAME_sSEED (model, normalisation, run.json, learning curve).
+# agents/models/NAME_sSEED (model, normalisation, run.json, learning curve).
 models: $(STAMP)
 	for r in $(RECIPES); do \
 	  for s in $(SEEDS); do \
@@ -44,16 +44,16 @@ models: $(STAMP)
 	  done; \
 	done; wait
 	for r in $(RECIPES); do for s in $(SEEDS); do \
-	  $(PY) -m agents.ship runs/models/$${r}_s$$s models/$${r}_s$$s; done; done
+	  $(PY) -m tendon_gym.agents.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
 # The README's results: every shipped model, both baselines, the model-based LQR and the
 # MPC oracle (its first 10 seeds per task) on held-out seeds (~15 min).
 results: $(STAMP)
-	$(PY) evaluate.py $(foreach m,$(wildcard models/*_s[0-9]*),--policy $(m)) \
+	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
 	  --policy lqr --policy lqr-true --policy mpc \
 	  --task random_steps --task step --task sine --out docs/results --no-progress
-	$(PY) -m agents.training docs/results/learning_curves.png $(wildcard models/*_s[0-9]*)
+	$(PY) -m tendon_gym.agents.training docs/results/learning_curves.png $(wildcard agents/models/*_s[0-9]*)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_speed.py

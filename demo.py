@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-SHIPPED = Path(__file__).resolve().parent / "models"
+SHIPPED = Path(__file__).resolve().parent / "agents" / "models"
 
 
 def shipped_models() -> list[str]:
@@ -45,7 +45,7 @@ def sentence_for(summary: Any, task: str, name: str) -> str:
 
 def trained_timesteps(models: list[str]) -> list[int]:
     """Timesteps each shipped model's run reached (its learning curve's last row)."""
-    from agents.training import read_curve
+    from tendon_gym.agents.training import read_curve
 
     curves = [read_curve(Path(m) / "learning_curve.csv") for m in models
               if (Path(m) / "learning_curve.csv").exists()]
@@ -82,8 +82,8 @@ def _verdict(short: Any, zero: Any, base: Any, learned: bool, longer: str = "") 
 
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
            models: list[str]) -> str:
-    from agents.compare import TARGETS, markdown_table
-    from agents.paper import format_table
+    from tendon_gym.agents.compare import TARGETS, markdown_table
+    from tendon_gym.agents.paper import format_table
 
     s = summary
     short = s[(s.task == "random_steps") & (s.policy == "ppo_short")].iloc[0]
@@ -168,10 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--timesteps and --episodes must be positive")
 
     import pandas as pd
-
-    from agents.compare import compare
-    from agents.paper import reproduce_paper
-    from agents.training import RunSpec, default_config, merge, train
+    from tendon_gym.agents.compare import compare
+    from tendon_gym.agents.paper import reproduce_paper
+    from tendon_gym.agents.training import RunSpec, default_config, merge, train
 
     t0 = time.time()
     out = args.out

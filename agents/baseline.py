@@ -33,8 +33,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from tendon_gym.agents.rollout import EpisodeWatch, as_rows
 
-from agents.rollout import as_rows
 from tendon_gym.layout import (
     O_ENCE,
     O_ENCE_RATE,
@@ -85,7 +85,8 @@ class BaselineController:
     :class:`~tendon_gym.params.EnvConfig`). ``predict`` accepts one observation (12,) or a
     batch (n, 12). The internal state (filters, integrators) is returned as ``state`` and
     used again when passed back (as SB3's ``evaluate_policy`` does); when ``state`` is
-    None the controller keeps it itself. ``episode_start`` (bool per row) resets rows.
+    None the controller keeps it itself. ``episode_start`` (bool per row) resets rows; a
+    controller made with its env also resets the rows that env has just reset.
     """
 
     def __init__(self, env: Any, sensing: str = "colocated",
@@ -105,6 +106,7 @@ class BaselineController:
         self._a_joint = 1.0 - math.exp(-2 * math.pi * g.joint_rate_cutoff * self.dt)
         self._a_motor = 1.0 - math.exp(-2 * math.pi * g.motor_rate_cutoff * self.dt)
         self._state: np.ndarray | None = None
+        self._watch = EpisodeWatch(env)
 
     # ------------------------------------------------------------------ SB3 interface
     def predict(self, observation: np.ndarray, state: np.ndarray | None = None,
@@ -114,6 +116,7 @@ class BaselineController:
         F_f*, F_e* (a residual policy's correction, carried out by the tension loops)."""
         obs2, single = as_rows(observation)
         n = obs2.shape[0]
+        episode_start = self._watch.merge(episode_start, n)
         if state is None:
             state = self._state
         if state is None or state.shape != (n, N_CTRL_STATE):

@@ -23,10 +23,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from tendon_gym.agents.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from tendon_gym.agents.policies import load_policy  # noqa: E402
+from tendon_gym.agents.rollout import TERMS, Episode, run_episodes  # noqa: E402
 
-from agents.io import atomic_write_bytes, atomic_write_json  # noqa: E402
-from agents.policies import load_policy  # noqa: E402
-from agents.rollout import TERMS, Episode, run_episodes  # noqa: E402
 from tendon_gym.env import DEFAULT_HORIZON  # noqa: E402
 from tendon_gym.metrics import hold_metrics, tension_metrics, tracking_metrics  # noqa: E402
 from tendon_gym.params import RewardParams  # noqa: E402
@@ -223,7 +223,7 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     with model-based controllers in ``df``, also the paired ratio to the best of them on
     that task (lowest mean cost; ``best_model_based`` names it): the gap to the best
     achievable."""
-    from agents.policies import MODEL_BASED
+    from tendon_gym.agents.policies import MODEL_BASED
 
     out = []
     for task, tdf in df.groupby("task", sort=False):
@@ -249,8 +249,21 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
                 row["best_model_based"] = best
                 (row["ratio_to_best"], row["ratio_to_best_ci_low"],
                  row["ratio_to_best_ci_high"]) = _paired(g, tdf[tdf.policy == best])
+                if len(ref):
+                    best_ratio = _paired(tdf[tdf.policy == best], ref)[0]
+                    row["gap_closed"] = gap_closed(row["ratio_to_reference"], best_ratio)
             out.append(row)
     return pd.DataFrame(out)
+
+
+def gap_closed(ratio: float, best_ratio: float) -> float:
+    """The share of the gap between the paper's controller (ratio 1) and the best
+    model-based controller (``best_ratio``) that a policy of cost ratio ``ratio`` closes:
+    (1 − ratio) / (1 − best_ratio); 1 = as good as the best, < 0 = worse than the paper's
+    controller; NaN when the best is no better than the paper's controller."""
+    if not (math.isfinite(ratio) and math.isfinite(best_ratio)) or best_ratio >= 1.0:
+        return math.nan
+    return (1.0 - ratio) / (1.0 - best_ratio)
 
 
 def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
@@ -258,8 +271,8 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             mpc_episodes: int | None = None) -> dict[str, Any]:
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
-    (every episode), results.md, targets.md (the pooled families against issue #12's
-    targets), PNGs, and timing.csv (wall seconds per episode)."""
+    (every episode), results.md, targets.md (the pooled families against the targets,
+    when there are any), PNGs, and timing.csv (wall seconds per episode)."""
     df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes)
     # wall time is the one number that changes from run to run: kept apart
     timing = df.groupby(["task", "policy"], sort=False).agg(
@@ -274,7 +287,9 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     atomic_write_bytes(out / "episodes.csv", df.to_csv(index=False).encode())
     atomic_write_bytes(out / "timing.csv", timing.reset_index().to_csv(index=False).encode())
     atomic_write_bytes(out / "results.md", markdown_table(summary, episodes, seed).encode())
-    atomic_write_bytes(out / "targets.md", targets_table(summary).encode())
+    targets = targets_table(summary)
+    if targets:  # only when a pooled family was evaluated
+        atomic_write_bytes(out / "targets.md", (targets + "\n").encode())
     for task in tasks:
         plot_task(first[task], task, out / f"{task}.png")
     plot_ratios(summary, out / "cost_ratios.png")
@@ -291,6 +306,7 @@ def _fmt_ci(mean: float, lo: float, hi: float, digits: int) -> str:
 TABLE = [("cost_mean", "cost, mean [95 % CI]", 1), ("cost_iqm", "cost IQM", 1),
          ("ratio", f"ratio to {REFERENCE} [95 % CI]", 3),
          ("ratio_to_best", "ratio to the best model-based [95 % CI]", 3),
+         ("gap_closed", "gap closed", 2),
          ("rms_error_deg", "RMS error (°)", 2),
          ("hold_gain", "held angle / target", 3), ("cost_fluct", "cost: fluct", 1),
          ("cost_slack", "cost: slack", 1), ("cost_rate", "cost: rate", 1),
@@ -305,7 +321,7 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
     lines = []
     for task, t in summary.groupby("task", sort=False):
         best = t.best_model_based.dropna() if "best_model_based" in t else pd.Series([])
-        table = [c for c in TABLE if c[0] != "ratio_to_best" or len(best)]
+        table = [c for c in TABLE if c[0] not in ("ratio_to_best", "gap_closed") or len(best)]
         rows = []
         for _, r in t.iterrows():
             name = (f"**{r.policy}** ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds
@@ -324,6 +340,8 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
                     row[head] = (_fmt_ci(r.ratio_to_best, r.ratio_to_best_ci_low,
                                          r.ratio_to_best_ci_high, d)
                                  if pd.notna(r.ratio_to_best) else "")
+                elif col == "gap_closed":
+                    row[head] = f"{100 * r[col]:.0f} %" if pd.notna(r.get(col)) else "–"
                 else:  # NaN: a metric the task has no value of (no held target)
                     row[head] = f"{r[col]:.{d}f}" if pd.notna(r[col]) else "–"
             rows.append(row)
@@ -333,100 +351,143 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
     return "\n".join(lines)
 
 
-#: issue #12's targets: family -> task -> highest pooled cost ratio to the reference;
-#: families in STRICT must also have 0 slack steps and an action rate ≤ 2x the reference's
-_PPO = {"random_steps": 0.90, "step": 1.0, "sine": 1.0}
-TARGETS = {"ppo": _PPO, "ppo_step": _PPO,  # both PPO from scratch
-           "ppo_residual": {"random_steps": 0.80, "step": 1.0, "sine": 0.80},
-           "ppo_residual_lqi": {"random_steps": 0.80, "step": 1.0, "sine": 0.80},
-           "sac": {"random_steps": 1.0}}
-STRICT = ("ppo", "ppo_step", "ppo_residual", "ppo_residual_lqi")
+#: what a shipped family must do, pooled over its seeds, on every task evaluated
+#: (TendonArm-v2's default task and the paper's tasks): a cost ratio to the paper's
+#: controller of at most RATIO_TARGET with the 95 % CI's upper end below 1, no slack step
+#: and no termination in any episode, an action rate at most RATE_TARGET × the paper's
+#: controller's, and on tasks that hold their targets a hold gain of at least HOLD_TARGET
+RATIO_TARGET, RATE_TARGET, HOLD_TARGET = 0.90, 1.5, 0.97
+TARGET_TASKS = ("moves", "step", "sine", "chirp")
 
 
 def targets_table(summary: pd.DataFrame) -> str:
-    """The pooled families against :data:`TARGETS`: ratio with CI, slack steps, action
-    rate against the reference's, and whether the target is met."""
+    """Every pooled family (≥ 2 seeds) against the targets above, per task: ratio with
+    CI, gap closed, hold gain, slack steps, terminations, action rate against the
+    reference's, and whether every target is met ("" when there is no pooled family)."""
     rows = []
-    for fam, tasks in TARGETS.items():
-        for task, target in tasks.items():
-            f = summary[(summary.task == task) & (summary.policy == fam)
-                        & (summary.pooled_seeds > 0)]
-            ref = summary[(summary.task == task) & (summary.policy == REFERENCE)]
-            if f.empty or ref.empty:
-                continue
-            r, rate_ref = f.iloc[0], float(ref.iloc[0].action_rate)
-            met = r.ratio_to_reference <= target
-            if fam in STRICT:
-                met = met and r.slack_steps == 0 and r.action_rate <= 2 * rate_ref
-            rows.append({
-                "family (seeds pooled)": f"{fam} ({r.pooled_seeds})", "task": task,
-                "cost ratio [95 % CI]": _fmt_ci(r.ratio_to_reference, r.ratio_ci_low,
-                                                r.ratio_ci_high, 3),
-                "target": f"≤ {target:.2f}x", "slack steps / episode": f"{r.slack_steps:.1f}",
-                "action rate (reference's)": f"{r.action_rate:.4f} ({rate_ref:.4f}): "
-                                             f"{r.action_rate / rate_ref:.1f}x",
-                "terminated": f"{r.terminated:.2f}", "met": "**yes**" if met else "no"})
+    fams = summary[summary.pooled_seeds > 0]
+    for _, r in fams.iterrows():
+        if r.task not in TARGET_TASKS:
+            continue
+        ref = summary[(summary.task == r.task) & (summary.policy == REFERENCE)]
+        if ref.empty:
+            continue
+        rate_ref = float(ref.iloc[0].action_rate)
+        held = pd.notna(r.hold_gain)
+        met = (r.ratio_to_reference <= RATIO_TARGET and r.ratio_ci_high < 1.0
+               and r.slack_steps == 0 and r.terminated == 0
+               and r.action_rate <= RATE_TARGET * rate_ref
+               and (not held or r.hold_gain >= HOLD_TARGET))
+        gap = r.get("gap_closed", math.nan)
+        rows.append({
+            "family (seeds pooled)": f"{r.policy} ({r.pooled_seeds})", "task": r.task,
+            "cost ratio [95 % CI]": _fmt_ci(r.ratio_to_reference, r.ratio_ci_low,
+                                            r.ratio_ci_high, 3),
+            "gap closed": f"{100 * gap:.0f} %" if pd.notna(gap) else "–",
+            "hold gain": f"{r.hold_gain:.3f}" if held else "–",
+            "slack steps / episode": f"{r.slack_steps:.2f}",
+            "terminated": f"{r.terminated:.2f}",
+            "action rate (x the reference's)": f"{r.action_rate / rate_ref:.2f}",
+            "met": "**yes**" if met else "no"})
     return pd.DataFrame(rows).to_markdown(index=False) if rows else ""
 
 
+def verdicts(summary: pd.DataFrame) -> list[str]:
+    """One sentence per policy and task: its cost against the paper's controller's, with
+    the paired 95 % CI (seed-pooled families included)."""
+    out = []
+    for _, r in summary.iterrows():
+        if r.policy == REFERENCE or "ratio_to_reference" not in r or pd.isna(
+                r.ratio_to_reference):
+            continue
+        pooled = f" ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds else ""
+        ratio = r.ratio_to_reference
+        word = "costs" if ratio >= 0.995 else "costs only"
+        verdict = ("better than" if r.ratio_ci_high < 1.0 else "worse than"
+                   if r.ratio_ci_low > 1.0 else "not told apart from")
+        out.append(f"{r.policy}{pooled} {word} {ratio:.3f}x the paper's controller on "
+                   f"{r.task} [{r.ratio_ci_low:.3f}, {r.ratio_ci_high:.3f}]: {verdict} it.")
+    return out
+
+
 def plot_task(first: dict[str, Episode], task: str, path: Path) -> None:
-    """Small multiples of each policy family's first episode: a column per family (its
-    seeds as separate lines), rows joint angle vs reference, tensions, voltages."""
+    """A row per policy family (its seeds as separate lines), three panels each: joint
+    angle against the reference, tensions, voltages (the first evaluation episode)."""
     fams: dict[str, list[tuple[str, Episode]]] = {}
     for name, ep in first.items():
         fams.setdefault(family_of(name), []).append((name, ep))
-    ncol = len(fams)
-    fig, axes = plt.subplots(3, ncol, figsize=(3.2 * ncol + 0.8, 7.5), sharex=True,
-                             sharey="row", squeeze=False)
-    for j, (fam, members) in enumerate(fams.items()):
-        ax = axes[:, j]
+    nrow = len(fams)
+    fig, axes = plt.subplots(nrow, 3, figsize=(11, 2.3 * nrow + 0.6), sharex=True,
+                             squeeze=False)
+    for i, (fam, members) in enumerate(fams.items()):
+        ax = axes[i]
         ref = members[0][1]
         ax[0].plot(ref.t, np.degrees(ref.reference), "k--", lw=1, label="reference")
         for name, ep in members:
-            (line,) = ax[0].plot(ep.t, np.degrees(ep.theta), lw=1.1, label=name)
+            (line,) = ax[0].plot(ep.t, np.degrees(ep.theta), lw=1.2, label=name)
             c = line.get_color()
-            ax[1].plot(ep.t, ep.tension_flexor, color=c, lw=0.9)
-            ax[1].plot(ep.t, ep.tension_extensor, color=c, lw=0.9, ls=":")
-            ax[2].plot(ep.t, ep.voltage_flexor, color=c, lw=0.7)
-            ax[2].plot(ep.t, ep.voltage_extensor, color=c, lw=0.7, ls=":")
-        ax[0].set_title(fam, fontsize=10, pad=30)
-        ax[0].legend(fontsize=6, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2,
-                     frameon=False)  # above the panel, never over the curves
-        ax[2].set_xlabel("time (s)")
+            ax[1].plot(ep.t, ep.tension_flexor, color=c, lw=1.0)
+            ax[1].plot(ep.t, ep.tension_extensor, color=c, lw=1.0, ls=":")
+            ax[2].plot(ep.t, ep.voltage_flexor, color=c, lw=0.8)
+            ax[2].plot(ep.t, ep.voltage_extensor, color=c, lw=0.8, ls=":")
+        ax[0].set_ylabel(f"{fam}\njoint angle (°)", fontsize=9)
+        ax[0].legend(fontsize=8, loc="best")
+        ax[1].set_ylabel("tension (N)", fontsize=9)
+        ax[2].set_ylabel("voltage (V)", fontsize=9)
         for a in ax:
             a.grid(alpha=0.3)
-    axes[0, 0].set_ylabel("joint angle (°)")
-    axes[1, 0].set_ylabel("tension (N)\n— flexor, ··· extensor")
-    axes[2, 0].set_ylabel("voltage (V)\n— flexor, ··· extensor")
-    fig.suptitle(f"task: {task} (first evaluation episode of each policy)")
+    for a in axes[-1]:
+        a.set_xlabel("time (s)")
+    axes[0, 1].set_title("— flexor, ··· extensor", fontsize=9)
+    axes[0, 2].set_title("— flexor, ··· extensor", fontsize=9)
+    fig.suptitle(f"{task}: the first evaluation episode of each policy")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
+#: policies far off the learned-vs-controller scale: drawn as an arrow at the axis' edge
+OFF_SCALE = ("zero", "random")
+
+
 def plot_ratios(summary: pd.DataFrame, path: Path) -> None:
-    """Cost ratio to the reference with its 95 % CI, a panel per task (log scale)."""
+    """Cost ratio to the reference with its 95 % CI, a panel per task (log scale), the
+    axis fitted to the policies that control the joint; the zero and random policies,
+    10-100x off that scale, are marked at its right edge with their ratio."""
     if "ratio_to_reference" not in summary:
         return
     tasks = list(dict.fromkeys(summary.task))
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 0.3 * (
-        summary.policy.nunique()) + 1.8), squeeze=False, sharey=True)
     names = list(dict.fromkeys(summary.policy))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks) + 1.5,
+                                                     0.32 * len(names) + 1.6),
+                             squeeze=False, sharey=True)
     for ax, task in zip(axes[0], tasks, strict=True):
         t = summary[summary.task == task].set_index("policy").reindex(names)
         y = np.arange(len(names))
         r = t.ratio_to_reference.to_numpy(float)
         lo, hi = t.ratio_ci_low.to_numpy(float), t.ratio_ci_high.to_numpy(float)
-        ok = np.isfinite(r)
-        ax.errorbar(r[ok], y[ok], xerr=[r[ok] - lo[ok], hi[ok] - r[ok]], fmt="o", ms=4,
-                    capsize=2)
+        off = np.array([n in OFF_SCALE for n in names])
+        ok = np.isfinite(r) & ~off
+        pooled = t.pooled_seeds.to_numpy(float) > 0
+        for sel, color in ((ok & ~pooled, "C0"), (ok & pooled, "C3")):
+            ax.errorbar(r[sel], y[sel], xerr=[r[sel] - lo[sel], hi[sel] - r[sel]], fmt="o",
+                        ms=4, capsize=2, color=color)
         ax.axvline(1.0, color="k", lw=1, ls="--")
         ax.set_xscale("log")
+        shown = np.concatenate([lo[ok], hi[ok], [1.0]])
+        left, right = np.nanmin(shown) / 1.3, np.nanmax(shown) * 1.3
+        ax.set_xlim(left, right)
+        for k in np.flatnonzero(off & np.isfinite(r)):
+            ax.annotate(f"{r[k]:.0f}x →", (right, y[k]), xytext=(-3, 0),
+                        textcoords="offset points", ha="right", va="center", fontsize=8,
+                        color="0.4")
         ax.set_title(task)
         ax.set_xlabel(f"cost / cost of {REFERENCE}")
-        ax.grid(alpha=0.3)
+        ax.grid(alpha=0.3, which="both")
     axes[0, 0].set_yticks(np.arange(len(names)), names, fontsize=8)
     axes[0, 0].invert_yaxis()
+    fig.suptitle("cost ratio with its paired 95 % CI (red: a family, seeds pooled; dashed: "
+                 "the paper's controller)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
+from tendon_gym.agents.baseline import _config_of
+from tendon_gym.agents.rollout import as_rows
 
-from agents.baseline import _config_of
-from agents.rollout import as_rows
 from tendon_gym.dynamics import linearize
 from tendon_gym.layout import (
     N_OBS,

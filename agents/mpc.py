@@ -4,7 +4,7 @@ Every control step (or every ``replan`` steps) the planner reads the true state 
 env it controls (:meth:`get_state`), copies it into ``samples`` rows of its own
 :class:`~tendon_gym.vector.TendonArmVectorEnv` and rolls candidate futures out for
 ``horizon`` steps, all rows at once. A candidate is a sequence of corrections added to
-the LQR's feedback (:mod:`agents.lqr`, on the true state, without the integral
+the LQR's feedback (:mod:`tendon_gym.agents.lqr`, on the true state, without the integral
 state), piecewise linear between
 knots ``knot`` steps apart, so every rollout is closed loop and the zero correction is
 the LQR itself. Each rollout is scored by the env's own cost (``info["cost"]`` summed,
@@ -42,10 +42,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from tendon_gym.agents.baseline import _config_of
+from tendon_gym.agents.lqr import LQRController, LQRSettings, true_state
+from tendon_gym.agents.rollout import as_rows
 
-from agents.baseline import _config_of
-from agents.lqr import LQRController, LQRSettings, true_state
-from agents.rollout import as_rows
 from tendon_gym.layout import N_OBS, O_REF, O_REF_RATE
 from tendon_gym.params import INT_NONNEG, INT_POS, NONNEG, _f, _Validated
 

@@ -22,9 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
-from agents.io import atomic_write_bytes
-from agents.training import RunSpec, merge, train
+from tendon_gym.agents.io import atomic_write_bytes
+from tendon_gym.agents.training import RunSpec, merge, train
 
 #: the search spaces (what was searched; see the README for how the shipped configs
 #: were found). Each entry: name -> (kind, low, high) or (choice, options).

@@ -14,9 +14,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from tendon_gym.agents.baseline import SENSING, BaselineController  # noqa: E402
+from tendon_gym.agents.rollout import Episode, run_episode  # noqa: E402
 
-from agents.baseline import SENSING, BaselineController  # noqa: E402
-from agents.rollout import Episode, run_episode  # noqa: E402
 from tendon_gym.dynamics import lane_params, tension  # noqa: E402
 from tendon_gym.layout import pack_params  # noqa: E402
 from tendon_gym.metrics import (  # noqa: E402

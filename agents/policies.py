@@ -2,12 +2,14 @@
 
 A policy spec is one of ``baseline-colocated``, ``baseline-noncolocated``, ``zero``,
 ``random``, the model-based ``lqr`` (Kalman estimate from the sensors), ``lqr-true``
-and ``mpc`` (privileged: the true state; :mod:`agents.lqr`, :mod:`agents.mpc`), or a
-path to a trained model: its run folder (``model.zip`` there, or
-``best_model.zip`` with ``--best``, which a shipped ``models/`` folder's ``model.zip``
-already is) or a ``.zip`` inside one. The run folder's
-``run.json`` says the algorithm, and whether the model is a residual on the baseline;
-``vecnormalize.pkl`` next to the model supplies the observation normalisation.
+and ``mpc`` (privileged: the true state; :mod:`tendon_gym.agents.lqr`,
+:mod:`tendon_gym.agents.mpc`), the name of a shipped model (``ppo_residual_s0``: a folder
+of ``tendon_gym/agents/models``, installed with the package), or a path to a trained
+model: its run folder (its ``best_model.zip``, or ``model.zip`` with ``best=False``; a
+shipped model's ``model.zip`` is its run's best) or a ``.zip`` inside one. The run
+folder's ``run.json`` says the algorithm and how the model acts (residual, filters,
+features, action repeat); the ``*_vecnormalize.pkl`` next to the model supplies the
+observation normalisation.
 """
 
 from __future__ import annotations
@@ -18,9 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from agents.baseline import BaselineController, _config_of
-from agents.rollout import ConstantPolicy, RandomPolicy
+from tendon_gym.agents.baseline import BaselineController, _config_of
+from tendon_gym.agents.rollout import ConstantPolicy, EpisodeAware, RandomPolicy
 
 NAMED = ("baseline-colocated", "baseline-noncolocated", "zero", "random", "lqr", "lqr-true",
          "mpc")
@@ -29,7 +30,7 @@ MODEL_BASED = ("lqr", "lqr-true", "mpc")
 
 
 class SB3Policy:
-    """An SB3 model plus its observation features (``agents.features``; ``dt``: the
+    """An SB3 model plus its observation features (``tendon_gym.agents.features``; ``dt``: the
     control period, s) and frozen VecNormalize observation statistics."""
 
     def __init__(self, model: Any, obs_norm: Any = None, features: str | None = None,
@@ -39,7 +40,7 @@ class SB3Policy:
         self.features = features
         self._add_features = None
         if features is not None:  # (validated by the run config)
-            from agents.features import Features
+            from tendon_gym.agents.features import Features
 
             self._add_features = Features(features, dt)
 
@@ -84,8 +85,8 @@ def find_model(path: Path, best: bool = False) -> tuple[Path, Path]:
         # with ``best``: a shipped folder (agents.ship) has no best_model.zip, its
         # model.zip is the run's best; without: a run stopped before its end has only
         # its latest checkpoint
-        order = ["best_model.zip", "model.zip"] if best else ["model.zip",
-                                                              "checkpoints/latest.zip"]
+        order = (["best_model.zip", "model.zip", "checkpoints/latest.zip"] if best
+                 else ["model.zip", "checkpoints/latest.zip"])
         zip_path = next((path / n for n in order if (path / n).exists()), path / order[0])
         run_dir = path
     else:
@@ -134,11 +135,13 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
         warnings.warn(f"{zip_path}: the run normalised its observations but no "
                       f"{zip_path.stem}_vecnormalize.pkl is next to the model; the policy "
                       "will act on raw observations and do badly", stacklevel=2)
-    from agents.lowpass import filter_settings
+    from tendon_gym.agents.lowpass import filter_settings
 
     cutoff, offset, washout = filter_settings(config, residual is not None)
-    return as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"),
-                     washout, int(config.get("action_repeat") or 1))
+    policy = as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"),
+                       washout, int(config.get("action_repeat") or 1))
+    policy.source = zip_path
+    return policy
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,
@@ -147,20 +150,21 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
               features: str | None = None, washout_s: float | None = None,
               repeat: int = 1) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
-    its output passes the action low-pass (:mod:`agents.lowpass`), with ``offset`` added to
-    the holding command, and with ``washout_s`` (s) the washout after it; with
+    its output passes the action low-pass (:mod:`tendon_gym.agents.lowpass`), with
+    ``offset`` added to the holding command, and with ``washout_s`` (s) the washout after it; with
     ``residual`` = (sensing, scale, where) it corrects the base controller
-    (:mod:`agents.residual`);
+    (:mod:`tendon_gym.agents.residual`);
     ``features`` names the observation features the model was trained with; ``repeat``:
-    the model decides every this many control periods (:mod:`agents.repeat`)."""
+    the model decides every this many control periods (:mod:`tendon_gym.agents.repeat`)."""
     policy: Any = SB3Policy(model, obs_norm, features,
                             _config_of(env).sim.dt * repeat if features else 0.002)
     if repeat > 1:
-        from agents.repeat import RepeatPolicy
+        from tendon_gym.agents.repeat import RepeatPolicy
 
         policy = RepeatPolicy(policy, repeat)
     if cutoff_hz is not None:
-        from agents.lowpass import LowPassPolicy, lowpass_alpha, washout_gain
+        from tendon_gym.agents.lowpass import LowPassPolicy, lowpass_alpha, washout_gain
+
         from tendon_gym.layout import holding_action
 
         cfg = _config_of(env)
@@ -169,17 +173,22 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
                                residual is not None, holding_action(cfg) if offset else 0.0,
                                beta)
     if residual is not None:
-        from agents.residual import ResidualPolicy, base_controller
+        from tendon_gym.agents.residual import ResidualPolicy, base_controller
 
         sensing, scale, at = residual
         policy = ResidualPolicy(policy, base_controller(env, sensing), scale, at)
     return policy
 
 
-def load_policy(spec: str, env: Any, seed: int = 0, best: bool = False,
+def load_policy(spec: str, env: Any, seed: int = 0, best: bool = True,
                 mpc: Any = None) -> Any:
-    """A policy with ``predict`` for ``spec`` (a name in NAMED or a model path); ``mpc``:
-    the :class:`~agents.mpc.MPCSettings` of ``mpc`` (default settings if None)."""
+    """A policy with ``predict`` for ``spec``: a name in NAMED, the name of a shipped model
+    (:func:`shipped_models`) or a model path; ``best``: a run folder's best model (its
+    ``best_model.zip``, the one model selection chose; False: its last, ``model.zip``);
+    ``mpc``: the :class:`~tendon_gym.agents.mpc.MPCSettings` of ``mpc`` (default settings if
+    None). A policy loaded for an env starts each of that env's episodes clean (its
+    filters and integrators reset) whether or not the caller passes ``episode_start``.
+    The file a trained policy was loaded from is its ``source``."""
     if spec == "baseline-colocated":
         return BaselineController(env, sensing="colocated")
     if spec == "baseline-noncolocated":
@@ -189,11 +198,39 @@ def load_policy(spec: str, env: Any, seed: int = 0, best: bool = False,
     if spec == "random":
         return RandomPolicy(seed)
     if spec in ("lqr", "lqr-true"):
-        from agents.lqr import LQRController
+        from tendon_gym.agents.lqr import LQRController
 
-        return LQRController(env, state="sensors" if spec == "lqr" else "true")
+        return EpisodeAware(LQRController(env, state="sensors" if spec == "lqr" else "true"),
+                            env)
     if spec == "mpc":
-        from agents.mpc import MPCPolicy
+        from tendon_gym.agents.mpc import MPCPolicy
 
-        return MPCPolicy(env, mpc)
-    return load_trained(Path(spec), env, best=best)
+        return EpisodeAware(MPCPolicy(env, mpc), env)
+    return EpisodeAware(load_trained(model_path(spec), env, best=best), env)
+
+
+def shipped_models_dir() -> Path:
+    """The folder of the shipped models (``tendon_gym/agents/models``, installed with the
+    package)."""
+    from importlib import resources
+
+    return Path(str(resources.files("tendon_gym.agents").joinpath("models")))
+
+
+def shipped_models() -> list[str]:
+    """The names of the shipped models (``ppo_residual_s0``, ...)."""
+    d = shipped_models_dir()
+    return sorted(p.name for p in d.iterdir() if (p / "model.zip").exists()) if d.is_dir() else []
+
+
+def model_path(spec: str | Path) -> Path:
+    """A model's path from a path (a run folder, a shipped folder or a .zip) or the name
+    of a shipped model; ``FileNotFoundError`` naming the shipped ones otherwise."""
+    path = Path(spec)
+    if path.exists():
+        return path
+    shipped = shipped_models_dir() / str(spec)
+    if shipped.is_dir():
+        return shipped
+    raise FileNotFoundError(f"{spec!r} is neither a file or folder nor a shipped model "
+                            f"(shipped: {', '.join(shipped_models()) or 'none'})")

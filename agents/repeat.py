@@ -1,7 +1,7 @@
 """Action repeat: a learned policy that decides every ``k`` control periods.
 
 The env and everything below the policy keep running at 500 Hz: the paper's controller
-under a residual, the action low-pass (:mod:`agents.lowpass`), the amplifiers. Only the
+under a residual, the action low-pass (:mod:`tendon_gym.agents.lowpass`), the amplifiers. Only the
 network is asked for a new output every ``k`` periods (config key ``action_repeat``), as
 legged-robot policies run at 50 Hz over a 1 kHz joint loop. Each of the network's
 decisions then stands for k periods of experience, so a training run needs k times fewer

@@ -13,7 +13,7 @@ The policy learns a correction to a base controller, entering at one of two plac
 
 The base (``sensing``) is the paper's controller with colocated or non-colocated sensing,
 or (``voltage`` only) ``lqr``, the LQR with its Kalman filter on the sensors
-(:mod:`agents.lqr`).
+(:mod:`tendon_gym.agents.lqr`).
 :class:`ResidualVecEnv` does this inside training (SB3 sees only the residual action);
 :class:`ResidualPolicy` does the same at evaluation from a trained model.
 """
@@ -24,8 +24,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
-
-from agents.baseline import BaselineController
+from tendon_gym.agents.baseline import BaselineController
 
 #: the base controllers a residual can sit on
 BASES = ("colocated", "noncolocated", "lqr")
@@ -48,7 +47,7 @@ def base_controller(env: Any, sensing: str) -> Any:
     """The base controller of a residual policy: the paper's controller with ``sensing``
     (colocated / noncolocated), or the sensor-based LQR for ``lqr``."""
     if sensing == "lqr":
-        from agents.lqr import LQRController
+        from tendon_gym.agents.lqr import LQRController
 
         return LQRController(env, state="sensors")
     return BaselineController(env, sensing=sensing)

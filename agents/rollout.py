@@ -144,6 +144,56 @@ def as_rows(observation: Any) -> tuple[np.ndarray, bool]:
     return (obs[None, :], True) if obs.ndim == 1 else (obs, False)
 
 
+class EpisodeWatch:
+    """Which rows of the env a policy is bound to begin an episode at this ``predict``:
+    those whose ``elapsed_steps`` is 0 (the observation of a reset or an autoreset). A
+    policy that keeps filter or integrator state ORs these into ``episode_start``, so it
+    starts every episode clean however the caller loops (with or without passing
+    ``episode_start``). Unbound (``env`` an EnvConfig or another env): no rows."""
+
+    def __init__(self, env: Any) -> None:
+        u = getattr(env, "unwrapped", env)
+        u = getattr(u, "venv", u)  # the SB3 adapter's native vector env
+        self.env = u if hasattr(u, "elapsed_steps") else None
+
+    def merge(self, episode_start: Any, n: int) -> np.ndarray | None:
+        """``episode_start`` (or None) OR the rows that begin an episode now, (n,) bool."""
+        start = None if episode_start is None else np.asarray(episode_start,
+                                                               dtype=bool).reshape(n)
+        if self.env is None:
+            return start
+        steps = np.atleast_1d(self.env.elapsed_steps)
+        if steps.shape[0] != n:
+            return start
+        fresh = steps == 0
+        return fresh if start is None else start | fresh
+
+
+class EpisodeAware:
+    """``policy`` bound to ``env``: its ``predict`` gets each episode's start from the env
+    (:class:`EpisodeWatch`) even when the caller passes no ``episode_start``."""
+
+    def __init__(self, policy: Any, env: Any) -> None:
+        self.policy = policy
+        self.watch = EpisodeWatch(env)
+
+    def reset(self) -> None:
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("policy", "watch"):
+            raise AttributeError(name)
+        return getattr(self.policy, name)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        n = 1 if np.ndim(observation) == 1 else int(np.shape(observation)[0])
+        return self.policy.predict(observation, state=state,
+                                   episode_start=self.watch.merge(episode_start, n),
+                                   deterministic=deterministic)
+
+
 class ConstantPolicy:
     """Always the same action (``zero``: both amplifiers off)."""
 

@@ -1,10 +1,10 @@
 """Copy a run's best model into a small shipped folder (``make models``).
 
-    python -m agents.ship runs/models/ppo_s0 models/ppo_s0
+    python -m tendon_gym.agents.ship runs/models/ppo_s0 models/ppo_s0
 
 The shipped folder holds ``model.zip`` (the run's ``best_model.zip``: lowest mean cost on
 the model-selection seeds), ``model_vecnormalize.pkl``, ``run.json`` and the learning
-curve; ``agents.load_policy`` loads it like a run folder.
+curve; ``tendon_gym.agents.load_policy`` loads it like a run folder.
 """
 
 from __future__ import annotations

@@ -20,28 +20,33 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
-
-import tendon_gym  # noqa: F401  (registers the envs)
-from agents import smoothness
-from agents.features import FEATURES, FeaturesVecEnv
-from agents.io import (
+from tendon_gym.agents import smoothness
+from tendon_gym.agents.features import FEATURES, FeaturesVecEnv
+from tendon_gym.agents.io import (
     atomic_save_model,
     atomic_save_pickle,
     atomic_write_json,
     interrupt_now_or_later,
 )
-from agents.lowpass import LowPassVecEnv, filter_settings
-from agents.policies import _algo_class, as_policy
-from agents.repeat import ActionRepeatVecEnv, check_repeat
-from agents.residual import BASES, ResidualVecEnv, check_residual_at
-from agents.rollout import run_episodes
-from agents.shaping import ActionRateShaping, CostReward, TaskRewardWeights, TerminationPenalty
+from tendon_gym.agents.lowpass import LowPassVecEnv, filter_settings
+from tendon_gym.agents.policies import _algo_class, as_policy
+from tendon_gym.agents.repeat import ActionRepeatVecEnv, check_repeat
+from tendon_gym.agents.residual import BASES, ResidualVecEnv, check_residual_at
+from tendon_gym.agents.rollout import run_episodes
+from tendon_gym.agents.shaping import (
+    ActionRateShaping,
+    CostReward,
+    TaskRewardWeights,
+    TerminationPenalty,
+)
+
+import tendon_gym  # noqa: F401  (registers the envs)
 from tendon_gym.layout import holding_action
 
 ALGOS = ("ppo", "sac")
 #: the recipes shipped in agents/configs/ (``--config NAME`` finds them by name)
 #: the shipped recipes: the names of agents/configs/*.yaml (``--config NAME``)
-RECIPES = tuple(sorted(Path(str(p)).stem for p in resources.files("agents").joinpath(
+RECIPES = tuple(sorted(Path(str(p)).stem for p in resources.files("tendon_gym.agents").joinpath(
     "configs").iterdir() if str(p).endswith(".yaml")))
 #: model selection seeds: EVAL_SEED + i. Training envs use seed + i (i < n_envs, then
 #: each env's own generator); the README's held-out evaluation uses 1000 + i.
@@ -103,7 +108,7 @@ CONFIG_KEYS = {
 
 def config_path(name: str) -> Path:
     """The shipped recipe ``name`` (agents/configs/NAME.yaml)."""
-    return Path(str(resources.files("agents").joinpath("configs", f"{name}.yaml")))
+    return Path(str(resources.files("tendon_gym.agents").joinpath("configs", f"{name}.yaml")))
 
 
 def default_config(algo: str) -> dict[str, Any]:
@@ -335,7 +340,7 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     the observation features and VecNormalize as configured."""
     use_native = spec.vec == "native" or (spec.vec == "auto" and is_tendon_env(spec.env_id))
     if use_native:
-        from agents.sb3_vec import TendonArmSB3VecEnv
+        from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
 
         venv: VecEnv = TendonArmSB3VecEnv(spec.n_envs, **env_kwargs_for(spec, spec.n_envs))
     else:
@@ -421,7 +426,7 @@ def selection_seeds(episodes: int) -> list[int]:
 
 def baseline_costs(venv: Any, seeds: list[int]) -> np.ndarray:
     """The colocated paper's controller's cost of each episode of ``venv`` on ``seeds``."""
-    from agents.baseline import BaselineController
+    from tendon_gym.agents.baseline import BaselineController
 
     return np.array([e.total_cost for e in run_episodes(venv, BaselineController(venv), seeds)])
 
@@ -495,7 +500,7 @@ class EvalCheckpointCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         policy = current_policy(self.model, self.training_env, self.spec, self.eval_env)
-        from agents.compare import iqm
+        from tendon_gym.agents.compare import iqm
 
         eps = run_episodes(self.eval_env, policy, self.seeds)
         cost = np.array([e.total_cost for e in eps])

@@ -16,10 +16,10 @@ import sys
 
 import gymnasium as gym
 import numpy as np
+from tendon_gym.agents import BaselineController
+from tendon_gym.agents.rollout import run_episode
 
 import tendon_gym  # noqa: F401
-from agents import BaselineController
-from agents.rollout import run_episode
 from tendon_gym.params import SensorParams
 
 SUBSTEPS = (1, 2, 4, 8, 32)

@@ -130,8 +130,7 @@ def ppo_pair(timesteps: int, blocks: int) -> tuple[float, float, float]:
 
 def native_ppo_rate(timesteps: int, n_envs: int) -> float:
     from stable_baselines3 import PPO
-
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
 
     venv = TendonArmSB3VecEnv(n_envs, max_episode_steps=2000)
     model = PPO("MlpPolicy", venv, n_steps=1024 // n_envs * 4, batch_size=64, seed=0,

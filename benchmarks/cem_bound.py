@@ -27,10 +27,10 @@ import argparse
 import time
 
 import numpy as np
+from tendon_gym.agents.baseline import BaselineController
+from tendon_gym.agents.rollout import run_episodes
 
 import tendon_gym  # noqa: F401
-from agents.baseline import BaselineController
-from agents.rollout import run_episodes
 from tendon_gym.env import DEFAULT_HORIZON
 from tendon_gym.vector import TendonArmVectorEnv
 

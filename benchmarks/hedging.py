@@ -32,11 +32,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.baseline import BaselineController, ScaledReference  # noqa: E402
-from agents.compare import paired_ratio, paired_ratio_text, vector_env  # noqa: E402
-from agents.mpc import MPCPolicy, MPCSettings  # noqa: E402
-from agents.policies import load_policy  # noqa: E402
-from agents.rollout import run_episodes  # noqa: E402
+from tendon_gym.agents.baseline import BaselineController, ScaledReference  # noqa: E402
+from tendon_gym.agents.compare import paired_ratio, paired_ratio_text, vector_env  # noqa: E402
+from tendon_gym.agents.mpc import MPCPolicy, MPCSettings  # noqa: E402
+from tendon_gym.agents.policies import load_policy  # noqa: E402
+from tendon_gym.agents.rollout import run_episodes  # noqa: E402
+
 from tendon_gym.metrics import hold_metrics  # noqa: E402
 
 TASKS = ("moves", "random_steps", "step", "sine")

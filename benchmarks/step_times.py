@@ -8,7 +8,7 @@ that happens to time it (docs/experiments.md §15, §19). This script moves the 
 paper's controller (colocated) on the same episodes, with scipy's paired-bootstrap 95 %
 CI (the one evaluate.py reports):
 
-    python benchmarks/step_times.py --policy models/ppo_residual_s0 --policy models/ppo_step_s0
+    python benchmarks/step_times.py --policy ppo_residual_s0 --policy ppo_step_s0
 
 A policy that tracks the step is about as good at every time; one that timed the
 benchmark is cheap at 0.1 s only. Seeds 3000+ (disjoint from evaluate.py's 1000+ and
@@ -25,9 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.compare import REFERENCE, paired_ratio_text, vector_env  # noqa: E402
-from agents.policies import load_policy  # noqa: E402
-from agents.rollout import run_episodes  # noqa: E402
+from tendon_gym.agents.compare import REFERENCE, paired_ratio_text, vector_env  # noqa: E402
+from tendon_gym.agents.policies import load_policy  # noqa: E402
+from tendon_gym.agents.rollout import run_episodes  # noqa: E402
 
 
 def step_costs(spec: str, step_time: float, seeds: list[int]) -> np.ndarray:

@@ -6,7 +6,7 @@ time, timesteps and, for a recipe with a ``selection_mix``, each task's cost rat
 paper's colocated controller on the same selection episodes, seeds 10000+). A run
 reaches quality at the first evaluation with every task's ratio below 1 (``--below``).
 
-    python benchmarks/time_to_quality.py models/ppo_residual_s0 models/ppo_s0 ...
+    python benchmarks/time_to_quality.py agents/models/ppo_residual_s0 runs/my_run ...
     python benchmarks/time_to_quality.py --train ppo_residual --seed 7 --minutes 6
 
 ``--train`` first trains the recipe on the given seeds (one run after another, each
@@ -81,7 +81,8 @@ def wait(procs: list[subprocess.Popen]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="*", type=Path, help="run folders (or shipped models/)")
+    p.add_argument("runs", nargs="*", type=Path,
+                   help="run folders (or shipped models, agents/models/NAME)")
     p.add_argument("--train", metavar="RECIPE", help="train this recipe first")
     p.add_argument("--seed", type=int, action="append", help="seeds to train (repeatable)")
     p.add_argument("--minutes", type=float, default=8.0,

@@ -17,10 +17,10 @@ import itertools
 import sys
 
 import gymnasium as gym
+from tendon_gym.agents.baseline import SENSING, BaselineController, BaselineGains
+from tendon_gym.agents.rollout import run_episode
 
 import tendon_gym  # noqa: F401
-from agents.baseline import SENSING, BaselineController, BaselineGains
-from agents.rollout import run_episode
 from tendon_gym.metrics import step_metrics
 
 GRID = {

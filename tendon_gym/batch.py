@@ -32,6 +32,7 @@ from tendon_gym.layout import (
     N_WORK,
     S_AE,
     S_AF,
+    S_STEP,
     W_LANES,
     W_STATE,
     W_STRIDE,
@@ -260,6 +261,11 @@ class KernelBatch:
         """A copy of lane-block rows lo … lo+count−1 as (n, count), a row per env."""
         out = self._blocks[:, lo:lo + count, :].transpose(0, 2, 1).reshape(-1, count)
         return out[:self.n].copy()
+
+    @property
+    def elapsed_steps(self) -> np.ndarray:
+        """Each env's steps into its episode, (n,) int64 (0 right after a reset)."""
+        return self._rows(W_STATE + S_STEP, 1)[:, 0].astype(np.int64)
 
     @property
     def state(self) -> np.ndarray:

@@ -248,6 +248,12 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._batch.episode_configs[0]
 
     @property
+    def elapsed_steps(self) -> int:
+        """Steps into the current episode (0 right after ``reset``): how a policy bound to
+        this env knows that an episode began (:class:`tendon_gym.agents.rollout.EpisodeWatch`)."""
+        return int(self._batch.elapsed_steps[0])
+
+    @property
     def state(self) -> np.ndarray:
         """A copy of the full simulator state row (see :mod:`tendon_gym.layout`)."""
         return self._batch.state[0]

@@ -211,6 +211,12 @@ class TendonArmVectorEnv(VectorEnv):
         self._reset_rows(rows)
         return batch.obs, reward, terminated, truncated, info
 
+    @property
+    def elapsed_steps(self) -> np.ndarray:
+        """Each env's steps into its episode, (n,) (0 in the observation an episode starts
+        with: after ``reset`` and after an autoreset)."""
+        return self._batch.elapsed_steps
+
     # ------------------------------------------------------------------ snapshots
     def get_state(self) -> Snapshot:
         """A snapshot of every env (one row each; :mod:`tendon_gym.snapshot`)."""

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
+from tendon_gym.agents import BaselineController, BaselineGains
+from tendon_gym.agents.paper import experiment_metrics, run_experiment
+from tendon_gym.agents.rollout import run_episode
 
-from agents import BaselineController, BaselineGains
-from agents.paper import experiment_metrics, run_experiment
-from agents.rollout import run_episode
 from tendon_gym.dynamics import colocated_joint_estimate
 from tendon_gym.layout import O_ENCE, O_ENCF, O_FE, O_FF
 

@@ -10,11 +10,10 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-
-from agents.io import atomic_save_model
-from agents.policies import load_policy
-from agents.rollout import run_episode
-from agents.training import RunSpec, default_config, merge, train
+from tendon_gym.agents.io import atomic_save_model
+from tendon_gym.agents.policies import load_policy
+from tendon_gym.agents.rollout import run_episode
+from tendon_gym.agents.training import RunSpec, default_config, merge, train
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_PPO = ("eval_freq: 256\ncheckpoint_freq: 256\neval_episodes: 1\n"
@@ -107,7 +106,7 @@ def test_sac_and_residual_train(tiny):
     meta = json.loads((res / "run.json").read_text())
     assert meta["residual"] is True and meta["residual_scale"] == 0.3
     # the evaluated policy runs the washout it was trained through
-    from agents.lowpass import washout_gain
+    from tendon_gym.agents.lowpass import washout_gain
 
     policy = load_policy(str(res), gym.make("TendonArmStep-v1"))
     assert policy.model.washout == pytest.approx(washout_gain(0.2, 0.002))
@@ -171,7 +170,7 @@ def test_a_stop_signal_during_a_save_waits_for_the_file(tmp_path):
     failed the interrupt test once), and stops at once otherwise."""
     import signal
 
-    from agents.io import _atomic, interrupt_now_or_later
+    from tendon_gym.agents.io import _atomic, interrupt_now_or_later
 
     def handler(signum, frame):
         interrupt_now_or_later()
@@ -318,7 +317,7 @@ def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
 
 
 def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
-    from agents.ship import ship
+    from tendon_gym.agents.ship import ship
 
     dest = tmp_path / "models" / "ppo_s0"
     ship(ppo_run, dest)
@@ -386,7 +385,7 @@ def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):
     assert meta["env_kwargs"]["horizon"] == 500
     assert meta["env_kwargs"]["randomize"] == {
         "task.step_time": {"low": 0.05, "high": 0.5, "relative": False}}
-    from agents.training import RunSpec, make_eval_env
+    from tendon_gym.agents.training import RunSpec, make_eval_env
 
     spec = RunSpec(algo="ppo", env_id=meta["env_id"], env_kwargs=meta["env_kwargs"],
                    config=meta["config"])

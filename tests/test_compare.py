@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-
-from agents.compare import METRICS, REFERENCE, family_of, markdown_table, summarize
+from tendon_gym.agents.compare import METRICS, REFERENCE, family_of, markdown_table, summarize
 
 
 def _frame(costs: dict[str, list[float]]) -> pd.DataFrame:
@@ -50,23 +49,39 @@ def test_ci_of_the_mean_covers_the_truth_about_95_percent_of_the_time():
     assert 33 <= hits <= 40
 
 
-def test_targets_table_needs_the_ratio_no_slack_and_a_calm_voltage():
-    """A pooled family meets its target only with the ratio at or below it, and (PPO and
-    residual PPO) no slack step and at most twice the reference's action rate."""
-    from agents.compare import targets_table
+def test_targets_table_needs_every_target_on_the_task():
+    """A pooled family meets the targets on a task only with the ratio at most 0.90 and
+    its CI below 1, no slack step, no termination, at most 1.5x the reference's action
+    rate and (a task that holds targets) a hold gain of at least 0.97."""
+    from tendon_gym.agents.compare import targets_table
 
     base = np.linspace(50, 150, 20)
-    df = _frame({REFERENCE: list(base), "ppo_s0": list(0.9 * base), "ppo_s1": list(0.9 * base),
-                 "ppo_residual_s0": list(1.1 * base), "ppo_residual_s1": list(1.1 * base)})
-    df["action_rate"] = np.where(df.policy == REFERENCE, 0.01, 0.015)
+    df = _frame({REFERENCE: list(base), "ppo_s0": list(0.85 * base), "ppo_s1": list(0.85 * base),
+                 "ppo_residual_s0": list(0.95 * base), "ppo_residual_s1": list(0.95 * base)})
+    df["action_rate"] = np.where(df.policy == REFERENCE, 0.01, 0.014)
+    df["hold_gain"] = 0.99
     row = lambda t, fam: next(ln for ln in t.splitlines() if f"| {fam} (2)" in ln)  # noqa: E731
     t = targets_table(summarize(df))
-    assert "**yes**" in row(t, "ppo") and "| no" in row(t, "ppo_residual")  # ratio 1.1 > 1.0
-    df.loc[df.policy == "ppo_s0", "action_rate"] = 0.03  # pooled 2.25x the reference's
-    assert "**yes**" not in row(targets_table(summarize(df)), "ppo")
-    df.loc[df.policy == "ppo_s0", "action_rate"] = 0.015
-    df.loc[df.policy == "ppo_s1", "slack_steps"] = 1.0
-    assert "**yes**" not in row(targets_table(summarize(df)), "ppo")
+    assert "**yes**" in row(t, "ppo") and "| no" in row(t, "ppo_residual")  # 0.95 > 0.90
+    for column, value in (("action_rate", 0.02), ("slack_steps", 1.0), ("terminated", 1.0),
+                          ("hold_gain", 0.9)):
+        bad = df.copy()
+        bad.loc[bad.policy == "ppo_s1", column] = value
+        assert "**yes**" not in row(targets_table(summarize(bad)), "ppo"), column
+    assert targets_table(summarize(df[~df.policy.str.endswith(("_s1",))])) == ""
+
+
+def test_gap_closed_is_the_share_of_the_way_to_the_best_model_based_controller():
+    from tendon_gym.agents.compare import gap_closed
+
+    base = np.linspace(50, 150, 20)
+    df = _frame({REFERENCE: list(base), "lqr": list(0.5 * base), "ppo_s0": list(0.6 * base),
+                 "zero": list(3.0 * base)})
+    s = summarize(df).set_index("policy")
+    assert s.loc["ppo_s0", "gap_closed"] == pytest.approx(0.8)  # 0.4 of the 0.5 gap
+    assert s.loc["lqr", "gap_closed"] == pytest.approx(1.0)
+    assert s.loc["zero", "gap_closed"] == pytest.approx(-4.0)
+    assert np.isnan(gap_closed(0.9, 1.2))  # no gap to close
 
 
 def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():
@@ -89,9 +104,10 @@ def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():
 
 
 def test_hold_gain_tells_a_controller_that_stops_short_from_one_that_does_not():
-    from agents.baseline import BaselineController, ScaledReference
-    from agents.compare import vector_env
-    from agents.rollout import run_episodes
+    from tendon_gym.agents.baseline import BaselineController, ScaledReference
+    from tendon_gym.agents.compare import vector_env
+    from tendon_gym.agents.rollout import run_episodes
+
     from tendon_gym.metrics import hold_metrics
 
     seeds = [1000, 1001, 1002]
@@ -140,7 +156,8 @@ def test_hedging_script_shows_that_holding_short_costs_on_the_v2_task(capsys):
 def test_step_times_script_tells_a_policy_that_timed_the_benchmark(capsys, monkeypatch):
     """A controller that starts the 25° move at 0.08 s by its own clock is cheaper than
     the paper's controller with the step at 0.1 s and far dearer with it at 0.6 s."""
-    from agents.baseline import BaselineController
+    from tendon_gym.agents.baseline import BaselineController
+
     from tendon_gym.layout import O_REF, O_REF_RATE
 
     mod = _benchmark("step_times")

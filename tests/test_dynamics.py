@@ -286,9 +286,9 @@ def test_step_metrics_match_python_control_step_info():
     package does not depend on python-control; this test keeps them equal)."""
     control = pytest.importorskip("control")
     import gymnasium as gym
+    from tendon_gym.agents.baseline import BaselineController
+    from tendon_gym.agents.rollout import run_episode
 
-    from agents.baseline import BaselineController
-    from agents.rollout import run_episode
     from tendon_gym.metrics import step_metrics
 
     env = gym.make("TendonArmStep-v1")

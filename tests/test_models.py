@@ -1,4 +1,5 @@
-"""The shipped models in models/ load with the current code and control the plant."""
+"""The shipped models (agents/models, installed as tendon_gym/agents/models) load with
+the current code and control the plant."""
 
 from __future__ import annotations
 
@@ -7,12 +8,12 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from tendon_gym.agents.policies import load_policy
+from tendon_gym.agents.rollout import run_episodes
 
-from agents.policies import load_policy
-from agents.rollout import run_episodes
 from tendon_gym.vector import TendonArmVectorEnv
 
-MODELS = sorted(p for p in (Path(__file__).resolve().parents[1] / "models").glob("*")
+MODELS = sorted(p for p in (Path(__file__).resolve().parents[1] / "agents" / "models").glob("*")
                 if (p / "model.zip").exists())
 
 

@@ -195,7 +195,8 @@ def test_worst_case_corner_stays_finite_for_1e5_steps():
 
 
 def test_fig12_tendon_curve_is_linear_without_and_a_loop_with_path_friction():
-    from agents.paper import static_tendon_curve
+    from tendon_gym.agents.paper import static_tendon_curve
+
     from tendon_gym.params import TendonParams
 
     plain = TendonParams()

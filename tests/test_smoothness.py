@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-
-from agents.smoothness import Smoothness, SmoothPPO, SmoothRolloutBuffer, SmoothSAC
-from agents.training import RunSpec, default_config, merge, validate_config
+from tendon_gym.agents.smoothness import Smoothness, SmoothPPO, SmoothRolloutBuffer, SmoothSAC
+from tendon_gym.agents.training import RunSpec, default_config, merge, validate_config
 
 
 @pytest.mark.parametrize(("value", "message"), [
@@ -127,9 +126,9 @@ def test_sac_successors_are_the_next_stored_step_of_the_same_env():
 
 def test_a_smooth_run_trains_resumes_and_loads_as_plain_ppo(tmp_path):
     from stable_baselines3 import PPO
+    from tendon_gym.agents.policies import load_policy
+    from tendon_gym.agents.training import build_model, make_train_env, train
 
-    from agents.policies import load_policy
-    from agents.training import build_model, make_train_env, train
     from tendon_gym.vector import TendonArmVectorEnv
 
     cfg = merge(default_config("ppo"), {

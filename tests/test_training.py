@@ -8,11 +8,10 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-
-from agents.baseline import BaselineController
-from agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha, washout_gain
-from agents.rollout import ConstantPolicy, run_episode, run_episodes
-from agents.training import (
+from tendon_gym.agents.baseline import BaselineController
+from tendon_gym.agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha, washout_gain
+from tendon_gym.agents.rollout import ConstantPolicy, run_episode, run_episodes
+from tendon_gym.agents.training import (
     RECIPES,
     RunSpec,
     default_config,
@@ -22,6 +21,7 @@ from agents.training import (
     split,
     validate_config,
 )
+
 from tendon_gym.layout import holding_action
 from tendon_gym.vector import TendonArmVectorEnv
 
@@ -70,7 +70,7 @@ def test_washout_passes_a_step_and_then_forgets_it():
 
 
 def test_a_washed_out_residual_comes_to_rest_where_the_base_does():
-    from agents.residual import ResidualPolicy
+    from tendon_gym.agents.residual import ResidualPolicy
 
     env = gym.make("TendonArmStep-v1")
     base = run_episode(env, BaselineController(env), seed=0)
@@ -185,8 +185,7 @@ def test_every_recipe_file_is_a_recipe_name():
 @pytest.mark.parametrize("name", RECIPES)
 def test_shipped_recipes_validate(name):
     import yaml
-
-    from agents.training import config_path
+    from tendon_gym.agents.training import config_path
 
     cfg = yaml.safe_load(config_path(name).read_text())
     validate_config(cfg, cfg["algo"])
@@ -196,9 +195,10 @@ def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
     """``obs_features: error``: the training wrapper appends θ_ref − θ_pot and its rate to
     every observation (terminal ones included), within the declared bounds, and the
     evaluation policy hands the model the same 14 numbers."""
-    from agents.features import FeaturesVecEnv, error_features
-    from agents.policies import SB3Policy
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.features import FeaturesVecEnv, error_features
+    from tendon_gym.agents.policies import SB3Policy
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+
     from tendon_gym.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
 
     venv = FeaturesVecEnv(TendonArmSB3VecEnv(4, max_episode_steps=30, task="step"))
@@ -226,9 +226,9 @@ def test_error_integral_is_the_same_leaky_sum_in_training_and_in_the_policy():
     observation, and the evaluation policy, told where episodes start, computes the same."""
     import math
 
-    from agents.features import INTEGRAL_TAU, FeaturesVecEnv
-    from agents.policies import SB3Policy
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.features import INTEGRAL_TAU, FeaturesVecEnv
+    from tendon_gym.agents.policies import SB3Policy
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
 
     n = 80  # steps per episode: the 25° step comes at step 50
     venv = FeaturesVecEnv(TendonArmSB3VecEnv(3, max_episode_steps=n, task="step"),
@@ -263,9 +263,10 @@ def test_relative_features_ignore_where_the_joint_is():
     """``obs_features: relative``: the error, its rate, the rates, tensions, reference rate
     and last action, in training and in the policy; shifting every absolute angle (pot,
     encoders, reference) by the same amount leaves them unchanged."""
-    from agents.features import FeaturesVecEnv, relative_features
-    from agents.policies import SB3Policy
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.features import FeaturesVecEnv, relative_features
+    from tendon_gym.agents.policies import SB3Policy
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+
     from tendon_gym.layout import O_ENCE, O_ENCF, O_FF, O_POT, O_POT_RATE, O_REF, O_REF_RATE
 
     venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=60, task="step"),
@@ -300,9 +301,10 @@ def test_relative_ref_sees_a_moving_reference_and_forgets_a_held_one():
     fades as exp(−t/τ), into the final observation, and the policy computes the same."""
     import math
 
-    from agents.features import REFERENCE_TAU, FeaturesVecEnv, relative_features
-    from agents.policies import SB3Policy
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.features import REFERENCE_TAU, FeaturesVecEnv, relative_features
+    from tendon_gym.agents.policies import SB3Policy
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+
     from tendon_gym.layout import O_REF
 
     n = 300  # the step comes at step 50
@@ -347,9 +349,10 @@ def test_reference_accel_is_the_sines_feedforward_and_zero_on_a_hold():
     and ``relative_accel`` appends the same input to ``relative``."""
     import math
 
-    from agents.features import FeaturesVecEnv, relative_features
-    from agents.policies import SB3Policy
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.features import FeaturesVecEnv, relative_features
+    from tendon_gym.agents.policies import SB3Policy
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+
     from tendon_gym.layout import O_REF, O_REF_RATE
 
     n = 150
@@ -407,8 +410,8 @@ def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
     """``rate_shaping: k``: the training reward is the env's minus k Σ|Δa| of the applied
     action, across an autoreset too (the final observation carries that step's action,
     and the new episode starts from the held action)."""
-    from agents.sb3_vec import TendonArmSB3VecEnv
-    from agents.shaping import ActionRateShaping
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.shaping import ActionRateShaping
 
     acts = np.array([[0.1, 0.2], [0.5, -0.3], [0.2, 0.2], [0.9, 0.0], [0.1, 0.1],
                      [0.4, 0.4]], dtype=np.float32)
@@ -432,8 +435,8 @@ def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
 def test_termination_penalty_charges_terminations_not_truncations():
     """``termination_penalty: k``: a terminating step's training reward is the env's minus
     k; every other step's, and a time-limit truncation's, is the env's own."""
-    from agents.sb3_vec import TendonArmSB3VecEnv
-    from agents.shaping import TerminationPenalty
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.shaping import TerminationPenalty
 
     def run(k, steps, max_steps):
         venv = TendonArmSB3VecEnv(1, max_episode_steps=max_steps, task="step")
@@ -482,7 +485,7 @@ def test_task_weights_scale_the_rewards_of_their_tasks_envs():
 def test_sac_resumes_with_its_replay_buffer(tmp_path):
     """A SAC checkpoint carries the replay buffer, and ``resume`` loads it: without it the
     resumed run would take gradient steps on a nearly empty buffer."""
-    from agents.training import REPLAY_BUFFER, build_model, make_train_env, merge, train
+    from tendon_gym.agents.training import REPLAY_BUFFER, build_model, make_train_env, merge, train
 
     cfg = merge(default_config("sac"), {
         "eval_freq": 200, "checkpoint_freq": 200, "eval_episodes": 1,
@@ -498,7 +501,7 @@ def test_sac_resumes_with_its_replay_buffer(tmp_path):
 
 
 def test_selection_score_weights_each_task_by_its_share_of_the_episodes():
-    from agents.training import selection_score
+    from tendon_gym.agents.training import selection_score
 
     ref = np.array([1000.0, 3000.0, 2000.0, 50.0])
     cost = np.array([900.0, 2700.0, 1800.0, 100.0])  # random steps 0.9x, the step 2x
@@ -512,8 +515,8 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
     """With a ``selection_mix`` the model-selection episodes split over its tasks and the
     saved best model is the one with the lowest ratio score, recomputed here from the
     saved model on the same episodes."""
-    from agents.policies import load_policy
-    from agents.training import (
+    from tendon_gym.agents.policies import load_policy
+    from tendon_gym.agents.training import (
         EVAL_SEED,
         make_eval_env,
         merge,
@@ -545,7 +548,7 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
 def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
     import csv
 
-    from agents.training import EvalCheckpointCallback, read_curve
+    from tendon_gym.agents.training import EvalCheckpointCallback, read_curve
 
     out = tmp_path / "old"
     out.mkdir()
@@ -566,7 +569,7 @@ def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
 def test_resume_takes_the_configs_hyperparameters(tmp_path):
     """A resumed run trains with its (merged) config's hyperparameters, e.g. a fine-tune's
     lower learning rate, not the ones stored in the checkpoint."""
-    from agents.training import build_model, make_train_env, merge, train
+    from tendon_gym.agents.training import build_model, make_train_env, merge, train
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 256, "checkpoint_freq": 256, "eval_episodes": 1,
@@ -604,8 +607,8 @@ def test_validate_config_names_the_problem_of_the_v2_keys(change, message):
 def test_action_repeat_sums_the_rewards_of_the_held_action():
     """``action_repeat: k``: one agent step is k env steps of the same action; its
     reward is their sum, and an episode of k · m steps ends after m agent steps."""
-    from agents.repeat import ActionRepeatVecEnv
-    from agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.repeat import ActionRepeatVecEnv
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
 
     acts = np.random.default_rng(1).uniform(0.0, 0.4, (8, 2, 2)).astype(np.float32)
     plain = TendonArmSB3VecEnv(2, max_episode_steps=12, task="step")
@@ -624,7 +627,7 @@ def test_action_repeat_sums_the_rewards_of_the_held_action():
 
 
 def test_repeat_policy_asks_every_k_steps_and_at_each_episode_start():
-    from agents.repeat import RepeatPolicy
+    from tendon_gym.agents.repeat import RepeatPolicy
 
     class Counter:
         def __init__(self):
@@ -647,7 +650,7 @@ def test_a_tension_residual_shifts_the_set_points_and_zero_is_the_base():
     """``residual_at: tension``: a zero correction is the paper's controller itself; a
     flexor correction raises the flexor's set-point, so its voltage, and the tension
     loops carry it out (the flexor's tension rises by about the correction)."""
-    from agents.residual import Residual
+    from tendon_gym.agents.residual import Residual
 
     env = gym.make("TendonArmStep-v2")
     obs, _ = env.reset(seed=0)
@@ -673,8 +676,8 @@ def test_a_tension_residual_shifts_the_set_points_and_zero_is_the_base():
 
 
 def test_cost_reward_removes_the_survival_constant():
-    from agents.sb3_vec import TendonArmSB3VecEnv
-    from agents.shaping import CostReward
+    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.shaping import CostReward
 
     a = np.full((2, 2), 0.2, dtype=np.float32)
     plain = TendonArmSB3VecEnv(2, task="step")
