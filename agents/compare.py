@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -159,7 +160,7 @@ def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
                                                           cfg.motor.voltage_max,
                                                           cfg.sim.dt),
                              "seconds_per_episode": wall})
-            bar.update(1)
+            bar.update(1, f"{name} on {task}")
         venv.close()
     bar.close()
     return pd.DataFrame(rows), first
@@ -494,18 +495,52 @@ def plot_ratios(summary: pd.DataFrame, path: Path) -> None:
 
 
 class _NoBar:
-    def update(self, n: int) -> None:
+    def update(self, n: int, what: str = "") -> None:
         pass
 
     def close(self) -> None:
         pass
 
 
+class _Lines:
+    """Progress as a line per finished run (for output that is not a terminal)."""
+
+    def __init__(self, total: int) -> None:
+        self.total, self.done, self.t0 = total, 0, time.perf_counter()
+
+    def update(self, n: int, what: str = "") -> None:
+        self.done = min(self.done + n, self.total)
+        print(f"[{self.done:>{len(str(self.total))}}/{self.total} policy x task, "
+              f"{time.perf_counter() - self.t0:.0f} s] {what}", flush=True)
+
+    def close(self) -> None:
+        pass
+
+
 def _bar(total: int, progress: bool) -> Any:
+    """A tqdm bar on a terminal, a line per update otherwise; nothing without progress."""
     if not progress:
         return _NoBar()
+    import sys
+
+    if not sys.stderr.isatty():
+        return _Lines(total)
     try:
         from tqdm import tqdm
     except ImportError:  # pragma: no cover
-        return _NoBar()
-    return tqdm(total=total, desc="policy x task", unit="run")
+        return _Lines(total)
+    return _Tqdm(tqdm(total=total, desc="policy x task", unit="run"))
+
+
+class _Tqdm:
+    """A tqdm bar with the update signature of the others."""
+
+    def __init__(self, bar: Any) -> None:
+        self.bar = bar
+
+    def update(self, n: int, what: str = "") -> None:
+        self.bar.set_postfix_str(what, refresh=False)
+        self.bar.update(n)
+
+    def close(self) -> None:
+        self.bar.close()

@@ -17,17 +17,6 @@ entries 10-11) for a direct policy, or the last residual (starting at 0) for a r
 policy. :class:`LowPassVecEnv` runs the filter inside training (the agent sees the env
 through it) and :class:`LowPassPolicy` does the same around a trained model; both use
 :class:`LowPass`.
-
-A residual policy can also end in a washout (``action_filter: {cutoff_hz: F, washout_s:
-τ}``): a first-order high-pass with time constant τ after the low-pass,
-
-    z_t = z_{t−1} + β (y_t − z_{t−1}),   β = 1 − exp(−dt/τ),   applied residual y_t − z_t,
-
-so that the correction passes its transients but cannot hold a steady offset: whatever
-the network outputs, the correction n steps after the output last changed is at most
-2 (1 − β)^n ≈ 2 exp(−t/τ) of its range, and the joint comes to rest where the base
-controller alone puts it. A direct policy has no base to fall back on, so the washout is
-for residual policies only.
 """
 
 from __future__ import annotations
@@ -48,52 +37,33 @@ def lowpass_alpha(cutoff_hz: float, dt: float) -> float:
     return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt)
 
 
-def washout_gain(tau_s: float, dt: float) -> float:
-    """Gain β of a first-order washout (high-pass) with time constant ``tau_s`` (s)."""
-    if not (tau_s > 0 and math.isfinite(tau_s)):
-        raise ValueError(f"action_filter.washout_s must be a positive number, got {tau_s!r}")
-    return 1.0 - math.exp(-dt / tau_s)
-
-
-def filter_settings(config: dict[str, Any],
-                    residual: bool) -> tuple[float | None, bool, float | None]:
-    """(cutoff in Hz or None, whether the holding offset applies, washout time constant in
-    s or None) of a run config: the offset only ever applies to a direct (non-residual)
-    policy, the washout only to a residual one."""
+def filter_settings(config: dict[str, Any], residual: bool) -> tuple[float | None, bool]:
+    """(cutoff in Hz or None, whether the holding offset applies) of a run config: the
+    offset only ever applies to a direct (non-residual) policy."""
     filt = config.get("action_filter")
     cutoff = None if not filt else float(filt["cutoff_hz"])
-    washout = None if not filt or filt.get("washout_s") is None else float(filt["washout_s"])
-    return cutoff, config.get("action_offset") == "hold" and not residual, washout
+    return cutoff, config.get("action_offset") == "hold" and not residual
 
 
 class LowPass:
     """The filter state of ``n`` rows: ``y ← y + α (u − y)``; output offset + y, both
-    clipped to [-1, 1]; with a washout gain β > 0 also ``z ← z + β (y − z)`` and output
-    y − z (a residual policy's)."""
+    clipped to [-1, 1]."""
 
-    def __init__(self, alpha: float, n: int = 1, offset: float = 0.0,
-                 washout: float = 0.0) -> None:
+    def __init__(self, alpha: float, n: int = 1, offset: float = 0.0) -> None:
         self.alpha = float(alpha)
         self.offset = np.float32(offset)
-        self.washout = float(washout)
         self.y = np.zeros((n, 2), dtype=np.float32)
-        self.z = np.zeros((n, 2), dtype=np.float32)
 
     def start(self, rows: Any, obs: np.ndarray, residual: bool) -> None:
         """Episode start of ``rows``: y = 0 for a residual policy, else the observation's
         held action (minus the offset)."""
         obs = np.atleast_2d(obs)
         self.y[rows] = 0.0 if residual else obs[:, [O_AF, O_AE]] - self.offset
-        self.z[rows] = 0.0
 
     def __call__(self, u: np.ndarray) -> np.ndarray:
         u = np.clip(np.asarray(u, dtype=np.float32).reshape(self.y.shape), -1.0, 1.0)
         self.y = (self.y + self.alpha * (u - self.y)).astype(np.float32)
-        out = self.y
-        if self.washout:
-            self.z = (self.z + self.washout * (self.y - self.z)).astype(np.float32)
-            out = self.y - self.z
-        return np.clip(self.offset + out, -1.0, 1.0).astype(np.float32)
+        return np.clip(self.offset + self.y, -1.0, 1.0).astype(np.float32)
 
 
 class LowPassVecEnv(VecEnvWrapper):
@@ -104,11 +74,10 @@ class LowPassVecEnv(VecEnvWrapper):
     """
 
     def __init__(self, venv: VecEnv, cutoff_hz: float, dt: float, residual: bool,
-                 offset: float = 0.0, washout_s: float | None = None) -> None:
+                 offset: float = 0.0) -> None:
         super().__init__(venv)
         self.residual = residual
-        beta = 0.0 if washout_s is None else washout_gain(washout_s, dt)
-        self.filter = LowPass(lowpass_alpha(cutoff_hz, dt), venv.num_envs, offset, beta)
+        self.filter = LowPass(lowpass_alpha(cutoff_hz, dt), venv.num_envs, offset)
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
@@ -128,13 +97,11 @@ class LowPassVecEnv(VecEnvWrapper):
 class LowPassPolicy:
     """Evaluation: a trained model's output through the same low-pass."""
 
-    def __init__(self, policy: Any, alpha: float, residual: bool, offset: float = 0.0,
-                 washout: float = 0.0) -> None:
+    def __init__(self, policy: Any, alpha: float, residual: bool, offset: float = 0.0) -> None:
         self.policy = policy
         self.alpha = float(alpha)
         self.residual = residual
         self.offset = float(offset)
-        self.washout = float(washout)
         self.filter: LowPass | None = None
 
     def reset(self) -> None:
@@ -147,7 +114,7 @@ class LowPassPolicy:
         obs = np.asarray(observation)
         rows = np.atleast_2d(obs)
         if self.filter is None or self.filter.y.shape[0] != rows.shape[0]:
-            self.filter = LowPass(self.alpha, rows.shape[0], self.offset, self.washout)
+            self.filter = LowPass(self.alpha, rows.shape[0], self.offset)
             episode_start = np.ones(rows.shape[0], dtype=bool)
         if episode_start is not None:
             start = np.asarray(episode_start, dtype=bool).reshape(rows.shape[0])

@@ -34,7 +34,7 @@ LABEL = {"noncolocated": "non-colocated (joint pot)", "colocated": "colocated (e
 def run_experiment(task: str, sensing: str, seed: int = 0, **env_kwargs: Any) -> tuple[
         Episode, Any]:
     """One episode of the paper's controller on the step or sine task."""
-    env_id = {"step": "TendonArmStep-v1", "sine": "TendonArmSine-v1"}[task]
+    env_id = {"step": "TendonArmStep-v2", "sine": "TendonArmSine-v2"}[task]
     env = gym.make(env_id, **env_kwargs)
     ctrl = BaselineController(env, sensing=sensing)
     return run_episode(env, ctrl, seed=seed), env.unwrapped.config
@@ -121,7 +121,7 @@ FAMILY_RANGES = {"tendon.stiffness": (0.7, 1.3), "tendon.damping": (0.5, 2.0),
 
 def randomized_family(path: Path, n: int = 20, seed: int = 0) -> dict[str, float]:
     """The colocated baseline's 25° step on ``n`` randomised plants; plot + worst metrics."""
-    env = gym.make("TendonArmStep-v1", randomize=FAMILY_RANGES)
+    env = gym.make("TendonArmStep-v2", randomize=FAMILY_RANGES)
     ctrl = BaselineController(env, sensing="colocated")
     cfg = env.unwrapped.config
     fig, ax = plt.subplots(figsize=(6, 3.5))

@@ -137,9 +137,9 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
                       "will act on raw observations and do badly", stacklevel=2)
     from tendon_gym.agents.lowpass import filter_settings
 
-    cutoff, offset, washout = filter_settings(config, residual is not None)
+    cutoff, offset = filter_settings(config, residual is not None)
     policy = as_policy(model, norm, env, residual, cutoff, offset, config.get("obs_features"),
-                       washout, int(config.get("action_repeat") or 1))
+                       int(config.get("action_repeat") or 1))
     policy.source = zip_path
     return policy
 
@@ -147,11 +147,10 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
 def as_policy(model: Any, obs_norm: Any, env: Any,
               residual: tuple[str, float, str] | None = None,
               cutoff_hz: float | None = None, offset: bool = False,
-              features: str | None = None, washout_s: float | None = None,
-              repeat: int = 1) -> Any:
+              features: str | None = None, repeat: int = 1) -> Any:
     """An SB3 model with its observation normalisation as a policy; with ``cutoff_hz``
     its output passes the action low-pass (:mod:`tendon_gym.agents.lowpass`), with
-    ``offset`` added to the holding command, and with ``washout_s`` (s) the washout after it; with
+    ``offset`` added to the holding command; with
     ``residual`` = (sensing, scale, where) it corrects the base controller
     (:mod:`tendon_gym.agents.residual`);
     ``features`` names the observation features the model was trained with; ``repeat``:
@@ -163,15 +162,13 @@ def as_policy(model: Any, obs_norm: Any, env: Any,
 
         policy = RepeatPolicy(policy, repeat)
     if cutoff_hz is not None:
-        from tendon_gym.agents.lowpass import LowPassPolicy, lowpass_alpha, washout_gain
+        from tendon_gym.agents.lowpass import LowPassPolicy, lowpass_alpha
 
         from tendon_gym.layout import holding_action
 
         cfg = _config_of(env)
-        beta = 0.0 if washout_s is None else washout_gain(washout_s, cfg.sim.dt)
         policy = LowPassPolicy(policy, lowpass_alpha(cutoff_hz, cfg.sim.dt),
-                               residual is not None, holding_action(cfg) if offset else 0.0,
-                               beta)
+                               residual is not None, holding_action(cfg) if offset else 0.0)
     if residual is not None:
         from tendon_gym.agents.residual import ResidualPolicy, base_controller
 

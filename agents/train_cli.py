@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", choices=["ppo", "sac"],
                    help="algorithm (default: the --config's, required otherwise)")
-    p.add_argument("--env", default=None, help="Gymnasium id (default TendonArm-v1)")
+    p.add_argument("--env", default=None, help="Gymnasium id (default TendonArm-v2)")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="env kwargs, e.g. task=step tendon='{stiffness: 5e4}'")
     p.add_argument("--timesteps", type=int, default=None,
@@ -72,7 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1,
                    help="torch threads (default 1: measured fastest on 2 cores, "
                         "docs/experiments.md)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar: a line per evaluation instead (also when the "
+                        "output is not a terminal)")
     o = p.add_argument_group("hyperparameter search (Optuna; flag names as rl-zoo3's)")
     o.add_argument("--optimize", "--optimize-hyperparameters", dest="optimize",
                    action="store_true", help="run an Optuna study instead of one training")
@@ -158,7 +160,7 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
                       **parse_kv(args.env_kwargs)}
     except ValueError as e:
         parser.error(str(e))
-    env_id = args.env or prev.get("env_id") or "TendonArm-v1"
+    env_id = args.env or prev.get("env_id") or "TendonArm-v2"
     try:
         gym.make(env_id, **env_kwargs).close()  # validates the id and every kwarg
     except (ValueError, TypeError, gym.error.Error) as e:
@@ -183,7 +185,7 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
             residual=bool(pick(args.residual, "residual", False)),
             residual_scale=float(residual_scale),
             sensing=pick(args.sensing, "sensing", "colocated"), vec=args.vec,
-            progress=not args.no_progress, threads=args.threads,
+            progress=not args.no_progress and sys.stdout.isatty(), threads=args.threads,
         )
     except ValueError as e:
         parser.error(f"--config: {e}")

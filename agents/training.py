@@ -61,8 +61,7 @@ CONFIG_KEYS = {
     "eval_episodes": "episodes per evaluation (batched in one vector env)",
     "checkpoint_freq": "timesteps between checkpoints",
     "checkpoint_minutes": "wall-clock minutes between checkpoints",
-    "action_filter": "{cutoff_hz: F[, washout_s: T]}: first-order low-pass on the policy's "
-                     "output (and, residual only, a washout of time constant T s), or null",
+    "action_filter": "{cutoff_hz: F}: a first-order low-pass on the policy's output, or null",
     "action_offset": "hold: a direct policy's output is added to the holding command",
     "task_mix": "{task: weight, ...}: the training (and model-selection) envs split "
                 "over tasks in these proportions, or null (the env's own task)",
@@ -94,9 +93,8 @@ CONFIG_KEYS = {
     "smoothness": "{temporal: k_T, spatial: k_S, sigma: s}: CAPS-style penalties on the "
                   "change of the policy's mean action in its loss (agents/smoothness.py), "
                   "or null",
-    "obs_features": f"one of {', '.join(FEATURES)}: inputs added to (or, for the "
-                    "relative ones, replacing) the policy's observation, each described "
-                    "in agents/features.py; or null",
+    "obs_features": f"one of {', '.join(FEATURES)}: inputs appended to the policy's "
+                    "observation (agents/features.py), or null",
     "env_kwargs": "{key: value, ...}: keyword arguments of the env (gym.make), under "
                   "those of --env-kwargs; e.g. randomize: {task.step_time: {low: 0.0, "
                   "high: 0.5, relative: false}}",
@@ -173,16 +171,11 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
             raise ValueError(f"config key {key!r} must be a positive integer, got {v!r}")
     filt = config.get("action_filter")
     if filt is not None:
-        if (not isinstance(filt, dict) or "cutoff_hz" not in filt
-                or not set(filt) <= {"cutoff_hz", "washout_s"}):
-            raise ValueError("config key 'action_filter' must be null or "
-                             "{cutoff_hz: F[, washout_s: T]}")
+        if not isinstance(filt, dict) or set(filt) != {"cutoff_hz"}:
+            raise ValueError("config key 'action_filter' must be null or {cutoff_hz: F}")
         c = filt["cutoff_hz"]
         if not _positive(c):
             raise ValueError(f"action_filter.cutoff_hz must be a positive number, got {c!r}")
-        w = filt.get("washout_s")
-        if w is not None and not _positive(w):
-            raise ValueError(f"action_filter.washout_s must be a positive number, got {w!r}")
 
     for key in ("rate_shaping", "termination_penalty"):  # training-only shaping weights
         k = config.get(key)
@@ -252,7 +245,7 @@ class RunSpec:
     """Everything that defines one training run."""
 
     algo: str
-    env_id: str = "TendonArm-v1"
+    env_id: str = "TendonArm-v2"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     timesteps: int = 100_000
     n_envs: int = 1
@@ -265,11 +258,6 @@ class RunSpec:
     vec: str = "auto"
     progress: bool = True
     threads: int = 1
-
-    def __post_init__(self) -> None:
-        if self.washout_s is not None and not self.residual:
-            raise ValueError("action_filter.washout_s needs residual: true (a direct policy "
-                             "has no base controller to hold the steady state)")
 
     def meta(self) -> dict[str, Any]:
         return {"algo": self.algo, "env_id": self.env_id, "env_kwargs": self.env_kwargs,
@@ -285,10 +273,6 @@ class RunSpec:
     @property
     def cutoff_hz(self) -> float | None:
         return filter_settings(self.config, self.residual)[0]
-
-    @property
-    def washout_s(self) -> float | None:
-        return filter_settings(self.config, self.residual)[2]
 
     @property
     def repeat(self) -> int:
@@ -358,8 +342,7 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if spec.cutoff_hz is not None:
         cfg = venv.get_attr("config")[0]
         offset = holding_action(cfg) if spec.offset else 0.0
-        venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset,
-                             spec.washout_s)
+        venv = LowPassVecEnv(venv, spec.cutoff_hz, cfg.sim.dt, spec.residual, offset)
     if spec.repeat > 1:
         venv = ActionRepeatVecEnv(venv, spec.repeat)
     if spec.config.get("rate_shaping"):
@@ -387,7 +370,7 @@ def current_policy(model: Any, venv: VecEnv, spec: RunSpec, env: Any) -> Any:
     residual = ((spec.sensing, spec.residual_scale, spec.config.get("residual_at") or "voltage")
                 if spec.residual else None)
     return as_policy(model, norm, env, residual, spec.cutoff_hz, spec.offset,
-                     spec.config.get("obs_features"), spec.washout_s, spec.repeat)
+                     spec.config.get("obs_features"), spec.repeat)
 
 
 def save_run(model: Any, venv: VecEnv, path: Path) -> None:
@@ -471,6 +454,8 @@ class EvalCheckpointCallback(BaseCallback):
         self.reference = (baseline_costs(self.eval_env, self.seeds)
                           if spec.config.get("selection_mix") else None)
         self.curve_path = spec.out / "learning_curve.csv"
+        #: print a line per evaluation (when there is no progress bar)
+        self.log_lines = not spec.progress
         self.best = np.inf
         self.t0 = time.time()
         self._last_ckpt_time = time.time()
@@ -541,9 +526,18 @@ class EvalCheckpointCallback(BaseCallback):
                                      round(self.wall_offset + time.time() - self.t0, 2),
                                      r["mean"], r["sem"], r["iqm"], r["slack"],
                                      r["terminated"], train, r["score"], *ratios.values()])
-        if r["score"] < self.best:
+        improved = r["score"] < self.best
+        if improved:
             self.best = r["score"]
             save_run(self.model, self.training_env, self.spec.out / "best_model.zip")
+        if self.log_lines:  # a line per evaluation (readable in a log file)
+            total = self.spec.timesteps
+            done = min(self.num_timesteps, total)
+            parts = (", ".join(f"{t} {v:.2f}x" for t, v in ratios.items()) if ratios
+                     else f"mean cost {r['mean']:.1f}")
+            print(f"[{done:>{len(str(total))}}/{total} timesteps, "
+                  f"{(self.wall_offset + time.time() - self.t0) / 60:.1f} min] "
+                  f"selection: {parts}{' (best so far)' if improved else ''}", flush=True)
         if self.on_eval is not None:
             self.on_eval(self.num_timesteps, r["mean"])
         return r["mean"]
@@ -686,6 +680,10 @@ def read_curve(csv_path: Path) -> dict[str, np.ndarray]:
 
 
 def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None:
+    """One run's learning curve: with per-task ratios (a ``selection_mix``) a line per
+    task of its cost ratio to the paper's controller on the model-selection episodes, the
+    paper's controller the dashed line at 1; else the mean cost with ± 1.96 standard
+    errors."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -694,16 +692,24 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
     c = read_curve(csv_path)
     if not c:
         return
-    x, y, s = c["timesteps"], c["eval_cost_mean"], c["eval_cost_sem"]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(x, y, "o-", label="deterministic evaluation: mean cost")
-    ax.fill_between(x, y - 1.96 * s, y + 1.96 * s, alpha=0.2,
-                    label="± 1.96 standard errors over the episodes")
+    x = c["timesteps"]
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    tasks = [k[len("ratio_"):] for k in c if k.startswith("ratio_")]
+    if tasks:
+        for t in tasks:
+            ax.plot(x, c[f"ratio_{t}"], "-", lw=1.3, label=t)
+        ax.axhline(1.0, color="k", ls="--", lw=1, label="the paper's controller")
+        ax.set_ylabel("cost / the paper's controller's\n(model-selection episodes)")
+    else:
+        y, s = c["eval_cost_mean"], c["eval_cost_sem"]
+        ax.plot(x, y, "o-", label="deterministic evaluation: mean cost")
+        ax.fill_between(x, y - 1.96 * s, y + 1.96 * s, alpha=0.2,
+                        label="± 1.96 standard errors over the episodes")
+        ax.set_ylabel("episode cost (lower is better)")
     ax.set_xlabel("timesteps")
-    ax.set_ylabel("episode cost (lower is better)")
     ax.set_yscale("log")
     ax.set_title(title)
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
@@ -721,9 +727,10 @@ def baseline_selection_cost(run: Path) -> float:
 
 
 def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
-    """Small multiples: one panel per run family (``NAME_sK`` folders grouped by NAME),
-    each training seed a line, and the colocated baseline's cost on the same
-    model-selection episodes as a dashed line."""
+    """Small multiples of run families (``NAME_sK`` folders grouped by NAME): with
+    per-task ratios a panel per family and task, each seed a line, the paper's
+    controller the dashed line at 1; else a panel per family of the mean cost, with the
+    paper's controller's cost on the same model-selection episodes dashed."""
     import re
 
     import matplotlib
@@ -735,24 +742,39 @@ def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
     for run in runs:
         m = re.fullmatch(r"(.+)_s\d+", Path(run).name)
         families.setdefault(m.group(1) if m else Path(run).name, []).append(Path(run))
-    fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.6),
-                             squeeze=False)
-    for ax, (name, members) in zip(axes[0], families.items(), strict=True):
-        for run in members:
-            c = read_curve(run / "learning_curve.csv")
-            if c:
-                ax.plot(c["timesteps"], c["eval_cost_mean"], "-", lw=1.2, label=run.name)
-        if (members[0] / "run.json").exists():
-            ax.axhline(baseline_selection_cost(members[0]), ls="--", lw=1, color="k",
-                       label="paper's controller (colocated)")
-        ax.set_title(name)
+    curves = {r: read_curve(r / "learning_curve.csv") for rs in families.values() for r in rs}
+    tasks = list(dict.fromkeys(k[len("ratio_"):] for c in curves.values() for k in c
+                               if k.startswith("ratio_")))
+    ncol = len(tasks) or 1
+    fig, axes = plt.subplots(len(families), ncol, figsize=(3.2 * ncol + 0.8,
+                                                            2.4 * len(families) + 0.6),
+                             squeeze=False, sharex="row")
+    for row, (name, members) in zip(axes, families.items(), strict=True):
+        for j, ax in enumerate(row):
+            for run in members:
+                c = curves[run]
+                if not c:
+                    continue
+                col = f"ratio_{tasks[j]}" if tasks else "eval_cost_mean"
+                if col in c:
+                    ax.plot(c["timesteps"], c[col], "-", lw=1.2, label=run.name)
+            if tasks:
+                ax.axhline(1.0, ls="--", lw=1, color="k", label="the paper's controller")
+                ax.set_title(f"{name}: {tasks[j]}", fontsize=9)
+            else:
+                if (members[0] / "run.json").exists():
+                    ax.axhline(baseline_selection_cost(members[0]), ls="--", lw=1,
+                               color="k", label="the paper's controller")
+                ax.set_title(name, fontsize=9)
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+        row[0].set_ylabel("cost ratio" if tasks else "mean cost")
+        row[0].legend(fontsize=7, loc="upper right")
+    for ax in axes[-1]:
         ax.set_xlabel("timesteps")
-        ax.set_yscale("log")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-    axes[0][0].set_ylabel(f"mean cost, model-selection episodes\n(seeds {EVAL_SEED}+)")
+    fig.suptitle("model selection (seeds 10000+) during training", fontsize=10)
     fig.tight_layout()
-    fig.savefig(png_path, dpi=110)
+    fig.savefig(png_path, dpi=100)
     plt.close(fig)
 
 

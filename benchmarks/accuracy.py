@@ -30,7 +30,7 @@ def main() -> int:
     print("| task | friction | substeps | h (ms) | max joint-angle error (rad) | max tension "
           "error (N) |")
     print("|---|---|---|---|---|---|")
-    for env_id in ("TendonArmStep-v1", "TendonArmSine-v1"):
+    for env_id in ("TendonArmStep-v2", "TendonArmSine-v2"):
         for coulomb in (0.1, 0.0):
             eps = {}
             for ns in (*SUBSTEPS, REFERENCE):

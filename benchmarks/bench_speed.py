@@ -4,7 +4,7 @@
 Prints one Markdown table:
 1. single env steps/s (fixed and random actions) vs ``Pendulum-v1``;
 2. native vector env env-steps/s at 1 … 8192 envs vs ``CartPole-v1``'s native vector env;
-3. SB3 PPO timesteps/s on TendonArm-v1 vs Pendulum-v1 with the same settings;
+3. SB3 PPO timesteps/s on TendonArm-v2 vs Pendulum-v1 with the same settings;
 4. state bytes per env in the batched env and peak RSS at 8192 envs.
 
     python benchmarks/bench_speed.py            # full run (~2 min)
@@ -51,7 +51,7 @@ def single_env(n: int) -> list[tuple[str, float, float, float]]:
         ("random actions", lambda sp: rng.uniform(sp.low, sp.high, (n, *sp.shape)).astype(
             np.float32)),
     ):
-        ours = gym.make("TendonArm-v1")
+        ours = gym.make("TendonArm-v2")
         pend = gym.make("Pendulum-v1")
         a_ours = make_actions(ours.action_space)
         a_pend = make_actions(pend.action_space)
@@ -92,7 +92,7 @@ def vector_envs(counts: list[int], budget: int, blocks: int) -> list[tuple[int, 
     rows = []
     for n in counts:
         steps = min(max(budget // n // blocks, 10), 5_000)
-        ours_env, ours = vector_stepper("TendonArm-v1", n, True)
+        ours_env, ours = vector_stepper("TendonArm-v2", n, True)
         cart_env, cart = vector_stepper("CartPole-v1", n, False)
         pairs = np.array([(ours(steps), cart(steps)) for _ in range(blocks)])
         ours_env.close()
@@ -122,7 +122,7 @@ def ppo_learner(env_id: str):
 def ppo_pair(timesteps: int, blocks: int) -> tuple[float, float, float]:
     """(ours, Pendulum, ratio): medians over ``blocks`` pairs of back-to-back learning
     blocks of ``timesteps`` each (whole PPO rollouts + updates), as for the vector envs."""
-    ours, pend = ppo_learner("TendonArm-v1"), ppo_learner("Pendulum-v1")
+    ours, pend = ppo_learner("TendonArm-v2"), ppo_learner("Pendulum-v1")
     pairs = np.array([(ours(timesteps), pend(timesteps)) for _ in range(blocks)])
     return (float(np.median(pairs[:, 0])), float(np.median(pairs[:, 1])),
             float(np.median(pairs[:, 0] / pairs[:, 1])))
@@ -149,10 +149,10 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
         "def rss(key):\n"
         "    for line in open('/proc/self/status'):\n"
         "        if line.startswith(key): return int(line.split()[1])\n"
-        "v = gym.make_vec('TendonArm-v1', num_envs=1, vectorization_mode='vector_entry_point')\n"
+        "v = gym.make_vec('TendonArm-v2', num_envs=1, vectorization_mode='vector_entry_point')\n"
         "v.reset(seed=0); v.step(np.zeros((1, 2), np.float32))\n"
         "before = rss('VmRSS:')\n"
-        "v = gym.make_vec('TendonArm-v1', num_envs={n}, vectorization_mode='vector_entry_point')\n"
+        "v = gym.make_vec('TendonArm-v2', num_envs={n}, vectorization_mode='vector_entry_point')\n"
         "v.reset(seed=0)\n"
         "for _ in range(20): v.step(np.zeros(({n}, 2), np.float32))\n"
         "print(rss('VmHWM:'), rss('VmRSS:') - before)\n"

@@ -33,7 +33,7 @@ def main() -> int:
     t0 = time.time()
     for task in TASK_KINDS:
         for kind in ("random", "bang-bang"):
-            venv = gym.make_vec("TendonArm-v1", num_envs=args.envs, task=task,
+            venv = gym.make_vec("TendonArm-v2", num_envs=args.envs, task=task,
                                 vectorization_mode="vector_entry_point")
             space = venv.single_observation_space
             obs, _ = venv.reset(seed=1)

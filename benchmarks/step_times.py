@@ -1,6 +1,6 @@
 """The 25° step at other times than the benchmark's 0.1 s.
 
-The registered step task (``TendonArmStep-v1``) always steps at t = 0.1 s. The
+The registered step task (``TendonArmStep-v2``) always steps at t = 0.1 s. The
 observation has no clock, but every episode starts with the same transient, so a policy
 can learn when the step comes, and model selection on the step can pick the checkpoint
 that happens to time it (docs/experiments.md §15, §19). This script moves the step

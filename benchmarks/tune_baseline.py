@@ -35,7 +35,7 @@ GRID = {
 
 def worst_case(gains: BaselineGains, seeds: list[int]) -> dict[str, float] | None:
     """Worst metrics over modes and seeds, or None if any run terminated."""
-    env = gym.make("TendonArmStep-v1")
+    env = gym.make("TendonArmStep-v2")
     cfg = env.unwrapped.config
     worst = {"overshoot": 0.0, "settle": 0.0, "sse": 0.0, "fmin": float("inf")}
     for sensing in SENSING:

@@ -35,6 +35,6 @@ __all__ = [
     "TendonParams",
     "register_envs",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 register_envs()

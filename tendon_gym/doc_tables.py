@@ -1,8 +1,11 @@
-"""The README's tables of every declared quantity, generated from the declarations
+"""The docs' tables of every declared quantity, generated from the declarations
 (:mod:`tendon_gym.params` for the config fields, :mod:`tendon_gym.layout` for the
 observation, ``info``, kernel parameter rows and state rows), so the docs cannot drift
-from the code: ``python -m tendon_gym.doc_tables --readme README.md`` rewrites every
-block between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->``; a test keeps them equal.
+from the code: ``python -m tendon_gym.doc_tables docs/*.md`` rewrites every block
+between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` in the files given; a test keeps
+them equal. ``python -m tendon_gym.doc_tables --block NAME FROM PAGE`` puts a measured
+table (the text of FROM, e.g. ``results.md`` as ``evaluate.py`` wrote it) into PAGE's
+block NAME.
 """
 
 from __future__ import annotations
@@ -88,10 +91,12 @@ def blocks(text: str) -> dict[str, str]:
     return out
 
 
-def update_readme(path: str | Path) -> None:
-    """Rewrite every generated block of the file at ``path``."""
+def update_file(path: str | Path, extra: dict[str, str] | None = None) -> None:
+    """Rewrite every generated block of the file at ``path``; ``extra``: blocks whose text
+    is given (name -> text), e.g. the results tables an evaluation wrote."""
     text = Path(path).read_text()
-    for name, make in TABLES.items():
+    makers = {**TABLES, **{k: (lambda v=v: v) for k, v in (extra or {}).items()}}
+    for name, make in makers.items():
         a, b = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
         if a in text:
             head, rest = text.split(a, 1)
@@ -103,8 +108,11 @@ def update_readme(path: str | Path) -> None:
 if __name__ == "__main__":  # pragma: no cover
     import sys
 
-    if len(sys.argv) == 3 and sys.argv[1] == "--readme":
-        update_readme(sys.argv[2])
+    if len(sys.argv) == 5 and sys.argv[1] == "--block":  # --block NAME FROM.md PAGE.md
+        update_file(sys.argv[4], {sys.argv[2]: Path(sys.argv[3]).read_text().strip()})
+    elif len(sys.argv) > 1:
+        for f in sys.argv[1:]:
+            update_file(f)
     else:
         for name, make in TABLES.items():
             print(f"## {name}\n\n{make()}\n")

@@ -305,8 +305,8 @@ class TaskParams(_Validated):
                                "move, ≈ 1/4 of what the peak motor torque gives the loaded "
                                "joint (154 rad/s²)")
     move_profile: str = field(default="minjerk", metadata={
-        "unit": "-", "source": "design (moves): minjerk or trapezoid; minimum jerk measured "
-        "easier to follow for every controller (docs)"})
+        "unit": "-", "source": "design (moves): minjerk (a continuous acceleration: a "
+        "feedforward's torque has no jumps) or trapezoid; both measured followable (docs)"})
     preview_points: int = _f(0, "-", f"design: reference values at t + k·preview_spacing, "
                              f"k = 1 … this, appended to the observation (0 = off, at most "
                              f"{MAX_PREVIEW})", INT_NONNEG)

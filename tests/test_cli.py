@@ -98,18 +98,20 @@ def test_sac_and_residual_train(tiny):
         "--config", str(tiny["sac"]), "--out", str(sac), "--no-progress")
     assert (sac / "model.zip").exists()
     res = tiny["dir"] / "residual"
-    washout = tiny["dir"] / "washout.yaml"
-    washout.write_text("action_filter: {cutoff_hz: 20, washout_s: 0.2}\n")
-    run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v1",
+    extra = tiny["dir"] / "tension.yaml"
+    extra.write_text("residual_at: tension\naction_repeat: 5\n")
+    run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v2",
         "--timesteps", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--config",
-        str(washout), "--out", str(res), "--no-progress")
+        str(extra), "--out", str(res), "--no-progress")
     meta = json.loads((res / "run.json").read_text())
     assert meta["residual"] is True and meta["residual_scale"] == 0.3
-    # the evaluated policy runs the washout it was trained through
-    from tendon_gym.agents.lowpass import washout_gain
+    # the evaluated policy corrects the tension set-points and decides every 5 periods,
+    # as it was trained
+    from tendon_gym.agents.repeat import RepeatPolicy
 
-    policy = load_policy(str(res), gym.make("TendonArmStep-v1"))
-    assert policy.model.washout == pytest.approx(washout_gain(0.2, 0.002))
+    policy = load_policy(str(res), gym.make("TendonArmStep-v2"))
+    assert policy.residual.at == "tension"
+    assert isinstance(policy.model.policy, RepeatPolicy) and policy.model.policy.k == 5
 
 
 def test_evaluate_writes_results_and_is_deterministic(ppo_run, tmp_path):
@@ -237,7 +239,7 @@ def test_overwrite_starts_afresh(tiny, tmp_path):
     ("hyperparameters:\n  learnig_rate: 0.001\n", "did you mean 'learning_rate'"),
     ("eval_frq: 10\n", "did you mean 'eval_freq'"),
     ("action_filter: {cutoff_hz: -3}\n", "cutoff_hz"),
-    ("action_filter: {cutoff_hz: 20, washout_s: 0.2}\n", "washout_s needs residual: true"),
+    ("action_filter: {cutoff_hz: 20, washout_s: 0.2}\n", "cutoff_hz: F"),
     ("env_kwargs: {randomize: {task.kind: [0, 1]}}\n", "task's kind"),
     ("env_kwargs: [1]\n", "'env_kwargs' must be a mapping"),
 ])

@@ -1,23 +1,40 @@
-"""The README stays true to the code."""
+"""The README and the docs pages stay true to the code."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from tendon_gym.doc_tables import TABLES, blocks
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+DOCS = README.parent / "docs"
 
 
-def test_readme_tables_are_the_generated_ones():
+def test_docs_tables_are_the_generated_ones():
     """Every table generated from the declarations (config fields, observation, info,
-    kernel parameter and state rows) is in the README and equal to what the code gives."""
-    found = blocks(README.read_text())
-    assert set(found) == set(TABLES), f"README lacks generated blocks {set(TABLES) - set(found)}"
-    for name, make in TABLES.items():
-        assert found[name] == make().strip(), (
-            f"README table {name!r} is stale: run `python -m tendon_gym.doc_tables --readme "
-            "README.md`")
+    kernel parameter and state rows) is on a docs page and equal to what the code gives."""
+    found: dict[str, str] = {}
+    for page in sorted(DOCS.glob("*.md")):
+        for name, text in blocks(page.read_text()).items():
+            assert name not in found, f"table {name!r} is generated on two pages"
+            found[name] = text
+            assert text == TABLES[name]().strip(), (
+                f"{page.name}: table {name!r} is stale: run `python -m tendon_gym.doc_tables "
+                "docs/*.md`")
+    assert set(found) == set(TABLES), f"no page has the tables {set(TABLES) - set(found)}"
+
+
+def test_readme_is_a_users_page():
+    """At most 250 lines, and none of a lab notebook's words: no session, no issue
+    numbers, no dates, no pointers into the research log's sections."""
+    text = README.read_text()
+    assert len(text.splitlines()) <= 250
+    notebook = re.compile(r"\bsessions?\b|(^|[^\w/])#\d+\b|\b20\d\d-\d\d-\d\d\b|§", re.I | re.M)
+    assert not notebook.findall(text), notebook.findall(text)
+    for page in DOCS.glob("*.md"):
+        if page.name != "experiments.md":
+            assert not re.search(r"\bsessions?\b", page.read_text(), re.I), page.name
 
 
 def test_readme_gives_the_two_commands():

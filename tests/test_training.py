@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from tendon_gym.agents.baseline import BaselineController
-from tendon_gym.agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha, washout_gain
+from tendon_gym.agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha
 from tendon_gym.agents.rollout import ConstantPolicy, run_episode, run_episodes
 from tendon_gym.agents.training import (
     RECIPES,
@@ -47,42 +47,6 @@ def test_lowpass_is_a_first_order_filter_with_the_stated_cutoff():
     assert y[-1] == pytest.approx(1.0)
     with pytest.raises(ValueError, match="cutoff_hz"):
         lowpass_alpha(-1.0, dt)
-
-
-def test_washout_passes_a_step_and_then_forgets_it():
-    dt, tau = 0.002, 0.25
-    beta = washout_gain(tau, dt)
-    assert beta == pytest.approx(1 - math.exp(-dt / tau))
-    f = LowPass(lowpass_alpha(20.0, dt), washout=beta)
-    out = np.array([f(np.array([1.0, -1.0]))[0] for _ in range(1000)])
-    assert out[:, 0].max() > 0.85 and out[:, 1].min() < -0.85  # the transient passes
-    # after the low-pass has settled the output decays as (1 − β)^n ≈ exp(−t/τ)
-    k = np.arange(1000)
-    assert np.all(np.abs(out[50:, 0]) <= 1.01 * (1 - beta) ** (k[50:] - 10))
-    assert abs(out[-1, 0]) < 2 * math.exp(-2.0 / tau) + 1e-6  # 2 s: no steady offset
-    # from +1 to −1 at once (the largest swing) still dies out
-    g = LowPass(lowpass_alpha(20.0, dt), washout=beta)
-    for u in [1.0] * 500 + [-1.0] * 500:
-        y = g(np.array([u, u]))
-    assert abs(y[0, 0]) < 2 * math.exp(-1.0 / tau) * 1.1
-    with pytest.raises(ValueError, match="washout_s"):
-        washout_gain(0.0, dt)
-
-
-def test_a_washed_out_residual_comes_to_rest_where_the_base_does():
-    from tendon_gym.agents.residual import ResidualPolicy
-
-    env = gym.make("TendonArmStep-v1")
-    base = run_episode(env, BaselineController(env), seed=0)
-    lp, wo = lowpass_alpha(20.0, 0.002), washout_gain(0.25, 0.002)
-    end = {}
-    for beta in (0.0, wo):  # a constant correction of the largest size, −1 / +1
-        pol = ResidualPolicy(LowPassPolicy(ConstantPolicy(np.array([-1.0, 1.0])), lp, True,
-                                           0.0, beta), BaselineController(env), 0.3)
-        end[beta] = math.degrees(run_episode(env, pol, seed=0).theta[-1])
-    rest = math.degrees(base.theta[-1])
-    assert abs(end[0.0] - rest) > 10.0  # without the washout it holds 15° off
-    assert abs(end[wo] - rest) < 1.0  # with it, 1 s later, within a degree
 
 
 def test_lowpass_policy_limits_the_action_rate_and_restarts_at_the_held_action():
@@ -166,8 +130,7 @@ def test_lin_schedules_fall_to_zero():
     ({"hyperparameters": {"learning_rate": "lin_x"}}, "lin_<number>"),
     ({"eval_episodes": 0}, "positive integer"),
     ({"residual_scale": -1}, "residual_scale"),
-    ({"action_filter": {"cutoff_hz": 20, "washout_s": -1}}, "washout_s must be a positive"),
-    ({"action_filter": {"cutoff_hz": 20, "washot_s": 1}}, "cutoff_hz: F"),
+    ({"action_filter": {"cutoff_hz": 20, "washout_s": 1}}, "cutoff_hz: F"),
     ({"task_weights": {"sine": 2}}, "'sine' is not in the task_mix"),
     ({"task_weights": {"chirp": -1}}, "task_weights.chirp must be a positive number"),
     ({"task_weights": {"chirp": 2}, "task_mix": None}, "over the tasks of a task_mix"),
@@ -257,153 +220,6 @@ def test_error_integral_is_the_same_leaky_sum_in_training_and_in_the_policy():
     for t in range(n + 15):
         policy.predict(obs[t][:, :12], episode_start=np.full(3, t in (0, n)))
         np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-9)
-
-
-def test_relative_features_ignore_where_the_joint_is():
-    """``obs_features: relative``: the error, its rate, the rates, tensions, reference rate
-    and last action, in training and in the policy; shifting every absolute angle (pot,
-    encoders, reference) by the same amount leaves them unchanged."""
-    from tendon_gym.agents.features import FeaturesVecEnv, relative_features
-    from tendon_gym.agents.policies import SB3Policy
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
-
-    from tendon_gym.layout import O_ENCE, O_ENCF, O_FF, O_POT, O_POT_RATE, O_REF, O_REF_RATE
-
-    venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=60, task="step"),
-                          "relative")
-    venv.seed(0)
-    venv.reset()
-    for _ in range(60):
-        feats, _, done, infos = venv.step(np.full((2, 2), 0.3, dtype=np.float32))
-        assert venv.observation_space.contains(feats[0])
-    assert feats.shape == (2, 10) and done.all()
-    final = infos[0]["terminal_observation"]
-    assert final.shape == (10,)
-    obs = np.array(venv.venv.reset())[0]  # a raw 12-vector to probe the map with
-    f = relative_features(obs)
-    assert f[0] == pytest.approx(obs[O_REF] - obs[O_POT])
-    assert f[1] == pytest.approx(obs[O_REF_RATE] - obs[O_POT_RATE])
-    assert f[5] == obs[O_FF]
-    moved = obs.copy()
-    moved[[O_POT, O_ENCF, O_ENCE, O_REF]] += np.float32(0.4)
-    np.testing.assert_allclose(relative_features(moved), f, atol=1e-6)
-    moved[O_REF] += np.float32(0.1)  # but a different error is seen
-    assert relative_features(moved)[0] == pytest.approx(f[0] + 0.1, abs=1e-6)
-
-    rec = Recorder()
-    SB3Policy(rec, None, "relative").predict(obs)
-    np.testing.assert_array_equal(rec.seen, f)
-
-
-def test_relative_ref_sees_a_moving_reference_and_forgets_a_held_one():
-    """``obs_features: relative_ref``: ``relative`` plus θ_ref − z, z the reference's
-    low-pass (τ = REFERENCE_TAU, from 0 each episode): the 25° step is seen at once and
-    fades as exp(−t/τ), into the final observation, and the policy computes the same."""
-    import math
-
-    from tendon_gym.agents.features import REFERENCE_TAU, FeaturesVecEnv, relative_features
-    from tendon_gym.agents.policies import SB3Policy
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
-
-    from tendon_gym.layout import O_REF
-
-    n = 300  # the step comes at step 50
-    venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=n, task="step"),
-                          "relative_ref")
-    venv.seed(0)
-    obs = [venv.reset()]
-    for _ in range(n + 5):
-        o, _, done, infos = venv.step(np.full((2, 2), 0.2, dtype=np.float32))
-        obs.append(o)
-        if done.any():
-            final = infos[0]["terminal_observation"]
-    assert venv.observation_space.shape == (11,)
-    washed = np.array([x[0, -1] for x in obs[:n]] + [final[-1]])
-    k = int(np.argmax(washed > 0))  # the step
-    step = math.radians(25.0)
-    dt = venv.get_attr("config")[0].sim.dt
-    assert washed[k] == pytest.approx(step * math.exp(-dt / REFERENCE_TAU), rel=1e-4)
-    t = np.arange(n + 1 - k) * dt
-    np.testing.assert_allclose(washed[k:], step * np.exp(-(t + dt) / REFERENCE_TAU),
-                               rtol=1e-3)
-    assert washed[:k].max() == 0.0 and obs[n][0][-1] == 0.0  # restarted with the episode
-
-    rec = Recorder()
-    policy = SB3Policy(rec, None, "relative_ref", dt)
-    venv.seed(0)
-    raw = [venv.venv.reset()]
-    for _ in range(80):
-        raw.append(venv.venv.step(np.full((2, 2), 0.2, dtype=np.float32))[0])
-    for t, x in enumerate(raw):  # the same seed: the same raw observations
-        np.testing.assert_array_equal(obs[t][:, :10], relative_features(x))
-        policy.predict(x, episode_start=np.full(2, t == 0))
-        np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-7)
-    assert raw[-1][0, O_REF] > 0  # the comparison ran past the step
-
-
-def test_reference_accel_is_the_sines_feedforward_and_zero_on_a_hold():
-    """``obs_features: reference_accel``: the observation plus (θ̇_ref,t − θ̇_ref,t−1) / dt,
-    0 at each episode's first step, continued into the final observation: on the 2 Hz sine
-    it is −ω² θ_ref (to the half step it lags), on the 25° step it is 0 throughout (the
-    crest of a sine and a held target differ in it alone), the policy computes the same,
-    and ``relative_accel`` appends the same input to ``relative``."""
-    import math
-
-    from tendon_gym.agents.features import FeaturesVecEnv, relative_features
-    from tendon_gym.agents.policies import SB3Policy
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
-
-    from tendon_gym.layout import O_REF, O_REF_RATE
-
-    n = 150
-    venv = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=n, task="sine"),
-                          "reference_accel")
-    venv.seed(3)
-    obs = [venv.reset()]
-    for _ in range(n + 20):  # one episode boundary
-        o, _, done, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
-        obs.append(o)
-        if done.any():
-            final = infos[0]["terminal_observation"]
-    assert venv.observation_space.shape == (13,)
-    assert all(venv.observation_space.contains(x[0]) for x in obs)
-    dt = venv.get_attr("config")[0].sim.dt
-    seq = np.array([x[0] for x in obs[:n]] + [final])  # env 0's first episode
-    accel = np.diff(seq[:, O_REF_RATE].astype(np.float64)) / dt
-    np.testing.assert_allclose(seq[1:, 12], accel, rtol=1e-4, atol=1e-3)
-    assert seq[0, 12] == 0.0 and obs[n][0][12] == 0.0  # restarted with each episode
-    omega = 2 * math.pi * 2.0
-    crest = np.argmax(seq[:, O_REF])
-    assert seq[crest, 12] == pytest.approx(-omega**2 * seq[crest, O_REF], rel=0.02)
-    assert np.abs(seq[:, 12]).max() > 30.0  # (ω² A ≈ 55 rad/s² for the 20° sine)
-
-    rec = Recorder()
-    policy = SB3Policy(rec, None, "reference_accel", dt)
-    venv.seed(3)
-    raw = [venv.venv.reset()]
-    for _ in range(n + 20):
-        raw.append(venv.venv.step(np.zeros((2, 2), dtype=np.float32))[0])
-    for t, x in enumerate(raw):  # the same seed: the same raw observations
-        policy.predict(x, episode_start=np.full(2, t in (0, n)))
-        np.testing.assert_allclose(rec.seen, obs[t], rtol=1e-5, atol=1e-4)
-
-    rel = FeaturesVecEnv(TendonArmSB3VecEnv(2, max_episode_steps=n, task="sine"),
-                         "relative_accel")  # the same input after ``relative``'s 10
-    rel.seed(3)
-    both = [rel.reset()] + [rel.step(np.zeros((2, 2), dtype=np.float32))[0]
-                            for _ in range(n + 20)]
-    assert rel.observation_space.shape == (11,)
-    for x, r, f in zip(raw, both, obs, strict=True):
-        np.testing.assert_array_equal(r[:, :10], relative_features(x))
-        np.testing.assert_array_equal(r[:, 10], f[:, 12])
-
-    step = FeaturesVecEnv(TendonArmSB3VecEnv(1, max_episode_steps=100, task="step"),
-                          "reference_accel")
-    step.seed(0)
-    seen = [step.reset()] + [step.step(np.zeros((1, 2), dtype=np.float32))[0]
-                             for _ in range(99)]
-    assert max(x[0, O_REF] for x in seen) > 0.4  # the step came
-    assert all(x[0, 12] == 0.0 for x in seen)
 
 
 def test_rate_shaping_charges_the_l1_change_of_the_applied_action():

@@ -1,0 +1,52 @@
+site_name: tendon-gym
+site_description: Gymnasium environments of an antagonistic tendon-driven one-link manipulator
+docs_dir: docs
+site_dir: site
+strict: true
+exclude_docs: |
+  results/results.md
+  results/targets.md
+theme:
+  name: readthedocs
+  navigation_depth: 3
+markdown_extensions:
+  - tables
+  - toc:
+      permalink: true
+  - admonition
+  - attr_list
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            show_source: false
+            show_root_full_path: false
+            show_root_heading: true
+            heading_level: 2
+            members_order: source
+            docstring_style: null
+            show_if_no_docstring: false
+            filters: ["!^_"]
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+nav:
+  - Overview: index.md
+  - The environment: environment.md
+  - The model: model.md
+  - Baselines: baselines.md
+  - Training and evaluation: training.md
+  - Results: results.md
+  - Using other libraries: libraries.md
+  - Speed: speed.md
+  - Architecture: architecture.md
+  - API reference: api.md
+  - Changelog: changelog.md
+  - Citing: citing.md
+  - Research log: experiments.md
