@@ -11,7 +11,7 @@ DEMO_OUT ?= runs/demo
 SEEDS  ?= 0 1 2
 RECIPES ?= $(basename $(notdir $(wildcard agents/configs/*.yaml)))
 
-.PHONY: venv demo test lint bench models results clean
+.PHONY: venv demo test docs lint bench models results clean
 
 venv: $(STAMP)
 
@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install "torch==2.13.0"
-	$(PY) -m pip install -e ".[train,dev]"
+	$(PY) -m pip install -e ".[train,dev,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -30,7 +30,11 @@ lint: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest -q
+	$(PY) -m mkdocs build --strict --quiet
+	$(PY) -m pytest -q -n auto
+
+docs: $(STAMP)
+	$(PY) -m mkdocs build --strict
 
 # Retrain the shipped models (two seeds at a time on the two cores; see
 # docs/experiments.md for the time this takes), then copy each run's best model to
@@ -59,4 +63,4 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_speed.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build site *.egg-info .pytest_cache

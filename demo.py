@@ -136,14 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     from tendon_gym.agents.compare import compare
     from tendon_gym.agents.paper import reproduce_paper
     from tendon_gym.agents.policies import shipped_models_dir
-    from tendon_gym.agents.training import (
-        RunSpec,
-        config_path,
-        default_config,
-        merge,
-        plot_learning_curves,
-        train,
-    )
+    from tendon_gym.agents.training import RunSpec, plot_learning_curves, recipe_config, train
 
     t0 = time.time()
     out = args.out
@@ -153,9 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     paper = reproduce_paper(out / "paper")
     print(f"[2/3] training the {RECIPE} recipe for {args.timesteps} decisions "
           "(a line per evaluation)", flush=True)
-    import yaml
-
-    cfg = merge(default_config("ppo"), yaml.safe_load(config_path(RECIPE).read_text()))
+    cfg = recipe_config(RECIPE)
     run = out / RUN
     t1 = time.time()
     train(RunSpec(algo="ppo", timesteps=args.timesteps, n_envs=cfg["n_envs"], seed=0,

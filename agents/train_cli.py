@@ -111,8 +111,8 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
     import gymnasium as gym
     from tendon_gym.agents.training import (
         RunSpec,
+        base_config,
         checkpoint_timesteps,
-        default_config,
         merge,
         validate_config,
     )
@@ -139,8 +139,9 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
         parser.error(f"--resume: the run in {args.resume} is {prev['algo']}, not {args.algo}")
     if over.get("algo") not in (None, algo):
         parser.error(f"--config is for {over['algo']}, not {algo}")
-    config = prev.get("config") or default_config(algo)
-    config = merge(config, over)
+    # the env kwargs come from this call's files and flags (and a resumed run's), never
+    # from the algo's default recipe, so the recorded config says what the envs got
+    config = merge(prev.get("config") or base_config(algo), over)
     try:
         validate_config(config, algo)
     except ValueError as e:

@@ -116,6 +116,19 @@ def default_config(algo: str) -> dict[str, Any]:
     return yaml.safe_load(config_path(algo).read_text())
 
 
+def base_config(algo: str) -> dict[str, Any]:
+    """What a config file is merged onto: the algo's default recipe without its
+    ``env_kwargs`` (a run's env kwargs come from its own files and flags only)."""
+    return {k: v for k, v in default_config(algo).items() if k != "env_kwargs"}
+
+
+def recipe_config(name: str) -> dict[str, Any]:
+    """The full config of the shipped recipe ``name`` as ``train.py --config NAME`` runs
+    it."""
+    recipe = yaml.safe_load(config_path(name).read_text())
+    return merge(base_config(recipe["algo"]), recipe)
+
+
 def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     """Recursive dict merge (``over`` wins)."""
     out = copy.deepcopy(base)
