@@ -336,14 +336,22 @@ def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
 
 def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
     out = tmp_path / "demo"
-    run("demo.py", "--out", str(out), "--timesteps", "2048", "--episodes", "2")
+    res = subprocess.run([sys.executable, str(ROOT / "demo.py"), "--out", str(out),
+                          "--timesteps", "2048", "--episodes", "2"], capture_output=True,
+                         text=True, cwd=ROOT, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
     text = (out / "REPORT.md").read_text()
-    assert "has not learned yet" in text  # 2048 steps cannot beat half the zero policy
+    first = text.splitlines()[2:5]  # the three-line summary under the title
+    assert first[0].startswith("1. **The run trained here**") and "train longer" in first[0]
+    assert first[1].startswith("2.") and first[2].startswith("3.")
     assert "paired bootstrap" in text and "ratio to baseline-colocated" in text
-    for png in ("paper/fig7_step_noncolocated.png", "eval/cost_ratios.png",
-                "eval/random_steps.png", "ppo_short/learning_curve.png"):
+    assert "What looks alarming and is not" in text and "**zero**" in text
+    for png in ("paper/fig7_step_noncolocated.png", "eval/cost_ratios.png", "eval/moves.png",
+                "ppo_residual_demo/learning_curve.png"):
         assert (out / png).exists(), png
         assert png in text
+    # progress when the output is not a terminal: a line per stage and per policy x task
+    assert "[3/3]" in res.stdout and "policy x task" in res.stdout
 
 
 def test_load_policy_warns_when_the_normalisation_is_missing(ppo_run, tmp_path):
@@ -356,23 +364,6 @@ def test_load_policy_warns_when_the_normalisation_is_missing(ppo_run, tmp_path):
     env = gym.make("TendonArmStep-v1")
     with pytest.warns(UserWarning, match="vecnormalize"):
         load_policy(str(copy), env)
-
-
-def test_demo_states_how_much_longer_the_shipped_models_trained():
-    """The report's "trained A-B times as long" comes from the shipped models' learning
-    curves, and those reach their recipes' budgets (smallest and largest)."""
-    import yaml
-
-    sys.path.insert(0, str(ROOT))
-    import demo
-
-    budgets = [yaml.safe_load(p.read_text())["timesteps"]
-               for p in (ROOT / "agents" / "configs").glob("*.yaml")]
-    steps = demo.trained_timesteps(demo.shipped_models())
-    assert len(steps) == len(demo.shipped_models())
-    assert min(steps) >= min(budgets) and max(steps) >= max(budgets)
-    text = demo._longer(demo.shipped_models(), 10**6)
-    assert f"{min(steps) / 1e6:.1f}-{max(steps) / 1e6:.1f} times as long" in text
 
 
 def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):

@@ -1,40 +1,44 @@
-# PPO from scratch on TendonArm-v1 (2000-step episodes at 500 Hz), voltages as actions
-# through a 20 Hz first-order low-pass (agents/lowpass.py), trained on random steps and
-# chirps (3:1; without the chirps it cannot follow a sine: docs/experiments.md), with the
-# sensed tracking error and a leaky integral of it as inputs (obs_features), lr 1e-4 with
-# log-std -1, a training-only penalty of 500 on a terminating step (termination_penalty,
-# agents/shaping.py), and a penalty of 0.2 per unit of the mean action's step-to-step
-# change in PPO's loss (smoothness, agents/smoothness.py).
-# Without the smoothness term the voltages moved 3-5x as fast as the paper's controller's
-# and seeds needed 5-6e6 steps; without the integral the policies held a step with a 3 Hz
-# limit cycle or a 4 deg offset (docs/experiments.md §13-14).
-# Budget: 4e6 timesteps, ~12 min per seed with two seeds side by side on 2 cores
-# (~5,500 timesteps/s each, evaluations included).
+# PPO from scratch on TendonArm-v2: the network outputs the two voltages.
+# Budget: 3e6 decisions (1.5e7 control periods); on two cores it first beats the paper's
+# controller on every selection task within minutes and selects its best model at
+# 9-14 min (docs/experiments.md, 2026-12-20).
 algo: ppo
-timesteps: 4000000
-n_envs: 16
-normalize: true          # VecNormalize on observations and rewards
-eval_freq: 100000        # timesteps between evaluations (best model, learning curve)
-eval_episodes: 32        # batched in one vector env: ~1 s per evaluation
-checkpoint_freq: 200000
+timesteps: 3000000        # decisions of the network (action_repeat periods each)
+n_envs: 64                # native envs in one kernel call: collection is cheap, the learner is not
+normalize: true           # VecNormalize on observations and rewards
+eval_freq: 40000
+eval_episodes: 64         # model selection: 16 episodes each of the selection_mix's tasks
+checkpoint_freq: 400000
 checkpoint_minutes: 3
-task_mix: {random_steps: 3, chirp: 1}
+action_repeat: 5          # a decision every 10 ms, held for 5 control periods: 5x fewer samples
+                          # and gradient steps per simulated second
+# training tasks: v2's moves, the 25° step at a time drawn per episode, the sine, the
+# chirp, and v1's random steps (jumps of every size: with them the step is learned)
+task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
+task_weights: {step: 4}   # a step episode's transient is a small share of the samples
+selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
+selection_score: mean     # the best model: lowest mean of the four ratios to the paper's controller
+env_kwargs:               # training and model-selection envs only
+  randomize:
+    task.step_time: {low: 0.0, high: 0.5, relative: false}   # no timing the step
+  reward: {w_slack: 50.0}  # slack 5x dearer in training
+cost_reward: true         # train on −cost: no survival constant for the critic to carry
+termination_penalty: 500  # (then ending early must not pay)
 action_filter:
-  cutoff_hz: 20
-obs_features: error_integral
-termination_penalty: 500
-smoothness: {temporal: 0.2}   # 1 and 5 as a fine-tune: calm but 1.5-5x the cost (§14)
+  cutoff_hz: 20           # the learned controller's last stage, a 20 Hz low-pass
+obs_features: error_integral   # the sensed error, its rate and its leaky integral
+smoothness: {temporal: 0.4}    # 0.2: 1.72x the paper's controller's action rate on the
+                               # sine; 0.6: learned too slowly
 hyperparameters:
-  learning_rate: 1.0e-4  # 3e-4 with log-std -1.5 (the old recipe) learned on 2 seeds of 3
-  n_steps: 512           # x 16 envs = 8192 samples per update
-  batch_size: 512
+  learning_rate: lin_3.0e-4
+  n_steps: 64             # x 64 envs = 4096 decisions per update
+  batch_size: 1024
   n_epochs: 10
-  gamma: 0.99            # ~100 steps = 0.2 s horizon: the scale of a joint transient
+  gamma: 0.98             # per decision (10 ms): a 0.35 s half-life
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.0   # with lr 1e-4 and without the error input this pair collapsed
-                         # into the joint limit on seed 1 (docs/experiments.md §11)
+    log_std_init: -1.0

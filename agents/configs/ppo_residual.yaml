@@ -1,33 +1,40 @@
-# Residual PPO: a correction (x residual_scale of full voltage) added to the paper's
-# controller's voltages, through a 20 Hz low-pass on the correction; trained on random
-# steps and chirps (3:1; the chirps are what teaches it the sine: docs/experiments.md).
-# gamma 0.995 (a 0.4 s horizon): with 0.99 one seed of three held the 25° step at 0.75 of
-# its target (1.62x the paper's controller's cost; docs/experiments.md §18).
-# residual_scale 0.4 (±4 V): at 0.3 the sine's cost stayed at 0.84x the paper's
-# controller's (authority is what limits it); at 0.5 one seed held the step at 0.72 of its
-# target (docs/experiments.md §19).
-# Budget: 3e6 timesteps, 9.9 min per seed with two seeds side by side on 2 cores
-# (~5,100 timesteps/s each, evaluations included; docs/experiments.md §19).
+# Residual PPO: a correction of ±30 N (0.3 × the 100 N safe tension) to the paper's
+# controller's two tension set-points, which its tension loops carry out (a correction
+# of its voltages is undone by their integrators: docs/experiments.md, 2026-12-20).
+# Budget: 3e6 decisions; on two cores it first beats the paper's controller on every
+# selection task within a minute and selects its best model at 4-10 min.
 algo: ppo
 timesteps: 3000000
-n_envs: 16
+n_envs: 64
 normalize: true
-eval_freq: 100000
-eval_episodes: 32
-checkpoint_freq: 200000
+eval_freq: 40000
+eval_episodes: 64
+checkpoint_freq: 400000
 checkpoint_minutes: 3
 residual: true
-residual_scale: 0.4
-sensing: colocated
-task_mix: {random_steps: 3, chirp: 1}
+residual_at: tension
+residual_scale: 0.3
+sensing: colocated        # the base: the paper's controller, colocated sensing
+action_repeat: 5
+task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
+task_weights: {step: 4}   # without it the step stayed at 0.8-1.0x while moves improved
+selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
+selection_score: mean
+env_kwargs:
+  randomize:
+    task.step_time: {low: 0.0, high: 0.5, relative: false}
+cost_reward: true         # with the survival reward the first 5 min left every task near 1x
+termination_penalty: 500
 action_filter:
   cutoff_hz: 20
+obs_features: error_integral
+smoothness: {temporal: 0.2}    # 0.5: learned more slowly
 hyperparameters:
-  learning_rate: 3.0e-4
-  n_steps: 512
-  batch_size: 512
+  learning_rate: lin_3.0e-4
+  n_steps: 64
+  batch_size: 1024
   n_epochs: 10
-  gamma: 0.995
+  gamma: 0.98
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0

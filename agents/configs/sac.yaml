@@ -1,41 +1,47 @@
-# SAC from scratch on TendonArm-v1 (random steps, 500 Hz), voltages as actions through a
-# 20 Hz first-order low-pass (agents/lowpass.py) added to the constant holding command
-# (action_offset: hold; without it SAC never found the pretension), 16 native envs
-# stepping together, one gradient step per vector step (16 transitions), 10-step returns
-# (without them SAC barely learned at 500 Hz: docs/experiments.md), a penalty of 0.2 per
-# unit of the deterministic action's step-to-step change in the actor loss (smoothness,
-# agents/smoothness.py: the action rate fell from 10x the paper's controller's to 1.2-1.3x)
-# and a training-only penalty of 500 on a terminating step (termination_penalty: without
-# it the calmer SAC hit the tension limit in 3 of 50 held-out episodes; §14), with the
-# sensed tracking error and a leaky integral of it as inputs (obs_features, as PPO's: on
-# seeds 0 and 1 random steps 0.960x / 0.964x of the paper's controller's cost against
-# 0.977x / 1.015x without them; fewer slack steps too, by a count of §16 that the
-# slack-recording bug of §20 distorted; shipped: 0.9 slack steps per episode).
-# Budget: 1.2e6 timesteps, 26.5-27.4 min per seed with two runs side by side on 2 cores
-# (~730-760 timesteps/s each; the gradient steps dominate; §16).
+# SAC: the same correction as ppo_residual (±30 N to the paper's controller's tension
+# set-points), learned off-policy. 64 native envs per vector step and 2 gradient steps
+# per vector step: with 16 envs and one step SAC made 400 decisions/s and did not learn
+# in 5 min; lr 1e-3 and an entropy coefficient starting at 0.02 took it below the paper's
+# controller in a minute (docs/experiments.md, 2026-12-20).
+# Budget: 1.5e6 decisions; the best model comes at 14-20 min on two cores.
 algo: sac
-timesteps: 1200000
-n_envs: 16
+timesteps: 1500000
+n_envs: 64
 normalize: true
-eval_freq: 100000
-eval_episodes: 32
-checkpoint_freq: 200000
+eval_freq: 40000
+eval_episodes: 64
+checkpoint_freq: 100000
 checkpoint_minutes: 3
+residual: true
+residual_at: tension
+residual_scale: 0.3
+sensing: colocated
+action_repeat: 5
+task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
+task_weights: {step: 4}
+selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
+selection_score: mean
+env_kwargs:
+  randomize:
+    task.step_time: {low: 0.0, high: 0.5, relative: false}
+cost_reward: true
+termination_penalty: 500
 action_filter:
   cutoff_hz: 20
-action_offset: hold
-smoothness: {temporal: 0.2}
-termination_penalty: 500
+action_offset: hold       # (a direct policy's output about the holding command; no effect
+                          # on a residual)
 obs_features: error_integral
+smoothness: {temporal: 0.2}
 hyperparameters:
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-3
   buffer_size: 1000000
-  learning_starts: 20000
-  batch_size: 256
+  learning_starts: 10000
+  batch_size: 512
   tau: 0.005
-  gamma: 0.99
+  gamma: 0.98
   train_freq: 1
-  gradient_steps: 1
-  n_steps: 10            # n-step returns (20 ms)
+  gradient_steps: 2
+  n_steps: 8              # 8-decision (80 ms) returns
+  ent_coef: auto_0.02
   policy_kwargs:
-    net_arch: [256, 256]
+    net_arch: [128, 128]
