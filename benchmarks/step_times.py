@@ -8,7 +8,7 @@ that happens to time it (docs/experiments.md §15, §19). This script moves the 
 paper's controller (colocated) on the same episodes, with scipy's paired-bootstrap 95 %
 CI (the one evaluate.py reports):
 
-    python benchmarks/step_times.py --policy ppo_residual_s0 --policy ppo_step_s0
+    python benchmarks/step_times.py --policy ppo_residual_s0 --policy ppo_s0
 
 A policy that tracks the step is about as good at every time; one that timed the
 benchmark is cheap at 0.1 s only. Seeds 3000+ (disjoint from evaluate.py's 1000+ and

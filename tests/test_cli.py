@@ -63,7 +63,7 @@ def test_help_documents_every_flag():
     (["--resume", "/nonexistent/run"], "not found"),
     (["--config", "ppo_stepp"], "neither a file nor one of"),
     # a recipe name resolves (else the error would be the --config one)
-    (["--config", "ppo_residual_lqi", "--timesteps", "-5"], "--timesteps must be positive"),
+    (["--config", "ppo_residual", "--timesteps", "-5"], "--timesteps must be positive"),
 ])
 def test_bad_flags_fail_before_any_work(args, message, tmp_path):
     r = run("train.py", *args, "--out", str(tmp_path / "x"), check=False)

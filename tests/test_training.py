@@ -142,7 +142,7 @@ def test_validate_config_names_the_problem(change, message):
 
 
 def test_every_recipe_file_is_a_recipe_name():
-    assert set(RECIPES) == {"ppo", "ppo_step", "sac", "ppo_residual", "ppo_residual_lqi"}
+    assert set(RECIPES) == {"ppo", "sac", "ppo_residual"}
 
 
 @pytest.mark.parametrize("name", RECIPES)
