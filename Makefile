@@ -51,12 +51,13 @@ models: $(STAMP)
 	  $(PY) -m tendon_gym.agents.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
 # The README's results: every shipped model, both baselines, the model-based LQR and the
-# MPC oracle (its first 10 seeds per task) on held-out seeds (~15 min).
+# MPC oracle (its first 5 seeds per task) on held-out seeds, on the v2 tasks.
 results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
-	  --policy lqr --policy lqr-true --policy mpc \
-	  --task random_steps --task step --task sine --out docs/results --no-progress
+	  --policy lqr --policy lqr-true --policy mpc --mpc-episodes 5 \
+	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
+	  --no-progress
 	$(PY) -m tendon_gym.agents.training docs/results/learning_curves.png $(wildcard agents/models/*_s[0-9]*)
 
 bench: $(STAMP)
