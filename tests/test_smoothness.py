@@ -133,6 +133,7 @@ def test_a_smooth_run_trains_resumes_and_loads_as_plain_ppo(tmp_path):
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 512, "checkpoint_freq": 512, "eval_episodes": 1, "task_mix": None,
+        "task_weights": None, "selection_mix": None, "selection_score": None, "smoothness": None,
         "hyperparameters": {"n_steps": 256, "batch_size": 256, "n_epochs": 1}})
     plain = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=512, n_envs=2,
                     out=tmp_path / "ppo", config=cfg, progress=False)

@@ -123,7 +123,7 @@ def test_lin_schedules_fall_to_zero():
 
 
 @pytest.mark.parametrize(("change", "message"), [
-    ({"task_mix": {"random_step": 1}}, "did you mean 'random_steps'"),
+    ({"task_mix": {"random_step": 1}, "task_weights": None}, "did you mean 'random_steps'"),
     ({"selection_mix": {"stepp": 1}}, "selection_mix: unknown task 'stepp'"),
     ({"selection_mix": {"step": 0}}, "selection_mix: weight of step"),
     ({"action_offset": "hold", "action_filter": None}, "needs an action_filter"),
@@ -131,7 +131,8 @@ def test_lin_schedules_fall_to_zero():
     ({"eval_episodes": 0}, "positive integer"),
     ({"residual_scale": -1}, "residual_scale"),
     ({"action_filter": {"cutoff_hz": 20, "washout_s": 1}}, "cutoff_hz: F"),
-    ({"task_weights": {"sine": 2}}, "'sine' is not in the task_mix"),
+    ({"task_weights": {"sine": 2}, "task_mix": {"step": 1, "moves": 1}},
+     "'sine' is not in the task_mix"),
     ({"task_weights": {"chirp": -1}}, "task_weights.chirp must be a positive number"),
     ({"task_weights": {"chirp": 2}, "task_mix": None}, "over the tasks of a task_mix"),
 ])
@@ -281,7 +282,7 @@ def test_task_weights_scale_the_rewards_of_their_tasks_envs():
     """``task_weights: {step: 4}``: the training env's step envs get 4 × the reward they
     get without it, the other tasks' envs the same reward, step for step."""
     cfg = {**default_config("ppo"), "normalize": False, "obs_features": None,
-           "task_mix": {"random_steps": 1, "step": 1}}
+           "task_mix": {"random_steps": 1, "step": 1}, "task_weights": None}
     tasks = split(cfg["task_mix"], 4)
 
     def rewards(config):
@@ -343,8 +344,8 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 128, "checkpoint_freq": 512, "eval_episodes": 4,
-        "selection_mix": {"step": 1, "sine": 1},
         "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+    cfg["selection_mix"] = {"step": 1, "sine": 1}  # (merge would add the default's tasks)
     spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=512, n_envs=2,
                    out=tmp_path / "run", config=cfg, progress=False)
     train(spec)
