@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from tendon_gym.agents.rollout import EpisodeWatch, as_rows
 
+from tendon_gym.dynamics import colocated_joint_estimate
+from tendon_gym.geometry import moment_arm
 from tendon_gym.layout import (
     O_ENCE,
     O_ENCE_RATE,
@@ -99,7 +101,7 @@ class BaselineController:
         self.config = cfg
         m, t = cfg.motor, cfg.tendon
         self.dt = cfg.sim.dt
-        self.ra, self.rj, self.kt = t.drive_radius, t.joint_radius, t.stiffness
+        self.ra = t.drive_radius
         self.volts_per_nm = 1.0 / (m.torque_constant * m.amp_gain)  # V per N·m of motor torque
         self.vmax = m.voltage_max
         g = self.gains
@@ -136,11 +138,12 @@ class BaselineController:
 
     # ------------------------------------------------------------------ the law
     def joint_angle(self, obs: np.ndarray) -> np.ndarray:
-        """The controller's joint-angle measurement (rad) for observations (n, 12)."""
+        """The controller's joint-angle measurement (rad) for observations (n, 12): the
+        pot, or the corrected eq (11) from the encoders and tension sensors."""
         if self.sensing == "noncolocated":
             return obs[:, O_POT]
-        return (self.ra * (obs[:, O_ENCF] - obs[:, O_ENCE])
-                - (obs[:, O_FF] - obs[:, O_FE]) / self.kt) / (2.0 * self.rj)
+        return colocated_joint_estimate(obs[:, O_ENCF], obs[:, O_ENCE], obs[:, O_FF],
+                                        obs[:, O_FE], self.config)
 
     def control(self, obs: np.ndarray, state: np.ndarray,
                 tension_offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -149,19 +152,20 @@ class BaselineController:
         g = self.gains
         st = state.copy()
         theta = self.joint_angle(obs)
+        arm = moment_arm(theta, self.config)  # r(θ): r_j for a round pulley
         if self.sensing == "noncolocated":
             w_meas = obs[:, O_POT_RATE]
         else:
-            w_meas = self.ra * (obs[:, O_ENCF_RATE] - obs[:, O_ENCE_RATE]) / (2.0 * self.rj)
+            w_meas = self.ra * (obs[:, O_ENCF_RATE] - obs[:, O_ENCE_RATE]) / (2.0 * arm)
         st[:, _W] += self._a_joint * (w_meas - st[:, _W])
         st[:, _WMF] += self._a_motor * (obs[:, O_ENCF_RATE] - st[:, _WMF])
         st[:, _WME] += self._a_motor * (obs[:, O_ENCE_RATE] - st[:, _WME])
 
         t_d = g.stiffness * (obs[:, O_REF] - theta) - g.velocity * st[:, _W]
-        t_hat = self.rj * (obs[:, O_FF] - obs[:, O_FE])
+        t_hat = arm * (obs[:, O_FF] - obs[:, O_FE])
         t_c = t_d + g.torque * (t_d - t_hat)
-        f_star_f = g.bias_tension + np.maximum(t_c, 0.0) / self.rj
-        f_star_e = g.bias_tension + np.maximum(-t_c, 0.0) / self.rj
+        f_star_f = g.bias_tension + np.maximum(t_c, 0.0) / arm
+        f_star_e = g.bias_tension + np.maximum(-t_c, 0.0) / arm
         if tension_offset is not None:
             off = np.asarray(tension_offset, dtype=np.float64).reshape(-1, 2)
             f_star_f = np.maximum(f_star_f + off[:, 0], 0.0)

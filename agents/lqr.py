@@ -47,6 +47,7 @@ from tendon_gym.agents.baseline import _config_of
 from tendon_gym.agents.rollout import as_rows
 
 from tendon_gym.dynamics import linearize
+from tendon_gym.geometry import moment_arm, take_up
 from tendon_gym.layout import (
     N_OBS,
     O_AE,
@@ -117,11 +118,13 @@ def design_model(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stretch_rows(cfg: EnvConfig) -> np.ndarray:
-    """K_t × d(stretch)/dx: tension change per state change (2, N_X)."""
+    """K_t × d(stretch)/dx at θ = 0: tension change per state change (2, N_X), with the
+    moment arm of :mod:`tendon_gym.geometry`."""
     t = cfg.tendon
+    r0 = float(moment_arm(0.0, cfg))
     c = np.zeros((2, N_X))
-    c[0, 0], c[0, _TJ] = t.drive_radius, -t.joint_radius
-    c[1, 2], c[1, _TJ] = t.drive_radius, t.joint_radius
+    c[0, 0], c[0, _TJ] = t.drive_radius, -r0
+    c[1, 2], c[1, _TJ] = t.drive_radius, r0
     return t.stiffness * c
 
 
@@ -237,7 +240,7 @@ class LQRController:
         self.a_b = self.i_b / self.k_a
         # motor angle where the stretch gives F_b at θ = 0: r_a θ_m + δ0 = F_b / K_t
         self.th_b = (s.bias_tension - t.pretension) / (t.stiffness * t.drive_radius)
-        self.n_ratio = t.joint_radius / t.drive_radius
+        self.ra = t.drive_radius
         i_0 = t.drive_radius * t.pretension / m.torque_constant
         self.a_0 = i_0 / self.k_a
         self.x_e = np.zeros(N_X)
@@ -260,10 +263,12 @@ class LQRController:
 
     def target(self, ref: np.ndarray, ref_rate: np.ndarray) -> np.ndarray:
         """Target states (n, N_X) for references θ_ref, ω_ref (rad, rad/s)."""
-        n = self.n_ratio
+        # the motors wind in the joint's take-up ℓ(θ_ref), at its rate r(θ_ref) ω_ref
+        ell = take_up(ref, self.config) / self.ra
+        rate = moment_arm(ref, self.config) * ref_rate / self.ra
         x = np.zeros((len(ref), N_X))
-        x[:, 0], x[:, 1] = self.th_b + n * ref, n * ref_rate
-        x[:, 2], x[:, 3] = self.th_b - n * ref, -n * ref_rate
+        x[:, 0], x[:, 1] = self.th_b + ell, rate
+        x[:, 2], x[:, 3] = self.th_b - ell, -rate
         x[:, _TJ], x[:, _WJ] = ref, ref_rate
         x[:, 6:] = self.i_b
         return x

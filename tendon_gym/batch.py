@@ -30,6 +30,7 @@ from tendon_gym.layout import (
     N_PARAMS,
     N_STATE,
     N_WORK,
+    P_HORIZON,
     S_AE,
     S_AF,
     S_STEP,
@@ -150,13 +151,9 @@ class KernelBatch:
                                           else [horizon] * n)]
         self.variation = variation
         self.lanes = lane_blocks(n)
-        packed: dict[tuple[int, int], np.ndarray] = {}
-        rows = np.zeros((self.lanes.shape[0] * W_LANES, N_PARAMS))
-        for i, (c, h) in enumerate(zip(self.configs, self.horizons, strict=True)):
-            if (id(c), h) not in packed:
-                packed[(id(c), h)] = pack_params(c, h)
-            rows[i] = packed[(id(c), h)]
-        self._blocks[:, :N_PARAMS, :] = rows.reshape(-1, W_LANES, N_PARAMS).transpose(0, 2, 1)
+        self._packed: dict[tuple[EnvConfig, int], np.ndarray] = {}
+        for i, c in enumerate(self.configs):
+            self.set_config(i, c)
         self.rng = np.zeros(n, dtype=np.uint64)
         points = {c.task.preview_points for c in self.configs}
         if len(points) > 1:
@@ -282,11 +279,22 @@ class KernelBatch:
         c, e = divmod(int(env), W_LANES)
         self._blocks[c, W_STATE + np.asarray(index), e] = value
 
-    def set_config(self, env: int, cfg: EnvConfig) -> None:
+    def set_config(self, env: int, cfg: EnvConfig, horizon: int | None = None) -> None:
         """Give env ``env`` the plant, sensors, reward and task of ``cfg`` (packed by
-        ``layout.pack_params``; the only way parameters change)."""
-        c, e = divmod(int(env), W_LANES)
-        self._blocks[c, :N_PARAMS, e] = pack_params(cfg, self.horizons[int(env)])
+        ``layout.pack_params``; ``horizon``: the terminal cost's, default the env's): the
+        only way parameters change, at construction, at randomised resets and when a
+        snapshot is restored."""
+        env = int(env)
+        if horizon is not None:
+            self.horizons[env] = int(horizon)
+        key = (cfg, self.horizons[env])
+        row = self._packed.get(key)
+        if row is None:
+            if len(self._packed) > 4096:  # (randomised plants: a new config per reset)
+                self._packed.clear()
+            row = self._packed[key] = pack_params(cfg, self.horizons[env])
+        c, e = divmod(env, W_LANES)
+        self._blocks[c, :N_PARAMS, e] = row
 
     def snapshot(self, generators: list[np.random.Generator], pending: np.ndarray) -> Snapshot:
         """A :class:`~tendon_gym.snapshot.Snapshot` of every env; ``generators[i]`` is env
@@ -318,7 +326,12 @@ class KernelBatch:
         c, e = np.divmod(rows, W_LANES)
         blocks = self._blocks
         for j in range(len(rows)):
-            blocks[c[j], :N_PARAMS, e[j]] = snap.params[j]
+            # the parameters through the episode's config, as everywhere; the snapshot's
+            # packed row must be that config's (else it comes from another version)
+            self.set_config(rows[j], snap.episode_configs[j], int(snap.params[j, P_HORIZON]))
+            if not np.array_equal(blocks[c[j], :N_PARAMS, e[j]], snap.params[j]):
+                raise ValueError("snapshot's parameters are not its episode config's "
+                                 "(a snapshot from another tendon-gym version?)")
             blocks[c[j], W_STATE:W_STATE + N_STATE, e[j]] = snap.state[j]
             set_generator_state(generators[j], snap.generator[j])
             self.episode_configs[rows[j]] = snap.episode_configs[j]

@@ -43,6 +43,7 @@ import numpy as np
 from numba import njit
 
 from tendon_gym._jit_cache import JIT
+from tendon_gym.geometry import joint_angle_of_take_up, joint_shape, moment_arm, stretches
 from tendon_gym.layout import (
     N_MECH,
     N_PARAMS,
@@ -142,15 +143,17 @@ def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> flo
 @njit(**PHYS_JIT)
 def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: float,
              w: np.ndarray, e: int, fs: bool) -> tuple[float, float]:
-    """(F_f, F_e) in N for a mechanical state: :func:`tension` of both stretches, with
-    the joint's terms K_t r_j θ_j and B_t r_j ω_j (shared, opposite signs) formed once."""
-    pj, vj = w[P_KRJ * L + e] * tj, w[P_BRJ * L + e] * wj
+    """(F_f, F_e) in N for a mechanical state: :func:`tension` of both stretches
+    (:mod:`tendon_gym.geometry`), with the joint's terms K_t ℓ(θ_j) = K_t r_j S(θ_j) and
+    B_t r(θ_j) ω_j = B_t r_j S'(θ_j) ω_j (shared, opposite signs) formed once."""
+    s_j, ds_j = joint_shape(tj, w, e)
+    pj, vj = w[P_KRJ * L + e] * s_j, w[P_BRJ * L + e] * ds_j * wj
     kra, kd0, bra = w[P_KRA * L + e], w[P_KD0 * L + e], w[P_BRA * L + e]
     sf = kra * tmf + kd0 - pj  # K_t δ_f
     se = kra * tme + kd0 + pj  # K_t δ_e
     ddf, dde = 0.0, 0.0
     if fs:
-        ra, rj = w[P_RA * L + e], w[P_RJ * L + e]
+        ra, rj = w[P_RA * L + e], w[P_RJ * L + e] * ds_j
         ddf, dde = ra * wmf - rj * wj, ra * wme + rj * wj
     ff = _unilateral(sf, sf + bra * wmf - vj, ddf, w, e, fs)
     fe = _unilateral(se, se + bra * wme + vj, dde, w, e, fs)
@@ -171,10 +174,12 @@ def _motor_accel(a_i: float, om: float, f: float, w: np.ndarray, e: int) -> floa
 @njit(**PHYS_JIT)
 def _joint_accel(tj: float, wj: float, ff: float, fe: float, load: float, w: np.ndarray,
                  e: int) -> float:
-    """Joint acceleration (rad/s²): (r_j (F_f − F_e) − B_j ω_j − K_j θ_j) / J_j − ``load``
-    (the tip-load torque / J_j)."""
-    return (w[P_RJJ * L + e] * (ff - fe) - w[P_BJJ * L + e] * wj - w[P_KJJ * L + e] * tj
-            - load)
+    """Joint acceleration (rad/s²): (r(θ_j) (F_f − F_e) − B_j ω_j − K_j θ_j) / J_j −
+    ``load`` (the tip-load torque / J_j), the moment arm r(θ) = r_j S'(θ) of
+    :mod:`tendon_gym.geometry`."""
+    ds_j = joint_shape(tj, w, e)[1]
+    return (w[P_RJJ * L + e] * ds_j * (ff - fe) - w[P_BJJ * L + e] * wj
+            - w[P_KJJ * L + e] * tj - load)
 
 
 @njit(**PHYS_JIT)
@@ -453,7 +458,7 @@ def linear_matrices(cfg, include_path_friction: bool = False) -> tuple[np.ndarra
     tendon damping (its slope at δ̇ = 0), which sets the stiffest mode for stability checks.
     """
     m, t, l = cfg.motor, cfg.tendon, cfg.link
-    k, ra, rj = t.stiffness, t.drive_radius, t.joint_radius
+    k, ra, rj = t.stiffness, t.drive_radius, float(moment_arm(0.0, cfg))  # r(0)
     b = t.damping + (t.path_friction / t.friction_velocity if include_path_friction else 0.0)
     g_f = np.array([k * ra, b * ra, 0.0, 0.0, -k * rj, -b * rj])
     g_e = np.array([0.0, 0.0, k * ra, b * ra, k * rj, b * rj])
@@ -471,26 +476,26 @@ def linear_matrices(cfg, include_path_friction: bool = False) -> tuple[np.ndarra
 
 
 def mechanical_energy(x: np.ndarray, cfg) -> np.ndarray:
-    """Kinetic + tendon + joint-spring energy (J) of mechanical states x (..., 6)."""
+    """Kinetic + tendon + joint-spring energy (J) of mechanical states x (..., 6), the
+    stretches from :mod:`tendon_gym.geometry`."""
     m, t, l = cfg.motor, cfg.tendon, cfg.link
-    d0 = t.pretension / t.stiffness
-    df = t.drive_radius * x[..., 0] - t.joint_radius * x[..., 4] + d0
-    de = t.drive_radius * x[..., 2] + t.joint_radius * x[..., 4] + d0
+    df, de = stretches(x, cfg)
     kin = 0.5 * m.inertia * (x[..., 1] ** 2 + x[..., 3] ** 2) + 0.5 * l.inertia * x[..., 5] ** 2
     pot = 0.5 * t.stiffness * (np.maximum(df, 0.0) ** 2 + np.maximum(de, 0.0) ** 2)
     return kin + pot + 0.5 * l.stiffness * x[..., 4] ** 2
 
 
 def colocated_joint_estimate(theta_mf, theta_me, f_f, f_e, cfg):
-    """Corrected eq (11): θ̂_j = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / (2 r_j)  (rad).
+    """Corrected eq (11): the joint angle θ̂_j whose take-up is
+    ℓ(θ̂_j) = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / 2 (rad; a round pulley:
+    θ̂_j = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / (2 r_j)).
 
-    Exact for a static state with both tendons taut (solve each stretch equation for θ_j
-    and average; the pretension offsets cancel). Works on scalars or arrays.
+    Exact for a static state with both tendons taut (subtract the two stretch equations
+    of :mod:`tendon_gym.geometry`; the pretension offsets cancel). Scalars or arrays.
     """
     t = cfg.tendon
-    return (t.drive_radius * (theta_mf - theta_me) - (f_f - f_e) / t.stiffness) / (
-        2.0 * t.joint_radius
-    )
+    ell = (t.drive_radius * (theta_mf - theta_me) - (f_f - f_e) / t.stiffness) / 2.0
+    return joint_angle_of_take_up(ell, cfg)
 
 
 def jacobian(p: np.ndarray, x: np.ndarray, current: np.ndarray,
@@ -532,8 +537,6 @@ def linearize(cfg, x: np.ndarray | None = None, current: np.ndarray | None = Non
     if current is None:
         current = np.full(2, t.drive_radius * t.pretension / cfg.motor.torque_constant)
     current = np.asarray(current, dtype=np.float64)
-    d0 = t.pretension / t.stiffness
-    if (t.drive_radius * x[0] - t.joint_radius * x[4] + d0 <= 0
-            or t.drive_radius * x[2] + t.joint_radius * x[4] + d0 <= 0):
+    if min(stretches(x, cfg)) <= 0:
         raise ValueError("linearize: both tendons must be taut at the operating point")
     return jacobian(p, x, current, eps)

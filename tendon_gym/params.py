@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -429,9 +430,12 @@ def move_limits(cfg: EnvConfig) -> tuple[float, float]:
     (rad/s²)). Speed: the supply V_bus against the back-EMF k_e, V_bus / k_e at the motor
     output, × r_a / r_j at the joint (inf without back-EMF). Acceleration: the peak torque
     A_t i_max of one motor, × r_j / r_a at the joint, over the joint's inertia with both
-    motors reflected, J_j + 2 (r_j / r_a)² J_eq."""
+    motors reflected, J_j + 2 (r_j / r_a)² J_eq, with the moment arm r_j at θ = 0
+    (:mod:`tendon_gym.geometry`)."""
+    from tendon_gym.geometry import moment_arm  # local: geometry imports params
+
     m, t = cfg.motor, cfg.tendon
-    n = t.joint_radius / t.drive_radius
+    n = float(moment_arm(0.0, cfg)) / t.drive_radius
     speed = math.inf if m.back_emf == 0 else m.bus_voltage / m.back_emf / n
     accel = m.torque_constant * m.current_max * n / (cfg.link.inertia + 2 * n * n * m.inertia)
     return speed, accel
@@ -450,28 +454,64 @@ def check_moves(cfg: EnvConfig) -> None:
                          f"below the joint's peak acceleration ({accel:.3g} rad/s²)")
 
 
+#: where the stability guard linearises the plant: joint angles as fractions of the joint
+#: limit, and tendon tensions as fractions of the safe tension (both tendons at it)
+GUARD_ANGLES = (-1.0, -0.5, 0.0, 0.5, 1.0)
+GUARD_TENSIONS = (0.02, 1.0)
+
+
 def check_stability(cfg: EnvConfig) -> None:
-    """Reject parameter sets the fixed-step RK4 cannot integrate stably.
+    """Reject parameter sets the fixed-step RK4 cannot integrate stably anywhere in the
+    range the env allows.
 
     The stiffest behaviour is the plant linearised with both tendons taut, the smoothed
     path-friction law included (an extra damping K_fs / v on each tendon):
     :func:`tendon_gym.dynamics.linearize`, the Jacobian of the same right-hand side the
-    RK4 stages evaluate, so a new force term is in the check as soon as it is in the
-    plant. Every eigenvalue λ must satisfy |λ h| < 2.5 (inside RK4's stability region,
-    |λ h| ≤ 2.78 on the real axis and ≤ 2.83 on the imaginary axis).
+    RK4 stages evaluate, so a new force or geometry term is in the check as soon as it is
+    in the plant. It is linearised over the operating range: the joint at
+    :data:`GUARD_ANGLES` × its limit, both tendons statically at :data:`GUARD_TENSIONS` ×
+    the safe tension (a term that vanishes at rest still shows). Every eigenvalue λ must
+    satisfy |λ h| < 2.5 (inside RK4's stability region, |λ h| ≤ 2.78 on the real axis and
+    ≤ 2.83 on the imaginary axis); a ``ValueError`` names the parameter to change and the
+    point that fails.
     """
-    from tendon_gym.dynamics import linearize  # local: dynamics imports params
-
-    h = cfg.sim.dt / cfg.sim.substeps
-    a, _ = linearize(cfg)
-    lam = np.linalg.eigvals(a)
-    worst = float(np.max(np.abs(lam))) * h
+    worst, theta, tension = _stiffest(cfg.motor, cfg.tendon, cfg.link, cfg.sim)
     if not worst < 2.5:
         raise ValueError(
             "SimParams.substeps too few for these parameters: the stiffest mode has "
-            f"|λ|·h = {worst:.2f} (RK4 needs < 2.5); raise substeps or lower stiffness/"
+            f"|λ|·h = {worst:.2f} (RK4 needs < 2.5) with the joint at {theta:.3g} rad and "
+            f"both tendons at {tension:.3g} N; raise substeps or lower stiffness/"
             "friction_velocity ratio"
         )
+
+
+@lru_cache(maxsize=512)
+def _stiffest(motor: MotorParams, tendon: TendonParams, link: LinkParams,
+              sim: SimParams) -> tuple[float, float, float]:
+    """(max |λ| h, the joint angle and the tension where it occurs) over the guard's
+    operating points (cached: configs that differ in task or reward share a plant)."""
+    from tendon_gym.dynamics import linearize  # local: dynamics imports params
+    from tendon_gym.geometry import motor_angles_for
+
+    cfg = EnvConfig.__new__(EnvConfig)  # the plant sections only (no validation loop)
+    for name, value in (("motor", motor), ("tendon", tendon), ("link", link), ("sim", sim),
+                        *((n, SECTIONS[n]()) for n in ("sensors", "reward", "task",
+                                                       "disturbance"))):
+        object.__setattr__(cfg, name, value)
+    h = sim.dt / sim.substeps
+    out = (-1.0, 0.0, 0.0)
+    for a in GUARD_ANGLES:
+        theta = a * link.joint_limit
+        for f in GUARD_TENSIONS:
+            tension = f * tendon.safe_tension
+            tmf, tme = motor_angles_for(theta, tension, tension, cfg)
+            x = np.array([float(tmf), 0.0, float(tme), 0.0, theta, 0.0])
+            current = np.full(2, tendon.drive_radius * tension / motor.torque_constant)
+            lam = np.linalg.eigvals(linearize(cfg, x, current)[0])
+            worst = float(np.max(np.abs(lam))) * h
+            if worst > out[0]:
+                out = (worst, theta, tension)
+    return out
 
 
 def parameter_table() -> str:

@@ -40,8 +40,11 @@ def reference_rhs(cfg, i_cmd: np.ndarray, f_dist: float = 0.0):
     """The corrected equations (docs/model.md) written out again for scipy, every term
     but Coulomb friction: unilateral tendons with damping and path friction, the lagged
     winding current (the command itself for an ideal amplifier) delivered within the
-    supply's headroom, the tip load F_ext + ``f_dist``. ``i_cmd`` (2,) current commands
-    (A). State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
+    supply's headroom, the tip load F_ext + ``f_dist``; the joint pulley's take-up and
+    moment arm from the geometry's declaration (tendon_gym.geometry). ``i_cmd`` (2,)
+    current commands (A). State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
+    from tendon_gym.geometry import moment_arm, take_up
+
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     d0 = t.pretension / t.stiffness
     tau = m.current_lag
@@ -60,15 +63,14 @@ def reference_rhs(cfg, i_cmd: np.ndarray, f_dist: float = 0.0):
         tmf, wmf, tme, wme, tj, wj, i_f, i_e = y
         if tau == 0.0:
             i_f, i_e = i_cmd
-        ff = tension(t.drive_radius * tmf - t.joint_radius * tj + d0,
-                     t.drive_radius * wmf - t.joint_radius * wj)
-        fe = tension(t.drive_radius * tme + t.joint_radius * tj + d0,
-                     t.drive_radius * wme + t.joint_radius * wj)
+        ell, arm = float(take_up(tj, cfg)), float(moment_arm(tj, cfg))
+        ff = tension(t.drive_radius * tmf - ell + d0, t.drive_radius * wmf - arm * wj)
+        fe = tension(t.drive_radius * tme + ell + d0, t.drive_radius * wme + arm * wj)
         dwmf = (m.torque_constant * delivered(i_f, wmf) - m.damping * wmf
                 - t.drive_radius * ff) / m.inertia
         dwme = (m.torque_constant * delivered(i_e, wme) - m.damping * wme
                 - t.drive_radius * fe) / m.inertia
-        dwj = (t.joint_radius * (ff - fe) - lk.damping * wj - lk.stiffness * tj
+        dwj = (arm * (ff - fe) - lk.damping * wj - lk.stiffness * tj
                - lk.length * (lk.external_force + f_dist)) / lk.inertia
         if tau == 0.0:
             return [wmf, dwmf, wme, dwme, wj, dwj, 0.0, 0.0]
