@@ -385,6 +385,7 @@ class EnvConfig:
         if self.sensors.pot_span / 2 < self.link.joint_limit:
             raise ValueError("SensorParams.pot_span must cover ±LinkParams.joint_limit")
         check_moves(self)
+        check_geometry(self)
         check_stability(self)
 
     def with_overrides(self, **sections: Any) -> EnvConfig:
@@ -439,6 +440,19 @@ def move_limits(cfg: EnvConfig) -> tuple[float, float]:
     speed = math.inf if m.back_emf == 0 else m.bus_voltage / m.back_emf / n
     accel = m.torque_constant * m.current_max * n / (cfg.link.inertia + 2 * n * n * m.inertia)
     return speed, accel
+
+
+def check_geometry(cfg: EnvConfig) -> None:
+    """``ValueError`` unless the declared geometry (:mod:`tendon_gym.geometry`) gives the
+    joint a positive moment arm over its whole range: where it vanished the tendons would
+    lose the joint, and eq (11) could not tell the angle."""
+    from tendon_gym.geometry import moment_arm  # local: geometry imports params
+
+    lim = cfg.link.joint_limit
+    arm = moment_arm(np.linspace(-lim, lim, 65), cfg)
+    if not np.all(arm > 0):
+        raise ValueError(f"TendonParams: the joint's moment arm falls to {arm.min():.3g} m "
+                         f"within LinkParams.joint_limit (±{lim:.3g} rad); it must stay > 0")
 
 
 def check_moves(cfg: EnvConfig) -> None:

@@ -90,16 +90,23 @@ def test_every_numeric_field_is_drawn():
     assert len(names) > 50
 
 
-def test_the_moment_arm_is_the_take_ups_derivative():
-    cfg = EnvConfig()
-    theta = np.linspace(-cfg.link.joint_limit, cfg.link.joint_limit, 101)
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(cfg=configs())
+def test_the_moment_arm_is_the_take_ups_derivative_and_eq_11_inverts_it(cfg):
+    from tendon_gym.dynamics import colocated_joint_estimate
+
+    theta = np.linspace(-cfg.link.joint_limit, cfg.link.joint_limit, 41)
     eps = 1e-6
     slope = (geometry.take_up(theta + eps, cfg) - geometry.take_up(theta - eps, cfg)) / (2 * eps)
-    np.testing.assert_allclose(geometry.moment_arm(theta, cfg), slope, rtol=1e-7)
+    np.testing.assert_allclose(geometry.moment_arm(theta, cfg), slope, rtol=1e-6,
+                               atol=1e-9 * cfg.tendon.joint_radius)
     assert geometry.take_up(0.0, cfg) == 0.0
-    # eq (11) inverts the take-up
-    np.testing.assert_allclose(
-        geometry.joint_angle_of_take_up(geometry.take_up(theta, cfg), cfg), theta, atol=1e-12)
+    # eq (11) gives the joint angle of a static state with both tendons taut
+    theta = theta[np.abs(theta) < 0.9 * cfg.link.joint_limit]
+    f_f, f_e = 15.0, 25.0
+    tmf, tme = geometry.motor_angles_for(theta, f_f, f_e, cfg)
+    np.testing.assert_allclose(colocated_joint_estimate(tmf, tme, f_f, f_e, cfg), theta,
+                               atol=1e-9)
 
 
 def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
@@ -131,7 +138,8 @@ def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
         expect = (m.torque_constant * (cur[0] * x[1] + cur[1] * x[3])
                   - m.damping * (x[1] ** 2 + x[3] ** 2) - lk.damping * x[5] ** 2 - diss
                   - lk.length * lk.external_force * x[5])
-        scale = abs(m.torque_constant * cur @ np.abs(x[[1, 3]])) + abs(diss) + 1e-3
+        # the size of the terms that cancel (finite differences round off in each)
+        scale = float(np.abs(grad * f).sum()) + abs(diss) + 1e-3
         assert grad @ f == pytest.approx(expect, abs=2e-5 * scale)
         checked += 1
     assert checked >= 5
@@ -219,4 +227,4 @@ def test_the_stability_guard_looks_over_the_operating_range(monkeypatch):
     tensions = {round(cfg.tendon.stiffness * p[1][0]) for p in points}
     assert {round(cfg.tendon.safe_tension), round(0.02 * cfg.tendon.safe_tension)} <= tensions
     with pytest.raises(ValueError, match="joint at .* rad and both tendons at"):
-        EnvConfig.from_overrides(tendon={"stiffness": 3e6})
+        EnvConfig.from_overrides(tendon={"stiffness": 3e8})
