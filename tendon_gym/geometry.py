@@ -30,11 +30,13 @@ import numpy as np
 from numba import njit
 
 from tendon_gym._jit_cache import JIT
-from tendon_gym.layout import P_RA, P_RJ, W_STRIDE, pack_params
+from tendon_gym.layout import W_STRIDE, P, pack_params
 
 #: as the physics' other functions (tendon_gym.dynamics.PHYS_JIT)
 _PHYS_JIT = {**JIT, "fastmath": {"contract"}}
 L = W_STRIDE
+#: the parameter rows the geometry reads (layout.PARAMS)
+_RA, _RJ = P["RA"], P["RJ"]
 
 
 @njit(**_PHYS_JIT)
@@ -63,13 +65,13 @@ def shape(theta, cfg) -> tuple[np.ndarray, np.ndarray]:
 def moment_arm(theta, cfg) -> np.ndarray:
     """The joint's moment arm r(θ) = dℓ/dθ (m) at joint angles ``theta`` (rad)."""
     w = _lanes(cfg)
-    return w[P_RJ * L] * shape(theta, cfg)[1]
+    return w[_RJ * L] * shape(theta, cfg)[1]
 
 
 def take_up(theta, cfg) -> np.ndarray:
     """ℓ(θ) (m): the tendon length the joint pulley takes up turning from 0 to ``theta``."""
     w = _lanes(cfg)
-    return w[P_RJ * L] * shape(theta, cfg)[0]
+    return w[_RJ * L] * shape(theta, cfg)[0]
 
 
 def stretches(x: np.ndarray, cfg) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +87,7 @@ def joint_angle_of_take_up(ell, cfg, iterations: int = 6) -> np.ndarray:
     """θ with ℓ(θ) = ``ell`` (m): Newton's method on the declaration from θ = ℓ / r_j
     (exact at once for a round pulley)."""
     w = _lanes(cfg)
-    rj = w[P_RJ * L]
+    rj = w[_RJ * L]
     theta = np.asarray(ell, dtype=np.float64) / rj
     for _ in range(iterations):
         s, ds = joint_shape.py_func(theta, w, 0)
@@ -101,6 +103,6 @@ def motor_angles_for(theta, tension_f, tension_e, cfg) -> tuple[np.ndarray, np.n
     w = _lanes(cfg)
     ell = take_up(theta, cfg)
     d0 = t.pretension / t.stiffness
-    ra = w[P_RA * L]
+    ra = w[_RA * L]
     return ((np.asarray(tension_f) / t.stiffness - d0 + ell) / ra,
             (np.asarray(tension_e) / t.stiffness - d0 - ell) / ra)
