@@ -31,7 +31,7 @@ lint: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m mkdocs build --strict --quiet
-	$(PY) -m pytest -q -n auto
+	$(PY) -m pytest -q -n auto --dist worksteal
 
 docs: $(STAMP)
 	$(PY) -m mkdocs build --strict
@@ -51,14 +51,15 @@ models: $(STAMP)
 	  $(PY) -m tendon_gym.agents.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
 # The README's results: every shipped model, both baselines, the model-based LQR and the
-# MPC oracle (its first 5 seeds per task) on held-out seeds, on the v2 tasks.
+# MPC oracle (its first 3 seeds per task) on held-out seeds, on the v2 tasks.
 results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
-	  --policy lqr --policy lqr-true --policy mpc --mpc-episodes 5 \
+	  --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
 	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
 	  --no-progress
 	$(PY) -m tendon_gym.agents.training docs/results/learning_curves.png $(wildcard agents/models/*_s[0-9]*)
+	$(PY) -m tendon_gym.doc_tables --block results docs/results/results.md docs/results.md
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_speed.py

@@ -128,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")
+    p.add_argument("--models", nargs="+", metavar="NAME", default=None,
+                   help="shipped models to compare (default: every one in agents/models)")
     args = p.parse_args(argv)
     if args.timesteps <= 0 or args.episodes <= 0:
         p.error("--timesteps and --episodes must be positive")
@@ -156,7 +158,11 @@ def main(argv: list[str] | None = None) -> int:
     minutes = (time.time() - t1) / 60
     plot_learning_curves([run], run / "learning_curve.png")
     models = sorted(str(m) for m in shipped_models_dir().glob("*_s[0-9]*")
-                    if (m / "model.zip").exists())
+                    if (m / "model.zip").exists()
+                    and (args.models is None or m.name in args.models))
+    if args.models is not None and len(models) < len(set(args.models)):
+        p.error(f"--models: not every one of {args.models} is a shipped model "
+                f"({', '.join(m.name for m in shipped_models_dir().glob('*_s[0-9]*'))})")
     policies = [str(run), *models, "baseline-colocated", "baseline-noncolocated", "lqr",
                 "zero"]
     print(f"[3/3] comparing {len(policies)} policies on {args.episodes} held-out episodes "

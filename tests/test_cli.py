@@ -337,7 +337,8 @@ def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
 def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
     out = tmp_path / "demo"
     res = subprocess.run([sys.executable, str(ROOT / "demo.py"), "--out", str(out),
-                          "--timesteps", "2048", "--episodes", "2"], capture_output=True,
+                          "--timesteps", "2048", "--episodes", "2", "--models", "ppo_s0",
+                          "ppo_residual_s0"], capture_output=True,
                          text=True, cwd=ROOT, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     text = (out / "REPORT.md").read_text()
