@@ -56,8 +56,7 @@ results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
 	  --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
-	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
-	  --no-progress
+	  --task moves --task step --task sine --task chirp --out docs/results --overwrite
 	$(PY) -m tendon_gym.agents.training docs/results/learning_curves.png $(wildcard agents/models/*_s[0-9]*)
 	$(PY) -m tendon_gym.doc_tables --block results docs/results/results.md docs/results.md
 

@@ -27,6 +27,26 @@ def run(script: str, *args: str, check: bool = True) -> subprocess.CompletedProc
                           text=True, check=check, cwd=ROOT)
 
 
+def call(script: str, *args: str) -> subprocess.CompletedProcess:
+    """``script``'s ``main`` in this process, its output captured: the CLI's quick paths
+    (help, errors before any work) without starting an interpreter; an exception other
+    than argparse's exit propagates (a traceback fails the test)."""
+    import contextlib
+    import io
+
+    from tendon_gym.agents import evaluate_cli, train_cli
+
+    main = {"train.py": train_cli.main, "evaluate.py": evaluate_cli.main}[script]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else int(e.code is not None)
+    return subprocess.CompletedProcess([script, *args], code or 0, out.getvalue(),
+                                       err.getvalue())
+
+
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("cfg")
@@ -44,15 +64,16 @@ def ppo_run(tiny) -> Path:
 
 
 def test_help_documents_every_flag():
-    t = run("train.py", "--help").stdout
+    t = call("train.py", "--help").stdout
     for flag in ("--algo", "--env", "--env-kwargs", "--timesteps", "--n-envs", "--seed",
                  "--out", "--config", "--resume", "--residual", "--threads", "--overwrite",
                  "--optimize", "--n-trials", "--n-jobs", "--storage", "--study-name"):
         assert flag in t
-    e = run("evaluate.py", "--help").stdout
+    e = call("evaluate.py", "--help").stdout
     for flag in ("--policy", "--task", "--episodes", "--seed", "--out"):
         assert flag in e
-    assert "--out" in run("evaluate.py", "reproduce-paper", "--help").stdout
+    assert "--out" in call("evaluate.py", "reproduce-paper", "--help").stdout
+    assert "usage:" in run("train.py", "--help").stdout  # and the script itself starts
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -66,7 +87,7 @@ def test_help_documents_every_flag():
     (["--config", "ppo_residual", "--timesteps", "-5"], "--timesteps must be positive"),
 ])
 def test_bad_flags_fail_before_any_work(args, message, tmp_path):
-    r = run("train.py", *args, "--out", str(tmp_path / "x"), check=False)
+    r = call("train.py", *args, "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and message in r.stderr
     assert not (tmp_path / "x").exists()
 
@@ -246,8 +267,7 @@ def test_overwrite_starts_afresh(tiny, tmp_path):
 def test_a_config_typo_fails_before_any_file(text, message, tmp_path):
     cfg = tmp_path / "bad.yaml"
     cfg.write_text(text)
-    r = run("train.py", "--algo", "ppo", "--config", str(cfg), "--out", str(tmp_path / "x"),
-            check=False)
+    r = call("train.py", "--algo", "ppo", "--config", str(cfg), "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "x").exists()
 
