@@ -1,7 +1,7 @@
 # PPO from scratch on TendonArm-v2: the network outputs the two voltages.
-# Budget: 3e6 decisions (1.5e7 control periods); on two cores it first beats the paper's
-# controller on every selection task within minutes and selects its best model at
-# 9-14 min (docs/experiments.md, 2026-12-20).
+# Budget: 3e6 decisions (1.5e7 control periods). It first beats the paper's controller on
+# every selection task after 2.8 min alone on two cores (4.1-6.9 min two runs side by
+# side); the shipped seeds' best models came at 6.5-14.1 min (docs/experiments.md, §22).
 algo: ppo
 timesteps: 3000000        # decisions of the network (action_repeat periods each)
 n_envs: 64                # native envs in one kernel call: collection is cheap, the learner is not

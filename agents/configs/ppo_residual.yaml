@@ -1,8 +1,9 @@
 # Residual PPO: a correction of ±30 N (0.3 × the 100 N safe tension) to the paper's
 # controller's two tension set-points, which its tension loops carry out (a correction
-# of its voltages is undone by their integrators: docs/experiments.md, 2026-12-20).
-# Budget: 3e6 decisions; on two cores it first beats the paper's controller on every
-# selection task within a minute and selects its best model at 4-10 min.
+# of its voltages is undone by their integrators: docs/experiments.md, §21).
+# Budget: 3e6 decisions. It first beats the paper's controller on every selection task
+# after 0.4 min alone on two cores (0.1-0.6 min side by side); the shipped seeds' best
+# models came at 5.9-9.6 min (docs/experiments.md, §22).
 algo: ppo
 timesteps: 3000000
 n_envs: 64

@@ -2,8 +2,10 @@
 # set-points), learned off-policy. 64 native envs per vector step and 2 gradient steps
 # per vector step: with 16 envs and one step SAC made 400 decisions/s and did not learn
 # in 5 min; lr 1e-3 and an entropy coefficient starting at 0.02 took it below the paper's
-# controller in a minute (docs/experiments.md, 2026-12-20).
-# Budget: 1.5e6 decisions; the best model comes at 14-20 min on two cores.
+# controller in a minute (docs/experiments.md, §21).
+# Budget: 1.5e6 decisions. Better than the paper's controller on every selection task
+# after 2.2 min alone on two cores (0.6-3.7 min side by side); the shipped seeds' best
+# models came at 14-32 min, two runs side by side (docs/experiments.md, §22).
 algo: sac
 timesteps: 1500000
 n_envs: 64
