@@ -218,19 +218,31 @@ def _paired(g: pd.DataFrame, ref: pd.DataFrame) -> tuple[float, float, float]:
     return paired_ratio(both.cost.to_numpy(), both.cost_ref.to_numpy())
 
 
+def _best(mb: pd.DataFrame, ref: pd.DataFrame) -> str:
+    """The policy of ``mb`` with the lowest ratio of mean costs to ``ref`` over the seeds
+    both ran (without ``ref``: the lowest mean cost)."""
+    if ref.empty:
+        return str(mb.groupby("policy").cost.mean().idxmin())
+    both = mb.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
+    sums = both.groupby("policy")[["cost", "cost_ref"]].sum()
+    return str((sums.cost / sums.cost_ref).idxmin())
+
+
 def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     """One row per (task, policy) and per (task, family of ≥ 2 seeds): the mean of every
     metric, and the cost's IQM, 95 % CI and paired ratio to ``reference`` with its CI;
     with model-based controllers in ``df``, also the paired ratio to the best of them on
-    that task (lowest mean cost; ``best_model_based`` names it): the gap to the best
-    achievable."""
+    that task (``best_model_based`` names it): the gap to the best achievable. The best is
+    the one of lowest cost ratio to ``reference`` on the seeds each ran (the MPC oracle
+    runs fewer episodes than the others, so their mean costs are not comparable), or of
+    lowest mean cost without a reference."""
     from tendon_gym.agents.policies import MODEL_BASED
 
     out = []
     for task, tdf in df.groupby("task", sort=False):
         ref = tdf[tdf.policy == reference]
         mb = tdf[tdf.policy.isin(MODEL_BASED)]
-        best = mb.groupby("policy").cost.mean().idxmin() if len(mb) else None
+        best = _best(mb, ref) if len(mb) else None
         groups = [(name, g, False) for name, g in tdf.groupby("policy", sort=False)]
         groups += [(fam, g, True) for fam, g in tdf.groupby("family", sort=False)
                    if g.policy.nunique() >= 2]

@@ -84,6 +84,18 @@ def test_gap_closed_is_the_share_of_the_way_to_the_best_model_based_controller()
     assert np.isnan(gap_closed(0.9, 1.2))  # no gap to close
 
 
+def test_the_best_model_based_controller_is_chosen_on_the_seeds_it_ran():
+    """An oracle run on the first 3 (cheap) episodes only must not be taken for the best
+    because its mean cost is lower: the choice is by the ratio on the shared seeds."""
+    base = np.linspace(10, 200, 20)
+    df = _frame({REFERENCE: list(base), "lqr": list(0.5 * base), "ppo_s0": list(0.6 * base)})
+    mpc = _frame({"mpc": list(0.8 * base[:3])})
+    s = summarize(pd.concat([df, mpc], ignore_index=True)).set_index("policy")
+    assert 0.8 * base[:3].mean() < 0.5 * base.mean()  # the trap: the oracle's mean is lower
+    assert s.loc["ppo_s0", "best_model_based"] == "lqr"
+    assert s.loc["ppo_s0", "gap_closed"] == pytest.approx(0.8)
+
+
 def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():
     from tendon_gym.metrics import hold_metrics
 
