@@ -123,8 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/demo"),
                    help="output folder (default runs/demo; replaced)")
     p.add_argument("--timesteps", type=int, default=300_000,
-                   help="decisions of the training run (default 300000: ≈ 2 min on two "
-                        "cores alone, longer when they are shared)")
+                   help="decisions of the training run (default 300000: 1.0 min on two "
+                        "cores alone, 1.5 min with one of them busy; the whole demo 2.5 "
+                        "and 3 min)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")
