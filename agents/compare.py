@@ -209,10 +209,15 @@ def paired_ratio_text(x: np.ndarray, y: np.ndarray, digits: int = 3) -> str:
     return _fmt_ci(*paired_ratio(x, y), digits)
 
 
+def _on_shared_seeds(g: pd.DataFrame, ref: pd.DataFrame) -> pd.DataFrame:
+    """``g``'s episodes with ``ref``'s cost on the same seed beside them (``cost_ref``)."""
+    return g.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
+
+
 def _paired(g: pd.DataFrame, ref: pd.DataFrame) -> tuple[float, float, float]:
     """Ratio of mean costs of ``g`` to ``ref`` over the seeds both ran, with its paired
     95 % CI (NaN when they share no seed)."""
-    both = g.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
+    both = _on_shared_seeds(g, ref)
     if both.empty:
         return math.nan, math.nan, math.nan
     return paired_ratio(both.cost.to_numpy(), both.cost_ref.to_numpy())
@@ -223,8 +228,7 @@ def _best(mb: pd.DataFrame, ref: pd.DataFrame) -> str:
     both ran (without ``ref``: the lowest mean cost)."""
     if ref.empty:
         return str(mb.groupby("policy").cost.mean().idxmin())
-    both = mb.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
-    sums = both.groupby("policy")[["cost", "cost_ref"]].sum()
+    sums = _on_shared_seeds(mb, ref).groupby("policy")[["cost", "cost_ref"]].sum()
     return str((sums.cost / sums.cost_ref).idxmin())
 
 

@@ -19,7 +19,6 @@ evaluations (they are part of what a user waits for).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -29,33 +28,33 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-
-def read_curve(run: Path) -> list[dict[str, float]]:
-    """The rows of a run's learning curve as floats."""
-    with open(Path(run) / "learning_curve.csv") as fh:
-        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+from tendon_gym.agents.training import read_curve  # noqa: E402
 
 
 def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
     """When the run first had every selection task's ratio below ``below``: wall seconds,
     timesteps, the ratios then, and the run's best ratios (at its best score)."""
-    rows = read_curve(run)
-    tasks = [k[len("ratio_"):] for k in (rows[0] if rows else {}) if k.startswith("ratio_")]
+    c = read_curve(Path(run) / "learning_curve.csv")
+    tasks = [k[len("ratio_"):] for k in c if k.startswith("ratio_")]
     if not tasks:
         raise ValueError(f"{run}: the learning curve has no per-task ratios (a recipe "
                          "with a selection_mix writes them)")
-    first = next((r for r in rows if all(r[f"ratio_{t}"] < below for t in tasks)), None)
-    best = min(rows, key=lambda r: r["eval_score"])
+    ok = np.all([c[f"ratio_{t}"] < below for t in tasks], axis=0)
+    first = int(np.argmax(ok)) if ok.any() else None
+    best = int(np.argmin(c["eval_score"]))
     return {"run": str(run), "tasks": tasks,
-            "seconds": first["wall_s"] if first else math.nan,
-            "timesteps": int(first["timesteps"]) if first else None,
-            "ratios": {t: first[f"ratio_{t}"] for t in tasks} if first else {},
-            "best_seconds": best["wall_s"],
-            "best_ratios": {t: best[f"ratio_{t}"] for t in tasks},
-            "trained_seconds": rows[-1]["wall_s"]}
+            "seconds": float(c["wall_s"][first]) if first is not None else math.nan,
+            "timesteps": int(c["timesteps"][first]) if first is not None else None,
+            "ratios": ({t: float(c[f"ratio_{t}"][first]) for t in tasks}
+                       if first is not None else {}),
+            "best_seconds": float(c["wall_s"][best]),
+            "best_ratios": {t: float(c[f"ratio_{t}"][best]) for t in tasks},
+            "trained_seconds": float(c["wall_s"][-1])}
 
 
 def train(recipe: str, seed: int, out: Path, minutes: float) -> subprocess.Popen:
