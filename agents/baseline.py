@@ -7,7 +7,12 @@ Per control period (500 Hz), from the observation only:
    θ̂ = [r_a (θ_mf − θ_me) − (F_f − F_e)/K_t] / (2 r_j).
    Joint speed: the pot's backward difference, or r_a (ω_mf − ω_me) / (2 r_j) from the
    encoders, each through a first-order low-pass.
-2. Stiffness + velocity feedback: T_d = K_stiff (θ_ref − θ) − K_v ω.
+2. Stiffness + velocity feedback: T_d = K_stiff (θ_ref − θ) − K_v ω (the paper's form,
+   ``form="paper"``). The *tracking form* (``form="tracking"``) keeps the structure and the
+   gains and closes the velocity loop on the tracking error, with the reference's
+   acceleration as a torque feed-forward:
+   T_d = K_stiff (θ_ref − θ) + K_v (θ̇_ref − ω) + J_ff θ̈_ref, θ̇_ref read from the
+   observation and θ̈_ref its backward difference.
 3. Joint-torque feedback from the tension difference T̂ = r_j (F_f − F_e):
    T_c = T_d + K_T (T_d − T̂).
 4. Rectifier + bias (a tendon cannot push): F_f* = F_b + max(T_c, 0)/r_j,
@@ -52,6 +57,8 @@ from tendon_gym.layout import (
 from tendon_gym.params import NONNEG, EnvConfig, _f, _Validated
 
 SENSING = ("colocated", "noncolocated")
+#: the velocity loop on the joint speed (the paper's) or on the tracking error (+ feed-forward)
+FORMS = ("paper", "tracking")
 
 
 def _g(default: float, unit: str, why: str) -> Any:
@@ -72,30 +79,41 @@ class BaselineGains(_Validated):
     motor_damping: float = _g(0.5, "N·m·s/rad", "D: damps the motor-tendon (common) mode")
     joint_rate_cutoff: float = _g(10.0, "Hz", "low-pass of the joint-speed estimate")
     motor_rate_cutoff: float = _g(100.0, "Hz", "low-pass of the encoder rates")
+    accel_feedforward: float = _g(
+        5.5e-3, "kg·m²", "J_ff, tracking form only: torque per rad/s² of the reference's "
+        "acceleration; measured best of 3.1e-3 (J_j) to 8e-3 on the model-selection seeds "
+        "of moves, sine and chirp (benchmarks/tune_tracking.py): ≈ 1.8 J_j, the tension "
+        "loops deliver only part of a fast torque demand")
 
 
-# per-row controller state: filtered joint speed, motor speeds, two tension integrals
-_W, _WMF, _WME, _IF, _IE = range(5)
-N_CTRL_STATE = 5
+# per-row controller state: filtered joint speed, motor speeds, two tension integrals,
+# the last reference rate and whether there is one (tracking form)
+_W, _WMF, _WME, _IF, _IE, _WREF, _HAS_WREF = range(7)
+N_CTRL_STATE = 7
 
 
 class BaselineController:
     """The paper's controller with the interface of an SB3 model's ``predict``.
 
-    ``BaselineController(env, sensing="colocated")`` reads the plant constants it needs
-    from ``env`` (any wrapper of a TendonArm env, a TendonArm vector env, or an
+    ``BaselineController(env, sensing="colocated", form="paper")`` reads the plant constants
+    it needs from ``env`` (any wrapper of a TendonArm env, a TendonArm vector env, or an
     :class:`~tendon_gym.params.EnvConfig`). ``predict`` accepts one observation (12,) or a
     batch (n, 12). The internal state (filters, integrators) is returned as ``state`` and
     used again when passed back (as SB3's ``evaluate_policy`` does); when ``state`` is
     None the controller keeps it itself. ``episode_start`` (bool per row) resets rows; a
     controller made with its env also resets the rows that env has just reset.
+    ``form="tracking"``: the velocity loop on the tracking error plus the reference's
+    acceleration feed-forward (see the module docstring).
     """
 
     def __init__(self, env: Any, sensing: str = "colocated",
-                 gains: BaselineGains | None = None) -> None:
+                 gains: BaselineGains | None = None, form: str = "paper") -> None:
         if sensing not in SENSING:
             raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}, got {form!r}")
         self.sensing = sensing
+        self.form = form
         self.gains = gains or BaselineGains()
         cfg = env if isinstance(env, EnvConfig) else _config_of(env)
         self.config = cfg
@@ -162,6 +180,11 @@ class BaselineController:
         st[:, _WME] += self._a_motor * (obs[:, O_ENCE_RATE] - st[:, _WME])
 
         t_d = g.stiffness * (obs[:, O_REF] - theta) - g.velocity * st[:, _W]
+        if self.form == "tracking":
+            w_ref = obs[:, O_REF_RATE]
+            accel = np.where(st[:, _HAS_WREF] > 0, (w_ref - st[:, _WREF]) / self.dt, 0.0)
+            t_d += g.velocity * w_ref + g.accel_feedforward * accel
+            st[:, _WREF], st[:, _HAS_WREF] = w_ref, 1.0
         t_hat = arm * (obs[:, O_FF] - obs[:, O_FE])
         t_c = t_d + g.torque * (t_d - t_hat)
         f_star_f = g.bias_tension + np.maximum(t_c, 0.0) / arm

@@ -24,9 +24,14 @@ future (LQ tracking with preview): the target's motion enters the deviation dyna
 w_j = x_e + A (x_ref,j − x_e) + B (a_b − a_0) − x_ref,j+1 (0 for a held target), and
 u = −K z − Σ_j S⁻¹ Bᵀ (A_clᵀ)^j X w_j over the previewed steps j (S = R + Bᵀ X B,
 A_cl = A − B K; the references between preview points interpolated linearly, held
-after the last). A last guard adds a
+after the last). A guard adds a
 common-mode command when a motor's command would fall below ``min_action`` (it changes
-no joint torque, only co-contraction).
+no joint torque, only co-contraction). The *tension guard* keeps the unilateral plant
+inside its limits, which the linear design does not know: while a tendon's sensed
+tension is above ``guard_tension``, its motor's command is capped at the one that holds
+that tension statically (r_a F / (A_t K_amp V_max)). Without it the LQR follows the
+chirp past 2.7 Hz into the 100 N tension limit and every chirp episode ends there; with
+it no episode ends early and the other tasks cost the same (docs/baselines.md).
 
 State (``state="sensors"``, deployable): a steady-state Kalman filter on the same model
 from the potentiometer and both encoders (noise and quantisation variances from
@@ -54,6 +59,8 @@ from tendon_gym.layout import (
     O_AF,
     O_ENCE,
     O_ENCF,
+    O_FE,
+    O_FF,
     O_POT,
     O_REF,
     O_REF_RATE,
@@ -91,6 +98,10 @@ class LQRSettings(_Validated):
                               "+1 % on the sine, 16-22 % calmer voltages")
     joint_noise: float = _w(2.0, "rad/s²", "Kalman process noise of the joint acceleration "
                             "(5 before, as above)")
+    guard_tension: float = _w(70.0, "N", "tension guard: above this sensed tension the "
+                              "motor's command is capped at the one holding it; measured "
+                              "best of 60-90 N (chirp, step, sine, moves; 60 N: the step "
+                              "costs 2 % more, 80 N: chirp episodes reach the limit); 0 = off")
 
 
 def design_model(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -243,6 +254,8 @@ class LQRController:
         self.ra = t.drive_radius
         i_0 = t.drive_radius * t.pretension / m.torque_constant
         self.a_0 = i_0 / self.k_a
+        #: the normalised command that holds 1 N of tension statically
+        self.a_per_newton = t.drive_radius / m.torque_constant / self.k_a
         self.x_e = np.zeros(N_X)
         self.x_e[6:] = i_0
         self.dt = cfg.sim.dt
@@ -355,6 +368,10 @@ class LQRController:
             err = x[:, _TJ] - obs2[:, O_REF]
             self._q += np.where(np.abs(err) < s.integral_band, self.dt * err, 0.0)
         short = np.maximum(s.min_action - a.min(axis=1), 0.0)
-        a = np.clip(a + short[:, None], -1.0, 1.0)
+        a = a + short[:, None]
+        if s.guard_tension > 0:  # the tension guard (module docstring)
+            high = obs2[:, [O_FF, O_FE]] > s.guard_tension
+            a = np.where(high, np.minimum(a, self.a_per_newton * s.guard_tension), a)
+        a = np.clip(a, -1.0, 1.0)
         out = a.astype(np.float32)
         return (out[0] if single else out), None

@@ -23,8 +23,13 @@ import numpy as np
 from tendon_gym.agents.baseline import BaselineController, _config_of
 from tendon_gym.agents.rollout import ConstantPolicy, EpisodeAware, RandomPolicy
 
-NAMED = ("baseline-colocated", "baseline-noncolocated", "zero", "random", "lqr", "lqr-true",
-         "mpc")
+NAMED = ("baseline-colocated", "baseline-noncolocated", "baseline-tracking-colocated",
+         "baseline-tracking-noncolocated", "zero", "random", "lqr", "lqr-true", "mpc")
+#: the paper's controller in either form and sensing: its policy name -> (sensing, form)
+BASELINES = {"baseline-colocated": ("colocated", "paper"),
+             "baseline-noncolocated": ("noncolocated", "paper"),
+             "baseline-tracking-colocated": ("colocated", "tracking"),
+             "baseline-tracking-noncolocated": ("noncolocated", "tracking")}
 #: the model-based controllers (the "gap to the best achievable" is measured to them)
 MODEL_BASED = ("lqr", "lqr-true", "mpc")
 
@@ -186,10 +191,9 @@ def load_policy(spec: str, env: Any, seed: int = 0, best: bool = True,
     None). A policy loaded for an env starts each of that env's episodes clean (its
     filters and integrators reset) whether or not the caller passes ``episode_start``.
     The file a trained policy was loaded from is its ``source``."""
-    if spec == "baseline-colocated":
-        return BaselineController(env, sensing="colocated")
-    if spec == "baseline-noncolocated":
-        return BaselineController(env, sensing="noncolocated")
+    if spec in BASELINES:
+        sensing, form = BASELINES[spec]
+        return BaselineController(env, sensing=sensing, form=form)
     if spec == "zero":
         return ConstantPolicy(np.zeros(2, dtype=np.float32))
     if spec == "random":

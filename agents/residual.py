@@ -26,8 +26,9 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from tendon_gym.agents.baseline import BaselineController
 
-#: the base controllers a residual can sit on
-BASES = ("colocated", "noncolocated", "lqr")
+#: the base controllers a residual can sit on: the paper's controller by its sensing, in
+#: the paper's form or (``tracking-``) the tracking form, or the LQR
+BASES = ("colocated", "noncolocated", "tracking-colocated", "tracking-noncolocated", "lqr")
 #: where the correction enters (see the module docstring)
 RESIDUAL_AT = ("voltage", "tension")
 
@@ -50,6 +51,8 @@ def base_controller(env: Any, sensing: str) -> Any:
         from tendon_gym.agents.lqr import LQRController
 
         return LQRController(env, state="sensors")
+    if sensing.startswith("tracking-"):
+        return BaselineController(env, sensing=sensing[len("tracking-"):], form="tracking")
     return BaselineController(env, sensing=sensing)
 
 
