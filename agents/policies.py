@@ -30,6 +30,8 @@ BASELINES = {"baseline-colocated": ("colocated", "paper"),
              "baseline-noncolocated": ("noncolocated", "paper"),
              "baseline-tracking-colocated": ("colocated", "tracking"),
              "baseline-tracking-noncolocated": ("noncolocated", "tracking")}
+#: the deployable controllers a learned policy is compared with (their names)
+CONTROLLERS = (*BASELINES, "lqr")
 #: the model-based controllers (the "gap to the best achievable" is measured to them)
 MODEL_BASED = ("lqr", "lqr-true", "mpc")
 

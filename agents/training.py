@@ -73,6 +73,9 @@ CONFIG_KEYS = {
                        "episode-weighted mean of the tasks' ratios, default) or worst (the "
                        "largest task ratio: the model that beats the paper's controller on "
                        "every task by the most)",
+    "selection_reference": "with a selection_mix, the controller the ratios are to: "
+                           "baseline-colocated (the paper's controller, default) or another "
+                           "named controller (baseline-tracking-colocated, lqr, ...)",
     "residual": "learn a correction to the paper's controller",
     "residual_scale": "scale of the residual action: a fraction of full voltage "
                       "(residual_at voltage) or of the tendon's safe tension (tension)",
@@ -215,6 +218,15 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         raise ValueError("config key 'selection_score' must be null, mean or worst")
     if config.get("selection_score") and not config.get("selection_mix"):
         raise ValueError("config key 'selection_score' needs a selection_mix")
+    ref = config.get("selection_reference")
+    if ref is not None:
+        from tendon_gym.agents.policies import CONTROLLERS
+
+        if ref not in CONTROLLERS:
+            raise ValueError(f"config key 'selection_reference' must be one of {CONTROLLERS}, "
+                             f"got {ref!r}")
+        if not config.get("selection_mix"):
+            raise ValueError("config key 'selection_reference' needs a selection_mix")
     if config.get("sensing", "colocated") not in BASES:
         raise ValueError(f"config key 'sensing' must be one of {BASES}")
     if config.get("residual_at") is not None:
@@ -420,11 +432,14 @@ def selection_seeds(episodes: int) -> list[int]:
     return [EVAL_SEED + i for i in range(episodes)]
 
 
-def baseline_costs(venv: Any, seeds: list[int]) -> np.ndarray:
-    """The colocated paper's controller's cost of each episode of ``venv`` on ``seeds``."""
-    from tendon_gym.agents.baseline import BaselineController
+def baseline_costs(venv: Any, seeds: list[int],
+                   controller: str = "baseline-colocated") -> np.ndarray:
+    """The cost of each episode of ``venv`` on ``seeds`` of a named controller (default
+    the paper's controller, colocated)."""
+    from tendon_gym.agents.policies import load_policy
 
-    return np.array([e.total_cost for e in run_episodes(venv, BaselineController(venv), seeds)])
+    return np.array([e.total_cost for e in run_episodes(venv, load_policy(controller, venv),
+                                                        seeds)])
 
 
 def task_ratios(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> dict[str, float]:
@@ -464,8 +479,9 @@ class EvalCheckpointCallback(BaseCallback):
         self.seeds = selection_seeds(self.eval_episodes)
         self.tasks = [c.task.kind for c in self.eval_env.configs]
         # the paper's controller on the same episodes, once, for the ratio score
-        self.reference = (baseline_costs(self.eval_env, self.seeds)
-                          if spec.config.get("selection_mix") else None)
+        self.reference = (baseline_costs(self.eval_env, self.seeds, spec.config.get(
+            "selection_reference") or "baseline-colocated")
+            if spec.config.get("selection_mix") else None)
         self.curve_path = spec.out / "learning_curve.csv"
         #: print a line per evaluation (when there is no progress bar)
         self.log_lines = not spec.progress
