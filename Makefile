@@ -20,6 +20,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install "torch==2.13.0"
 	$(PY) -m pip install -e ".[train,dev,docs]"
+	$(PY) -m tendon_gym.compile
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -4,6 +4,7 @@ docs_dir: docs
 site_dir: site
 strict: true
 exclude_docs: |
+  griffe_tendon.py
   results/results.md
   results/targets.md
 theme:
@@ -30,7 +31,10 @@ plugins:
             members_order: source
             docstring_style: null
             show_if_no_docstring: false
+            show_attribute_values: false
             filters: ["!^_"]
+            extensions:
+              - docs/griffe_tendon.py:TendonDocs
 validation:
   omitted_files: warn
   absolute_links: warn

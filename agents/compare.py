@@ -24,7 +24,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from tendon_gym.agents.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from tendon_gym.agents.io import (  # noqa: E402
+    atomic_savefig,
+    atomic_write_bytes,
+    atomic_write_json,
+)
 from tendon_gym.agents.policies import load_policy  # noqa: E402
 from tendon_gym.agents.rollout import TERMS, Episode, run_episodes  # noqa: E402
 
@@ -106,18 +110,41 @@ def check_policies(specs: list[str], env: Any, best: bool = False) -> str | None
     return None
 
 
-def vector_env(task: str, episodes: int, **task_fields: Any) -> Any:
-    """The native vector env of ``episodes`` envs on ``task`` at its default horizon;
-    ``task_fields`` change the task's fields (e.g. ``step_time=0.3``)."""
+#: what a rerun of each of the paper's tasks varies, on the rig as in these episodes: when
+#: the step comes and how large it is, where in its cycle the sine or the chirp starts and
+#: its amplitude (``randomize`` ranges, absolute; moves are random anyway). Held-out
+#: evaluation draws these per episode; the shipped recipes train over the same ranges.
+VARIED = {
+    "step": {"task.step_time": {"low": 0.0, "high": 0.5, "relative": False},
+             "task.step_size": {"low": math.radians(20.0), "high": math.radians(30.0),
+                                "relative": False}},
+    "sine": {"task.phase": {"low": 0.0, "high": 2 * math.pi, "relative": False},
+             "task.amplitude": {"low": math.radians(15.0), "high": math.radians(25.0),
+                                "relative": False}},
+}
+VARIED["chirp"] = VARIED["sine"]
+
+
+def vector_env(task: str, episodes: int, vary: bool = True, preview: dict[str, Any] | None
+               = None, **task_fields: Any) -> Any:
+    """The native vector env of ``episodes`` envs on ``task`` at its default horizon,
+    each episode drawn as :data:`VARIED` says (``vary``; not when ``task_fields`` fix the
+    task's fields, e.g. ``step_time=0.3``); ``preview``: the TaskParams preview fields
+    (``preview_points``, ``preview_spacing``) of the policies compared."""
     from tendon_gym.vector import TendonArmVectorEnv
 
+    fields = {**(preview or {}), **task_fields}
+    kwargs: dict[str, Any] = {}
+    if vary and not task_fields and VARIED.get(task):
+        kwargs["randomize"] = VARIED[task]
     return TendonArmVectorEnv(num_envs=episodes,
-                              task={"kind": task, **task_fields} if task_fields else task,
-                              max_episode_steps=DEFAULT_HORIZON[task])
+                              task={"kind": task, **fields} if fields else task,
+                              max_episode_steps=DEFAULT_HORIZON[task], **kwargs)
 
 
 def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
-                mpc: Any, mpc_episodes: int | None) -> tuple[list[Episode], list[int], float]:
+                mpc: Any, mpc_episodes: int | None,
+                preview: dict[str, Any] | None = None) -> tuple[list[Episode], list[int], float]:
     """(episodes, their seeds, wall seconds per episode) of one policy on one task. The
     MPC oracle plans one env at a time, on the first ``mpc_episodes`` seeds."""
     import time
@@ -129,30 +156,31 @@ def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
     seeds = seeds[:mpc_episodes] if mpc_episodes else seeds
     eps = []
     for s in seeds:
-        one = vector_env(task, 1)
+        one = vector_env(task, 1, preview=preview)
         eps += run_episodes(one, load_policy("mpc", one, mpc=mpc), [s])
     return eps, seeds, (time.perf_counter() - t0) / len(seeds)
 
 
 def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
             best: bool = False, progress: bool = True, mpc: Any = None,
-            mpc_episodes: int | None = None) -> tuple[pd.DataFrame,
-                                                       dict[str, dict[str, Episode]]]:
+            mpc_episodes: int | None = None, preview: dict[str, Any] | None = None
+            ) -> tuple[pd.DataFrame, dict[str, dict[str, Episode]]]:
     """Per-episode metrics of every policy on every task (a DataFrame), and the first
     episode of each (for the plots). ``mpc``: the MPC oracle's settings; it runs on the
-    first ``mpc_episodes`` seeds only (None: all), being slow."""
+    first ``mpc_episodes`` seeds only (None: all), being slow. ``preview``: the reference
+    preview every policy's observation carries (:func:`common_preview`)."""
     rows: list[dict[str, Any]] = []
     first: dict[str, dict[str, Episode]] = {}
     bar = _bar(len(policies) * len(tasks), progress)
     all_seeds = [seed + i for i in range(episodes)]
     for task in tasks:
-        venv = vector_env(task, episodes)
+        venv = vector_env(task, episodes, preview=preview)
         cfg = venv.configs[0]
         first[task] = {}
         for spec in policies:
             name = policy_name(spec)
             eps, seeds, wall = _run_policy(spec, venv, task, all_seeds, best, mpc,
-                                           mpc_episodes)
+                                           mpc_episodes, preview)
             first[task][name] = eps[0]
             for s, ep in zip(seeds, eps, strict=True):
                 rows.append({"task": task, "policy": name, "family": family_of(name),
@@ -209,44 +237,87 @@ def paired_ratio_text(x: np.ndarray, y: np.ndarray, digits: int = 3) -> str:
     return _fmt_ci(*paired_ratio(x, y), digits)
 
 
+def two_level_ratio(x: np.ndarray, y: np.ndarray, resamples: int = 4000,
+                    seed: int = 0) -> tuple[float, float, float]:
+    """The ratio of mean costs of a family of training runs to a controller's, with a 95 %
+    CI that resamples what varies between reruns in two levels (the stratified bootstrap
+    of rliable): the training runs with replacement, then within each drawn run its
+    episodes with replacement, each paired with the controller's cost on the same
+    episode. ``x``: (runs, episodes) costs, ``y``: (episodes,) the controller's."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    k, m = x.shape
+    ratio = float(x.mean() / y.mean())
+    if k < 2 or m < 2:
+        return ratio, ratio, ratio
+    rng = np.random.default_rng(seed)
+    runs = rng.integers(0, k, size=(resamples, k))
+    eps = rng.integers(0, m, size=(resamples, k, m))
+    r = x[runs[..., None], eps].sum(axis=(1, 2)) / y[eps].sum(axis=(1, 2))
+    lo, hi = np.percentile(r, [2.5, 97.5])
+    return ratio, float(lo), float(hi)
+
+
 def _on_shared_seeds(g: pd.DataFrame, ref: pd.DataFrame) -> pd.DataFrame:
     """``g``'s episodes with ``ref``'s cost on the same seed beside them (``cost_ref``)."""
     return g.merge(ref[["seed", "cost"]], on="seed", suffixes=("", "_ref"))
 
 
 def _paired(g: pd.DataFrame, ref: pd.DataFrame) -> tuple[float, float, float]:
-    """Ratio of mean costs of ``g`` to ``ref`` over the seeds both ran, with its paired
-    95 % CI (NaN when they share no seed)."""
+    """Ratio of mean costs of ``g`` to ``ref`` over the seeds both ran, with its 95 % CI:
+    paired over episodes for one policy, two-level (:func:`two_level_ratio`) for a family
+    of training runs; NaN when they share no seed."""
     both = _on_shared_seeds(g, ref)
     if both.empty:
         return math.nan, math.nan, math.nan
-    return paired_ratio(both.cost.to_numpy(), both.cost_ref.to_numpy())
+    if both.policy.nunique() < 2:
+        return paired_ratio(both.cost.to_numpy(), both.cost_ref.to_numpy())
+    seeds = sorted(set.intersection(*(set(m.seed) for _, m in both.groupby("policy"))))
+    both = both[both.seed.isin(seeds)].sort_values(["policy", "seed"])
+    x = both.pivot(index="policy", columns="seed", values="cost").to_numpy()
+    y = both.drop_duplicates("seed").set_index("seed").loc[seeds].cost_ref.to_numpy()
+    return two_level_ratio(x, y)
 
 
-def _best(mb: pd.DataFrame, ref: pd.DataFrame) -> str:
-    """The policy of ``mb`` with the lowest ratio of mean costs to ``ref`` over the seeds
-    both ran (without ``ref``: the lowest mean cost)."""
-    if ref.empty:
-        return str(mb.groupby("policy").cost.mean().idxmin())
-    sums = _on_shared_seeds(mb, ref).groupby("policy")[["cost", "cost_ref"]].sum()
+def strongest(tdf: pd.DataFrame, ref: pd.DataFrame) -> str | None:
+    """The controller with the policies' own information (:data:`~tendon_gym.agents.
+    policies.CONTROLLERS`) of lowest cost ratio to ``ref`` on the seeds each ran, among
+    those that complete the task (no episode ends early); None without one."""
+    from tendon_gym.agents.policies import CONTROLLERS
+
+    ctrl = tdf[tdf.policy.isin(CONTROLLERS)]
+    ok = ctrl.groupby("policy").terminated.max()
+    ctrl = ctrl[ctrl.policy.isin(ok[ok == 0].index)]
+    if ctrl.empty or ref.empty:
+        return None
+    sums = _on_shared_seeds(ctrl, ref).groupby("policy")[["cost", "cost_ref"]].sum()
     return str((sums.cost / sums.cost_ref).idxmin())
 
 
+#: the privileged oracle every policy is also measured against (true model and state)
+ORACLE = "mpc"
+
+
 def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
-    """One row per (task, policy) and per (task, family of ≥ 2 seeds): the mean of every
-    metric, and the cost's IQM, 95 % CI and paired ratio to ``reference`` with its CI;
-    with model-based controllers in ``df``, also the paired ratio to the best of them on
-    that task (``best_model_based`` names it): the gap to the best achievable. The best is
-    the one of lowest cost ratio to ``reference`` on the seeds each ran (the MPC oracle
-    runs fewer episodes than the others, so their mean costs are not comparable), or of
-    lowest mean cost without a reference."""
-    from tendon_gym.agents.policies import MODEL_BASED
+    """One row per (task, policy) and per (task, family of ≥ 2 training seeds): the mean
+    of every metric, and the cost's IQM and 95 % CI; ratios of mean costs on the shared
+    episodes, with 95 % CIs (paired over episodes; for a family two-level, over training
+    seeds and episodes): to ``reference`` (``ratio_to_reference``), to the strongest
+    controller with the same information on that task (``strongest_controller``,
+    ``ratio_to_strongest``), to every deployable controller evaluated
+    (``ratio_to_<name>``) and to the MPC oracle (``ratio_to_oracle``); the action rate
+    as a multiple of the reference's (``action_rate_ratio``)."""
+    from tendon_gym.agents.policies import CONTROLLERS
 
     out = []
     for task, tdf in df.groupby("task", sort=False):
         ref = tdf[tdf.policy == reference]
-        mb = tdf[tdf.policy.isin(MODEL_BASED)]
-        best = _best(mb, ref) if len(mb) else None
+        best = strongest(tdf, ref)
+        yardsticks = {f"ratio_to_{c}": c for c in CONTROLLERS if (tdf.policy == c).any()}
+        if best is not None:
+            yardsticks["ratio_to_strongest"] = best
+        if (tdf.policy == ORACLE).any():
+            yardsticks["ratio_to_oracle"] = ORACLE
+        rate_ref = ref.action_rate.mean() if len(ref) else math.nan
         groups = [(name, g, False) for name, g in tdf.groupby("policy", sort=False)]
         groups += [(fam, g, True) for fam, g in tdf.groupby("family", sort=False)
                    if g.policy.nunique() >= 2]
@@ -259,172 +330,263 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
             row["cost_iqm"] = iqm(cost)
             row["cost_ci_low"], row["cost_ci_high"] = _ci(cost, np.mean)
             row["cost_std"] = float(np.std(cost))
-            if len(ref):  # pair each episode with the reference's on the same seed
+            row["action_rate_ratio"] = (row["action_rate"] / rate_ref if rate_ref > 0
+                                        else math.nan)
+            if len(ref):
                 row["ratio_to_reference"], row["ratio_ci_low"], row["ratio_ci_high"] = (
                     _paired(g, ref))
-            if best is not None:
-                row["best_model_based"] = best
-                (row["ratio_to_best"], row["ratio_to_best_ci_low"],
-                 row["ratio_to_best_ci_high"]) = _paired(g, tdf[tdf.policy == best])
-                if len(ref):
-                    best_ratio = _paired(tdf[tdf.policy == best], ref)[0]
-                    row["gap_closed"] = gap_closed(row["ratio_to_reference"], best_ratio)
+            row["strongest_controller"] = best
+            for col, other in yardsticks.items():
+                (row[col], row[f"{col}_ci_low"], row[f"{col}_ci_high"]) = _paired(
+                    g, tdf[tdf.policy == other])
             out.append(row)
     return pd.DataFrame(out)
 
 
-def gap_closed(ratio: float, best_ratio: float) -> float:
-    """The share of the gap between the paper's controller (ratio 1) and the best
-    model-based controller (``best_ratio``) that a policy of cost ratio ``ratio`` closes:
-    (1 − ratio) / (1 − best_ratio); 1 = as good as the best, < 0 = worse than the paper's
-    controller; NaN when the best is no better than the paper's controller."""
-    if not (math.isfinite(ratio) and math.isfinite(best_ratio)) or best_ratio >= 1.0:
-        return math.nan
-    return (1.0 - ratio) / (1.0 - best_ratio)
-
-
 def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             out: Path, best: bool = False, progress: bool = True, mpc: Any = None,
-            mpc_episodes: int | None = None) -> dict[str, Any]:
+            mpc_episodes: int | None = None, overwrite: bool = False) -> dict[str, Any]:
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
     (every episode), results.md, targets.md (the pooled families against the targets,
-    when there are any), PNGs, and timing.csv (wall seconds per episode)."""
-    df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes)
+    when there are any), PNGs, learning_curves.png (of the trained policies), timing.csv
+    (wall seconds per episode) and manifest.json. ``out`` must be new or empty, or with
+    ``overwrite`` hold only an earlier comparison (:mod:`tendon_gym.agents.outdir`); it
+    is checked first and written only once every episode has run, so an interrupted
+    comparison leaves it as it was."""
+    from tendon_gym.agents.outdir import check, writing
+
+    check(out, "evaluate.py", overwrite=overwrite)
+    preview = common_preview(policies, best)
+    df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes,
+                        preview)
+    with writing(out, "evaluate.py", overwrite=overwrite):
+        return _write(df, first, policies, tasks, episodes, seed, out, best, preview)
+
+
+def common_preview(policies: list[str], best: bool = True) -> dict[str, Any]:
+    """The reference preview of the trained policies among ``policies`` (their runs'
+    ``task.preview_points``, ``preview_spacing``; {} for none), which every policy of
+    the comparison then gets, the controllers included; ``ValueError`` when the trained
+    ones differ (compare them in separate calls)."""
+    import json
+
+    from tendon_gym.agents.policies import preview_of
+
+    seen: dict[str, dict[str, Any]] = {}
+    for run in trained_runs(policies, best, curve=False):
+        meta = json.loads((run / "run.json").read_text()) if (run / "run.json").exists() \
+            else {}
+        seen[str(run)] = preview_of(meta)
+    kinds = {json.dumps(v, sort_keys=True) for v in seen.values()}
+    if len(kinds) > 1:
+        raise ValueError("the trained policies were trained with different reference "
+                         f"previews ({seen}): compare them in separate evaluations")
+    return next(iter(seen.values()), {})
+
+
+def _write(df: pd.DataFrame, first: dict[str, dict[str, Episode]], policies: list[str],
+           tasks: list[str], episodes: int, seed: int, out: Path, best: bool,
+           preview: dict[str, Any]) -> dict[str, Any]:
+    """Every file of :func:`compare` (``out`` claimed)."""
     # wall time is the one number that changes from run to run: kept apart
     timing = df.groupby(["task", "policy"], sort=False).agg(
         episodes=("seed", "size"), seconds_per_episode=("seconds_per_episode", "first"))
     df = df.drop(columns="seconds_per_episode")
     summary = summarize(df)
-    out.mkdir(parents=True, exist_ok=True)
     results = {"seed": seed, "episodes": episodes, "reference": REFERENCE,
-               "summary": summary.to_dict(orient="records")}
+               "preview": preview, "summary": summary.to_dict(orient="records")}
     atomic_write_json(out / "results.json", results)
     atomic_write_bytes(out / "results.csv", summary.to_csv(index=False).encode())
     atomic_write_bytes(out / "episodes.csv", df.to_csv(index=False).encode())
     atomic_write_bytes(out / "timing.csv", timing.reset_index().to_csv(index=False).encode())
-    atomic_write_bytes(out / "results.md", markdown_table(summary, episodes, seed).encode())
+    atomic_write_bytes(out / "results.md",
+                       markdown_table(summary, episodes, seed, preview=preview).encode())
     targets = targets_table(summary)
     if targets:  # only when a pooled family was evaluated
         atomic_write_bytes(out / "targets.md", (targets + "\n").encode())
     for task in tasks:
         plot_task(first[task], task, out / f"{task}.png")
     plot_ratios(summary, out / "cost_ratios.png")
+    runs = trained_runs(policies, best, curve=True)
+    if runs:
+        from tendon_gym.agents.training import plot_learning_curves
+
+        plot_learning_curves(runs, out / "learning_curves.png")
     return results
+
+
+def trained_runs(policies: list[str], best: bool, curve: bool = False) -> list[Path]:
+    """The run folders among ``policies`` (with ``curve``: those with a learning
+    curve)."""
+    from tendon_gym.agents.policies import NAMED, find_model, model_path
+
+    runs = []
+    for spec in policies:
+        if spec not in NAMED:
+            run = find_model(model_path(spec), best)[1]
+            if not curve or (run / "learning_curve.csv").exists():
+                runs.append(run)
+    return runs
 
 
 def _fmt_ci(mean: float, lo: float, hi: float, digits: int) -> str:
     if not math.isfinite(mean):
-        return str(mean)
+        return "–"
     return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-#: the Markdown table's columns: (summary column, header, digits)
-TABLE = [("cost_mean", "cost, mean [95 % CI]", 1), ("cost_iqm", "cost IQM", 1),
-         ("ratio", f"ratio to {REFERENCE} [95 % CI]", 3),
-         ("ratio_to_best", "ratio to the best model-based [95 % CI]", 3),
-         ("gap_closed", "gap closed", 2),
-         ("rms_error_deg", "RMS error (°)", 2),
-         ("hold_gain", "held angle / target", 3), ("cost_fluct", "cost: fluct", 1),
-         ("cost_slack", "cost: slack", 1), ("cost_rate", "cost: rate", 1),
-         ("action_rate", "action rate |Δa|", 4), ("tension_p95_N", "tension p95 (N)", 1),
-         ("tension_max_N", "tension max (N)", 1), ("slack_steps", "slack steps", 1),
-         ("terminated", "terminated", 2), ("episodes", "episodes", 0)]
+def _ratio_cell(r: pd.Series, col: str, digits: int = 3) -> str:
+    if col not in r or pd.isna(r.get(col)):
+        return "–"
+    return _fmt_ci(r[col], r[f"{col}_ci_low"], r[f"{col}_ci_high"], digits)
 
 
-def markdown_table(summary: pd.DataFrame, episodes: int, seed: int) -> str:
-    """One table per task (readable headers with units); pooled families in bold; the
-    gap column names the best model-based controller it is measured to."""
+def _ref_cell(r: pd.Series) -> str:
+    if pd.isna(r.get("ratio_to_reference")):
+        return "–"
+    return _fmt_ci(r.ratio_to_reference, r.ratio_ci_low, r.ratio_ci_high, 3)
+
+
+def _num(v: Any, digits: int) -> str:
+    return f"{v:.{digits}f}" if pd.notna(v) else "–"
+
+
+#: what each column of the tables means (printed under them)
+LEGEND = [
+    "Columns: **ratio** = the policy's mean cost over a controller's on the same episodes "
+    "(lower is better; below 1 = better than it), with its 95 % CI: a paired bootstrap "
+    "over episodes, and for a family (rows in bold) a two-level bootstrap over its "
+    "training seeds and then their episodes. **to the paper's controller**: "
+    f"`{REFERENCE}`, the yardstick. **to the strongest same-information controller**: "
+    "the controller with the policy's own observation that costs least on that task and "
+    "ends no episode early (named in the header; the paper's controller in either form "
+    "and sensing, or the LQR). **to the MPC oracle**: the sampling MPC that plans on the "
+    "true model and state (privileged; its first episodes only). **RMS error**: of the "
+    "joint angle. **held angle / target**: where the joint rests at the end of each held "
+    "target (1 = on it; – on tasks without holds). **slack steps**, **terminated**: per "
+    "episode. **action rate**: mean |Δa| per step as a multiple of the paper's "
+    "controller's.",
+]
+
+
+def markdown_table(summary: pd.DataFrame, episodes: int, seed: int,
+                   details: bool = True, preview: dict[str, Any] | None = None) -> str:
+    """Per task: the comparison table (ratios to the yardsticks, tracking, safety and
+    smoothness), then with ``details`` a second table of costs and tensions; the legend
+    once, after them. Pooled families in bold. ``preview``: the reference preview every
+    policy saw (said above the tables)."""
     lines = []
+    if preview:
+        lines += [f"Every policy, the controllers included, sees the reference "
+                  f"{preview['preview_points']} times {preview['preview_spacing']:g} s ahead "
+                  "(task.preview_points, preview_spacing).", ""]
     for task, t in summary.groupby("task", sort=False):
-        best = t.best_model_based.dropna() if "best_model_based" in t else pd.Series([])
-        table = [c for c in TABLE if c[0] not in ("ratio_to_best", "gap_closed") or len(best)]
-        rows = []
+        best = t.strongest_controller.dropna() if "strongest_controller" in t else []
+        best = best.iloc[0] if len(best) else None
+        oracle = "ratio_to_oracle" in t and t.ratio_to_oracle.notna().any()
+        rows, more = [], []
         for _, r in t.iterrows():
-            name = (f"**{r.policy}** ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds
+            name = (f"**{r.policy}** ({r.pooled_seeds} seeds)" if r.pooled_seeds
                     else r.policy)
-            row = {"policy": name}
-            for col, head, d in table:
-                if col == "cost_mean":
-                    row[head] = _fmt_ci(r.cost, r.cost_ci_low, r.cost_ci_high, d)
-                elif col == "ratio":
-                    row[head] = (_fmt_ci(r.ratio_to_reference, r.ratio_ci_low,
-                                         r.ratio_ci_high, d)
-                                 if "ratio_to_reference" in r and pd.notna(
-                                     r.ratio_to_reference) else "")
-                elif col == "ratio_to_best":
-                    head = f"ratio to the best model-based ({best.iloc[0]}) [95 % CI]"
-                    row[head] = (_fmt_ci(r.ratio_to_best, r.ratio_to_best_ci_low,
-                                         r.ratio_to_best_ci_high, d)
-                                 if pd.notna(r.ratio_to_best) else "")
-                elif col == "gap_closed":
-                    row[head] = f"{100 * r[col]:.0f} %" if pd.notna(r.get(col)) else "–"
-                else:  # NaN: a metric the task has no value of (no held target)
-                    row[head] = f"{r[col]:.{d}f}" if pd.notna(r[col]) else "–"
+            row = {"policy": name, "ratio to the paper's controller [95 % CI]": _ref_cell(r)}
+            if best is not None:
+                row[f"ratio to the strongest same-information controller ({best})"] = (
+                    _ratio_cell(r, "ratio_to_strongest"))
+            if oracle:
+                row["ratio to the MPC oracle"] = _ratio_cell(r, "ratio_to_oracle")
+            row.update({"RMS error (°)": _num(r.rms_error_deg, 2),
+                        "held angle / target": _num(r.hold_gain, 3),
+                        "slack steps": _num(r.slack_steps, 1),
+                        "terminated": _num(r.terminated, 2),
+                        "action rate (x paper's)": _num(r.get("action_rate_ratio"), 2),
+                        "episodes": str(int(r.episodes))})
             rows.append(row)
+            more.append({"policy": name,
+                         "cost, mean [95 % CI]": _fmt_ci(r.cost, r.cost_ci_low,
+                                                         r.cost_ci_high, 1),
+                         "cost IQM": _num(r.cost_iqm, 1),
+                         **{f"cost: {k}": _num(r[f"cost_{k}"], 1)
+                            for k in ("track", "fluct", "slack", "rate")},
+                         "tension p95 (N)": _num(r.tension_p95_N, 1),
+                         "tension max (N)": _num(r.tension_max_N, 1)})
         lines += [f"#### {task} (up to {episodes} episodes per policy, seeds {seed}-"
                   f"{seed + episodes - 1})", "", pd.DataFrame(rows).to_markdown(index=False),
                   ""]
-    return "\n".join(lines)
+        if details:
+            lines += [f"Costs and tensions on {task}:", "",
+                      pd.DataFrame(more).to_markdown(index=False), ""]
+    return "\n".join(lines + LEGEND + [""])
 
 
 #: what a shipped family must do, pooled over its seeds, on every task evaluated
-#: (TendonArm-v2's default task and the paper's tasks): a cost ratio to the paper's
-#: controller of at most RATIO_TARGET with the 95 % CI's upper end below 1, no slack step
-#: and no termination in any episode, an action rate at most RATE_TARGET × the paper's
-#: controller's, and on tasks that hold their targets a hold gain of at least HOLD_TARGET
+#: (TendonArm-v2's default task and the paper's tasks): a cost ratio to TARGET_YARDSTICK
+#: (the paper's controller in tracking form) of at most RATIO_TARGET with the 95 % CI's
+#: upper end below 1, no slack step and no termination in any episode, an action rate at
+#: most RATE_TARGET × the paper's controller's, and on tasks that hold their targets a
+#: hold gain of at least HOLD_TARGET
 RATIO_TARGET, RATE_TARGET, HOLD_TARGET = 0.90, 1.5, 0.97
+TARGET_YARDSTICK = "baseline-tracking-colocated"
 TARGET_TASKS = ("moves", "step", "sine", "chirp")
+#: the best family's further target: at most RATIO_TARGET × the LQR on every task
+BEST_YARDSTICK = "lqr"
 
 
 def targets_table(summary: pd.DataFrame) -> str:
-    """Every pooled family (≥ 2 seeds) against the targets above, per task: ratio with
-    CI, gap closed, hold gain, slack steps, terminations, action rate against the
-    reference's, and whether every target is met ("" when there is no pooled family)."""
+    """Every pooled family (≥ 2 seeds) against the targets above, per task: its ratio to
+    the tracking form (with CI), to the LQR and to the MPC oracle, hold gain, slack
+    steps, terminations, action rate against the paper's controller's, and whether every
+    target is met ("" when there is no pooled family or no tracking form)."""
+    col = f"ratio_to_{TARGET_YARDSTICK}"
+    if col not in summary:
+        return ""
     rows = []
-    fams = summary[summary.pooled_seeds > 0]
-    for _, r in fams.iterrows():
-        if r.task not in TARGET_TASKS:
+    for _, r in summary[summary.pooled_seeds > 0].iterrows():
+        if r.task not in TARGET_TASKS or pd.isna(r.get(col)):
             continue
-        ref = summary[(summary.task == r.task) & (summary.policy == REFERENCE)]
-        if ref.empty:
-            continue
-        rate_ref = float(ref.iloc[0].action_rate)
         held = pd.notna(r.hold_gain)
-        met = (r.ratio_to_reference <= RATIO_TARGET and r.ratio_ci_high < 1.0
+        met = (r[col] <= RATIO_TARGET and r[f"{col}_ci_high"] < 1.0
                and r.slack_steps == 0 and r.terminated == 0
-               and r.action_rate <= RATE_TARGET * rate_ref
+               and r.action_rate_ratio <= RATE_TARGET
                and (not held or r.hold_gain >= HOLD_TARGET))
-        gap = r.get("gap_closed", math.nan)
         rows.append({
-            "family (seeds pooled)": f"{r.policy} ({r.pooled_seeds})", "task": r.task,
-            "cost ratio [95 % CI]": _fmt_ci(r.ratio_to_reference, r.ratio_ci_low,
-                                            r.ratio_ci_high, 3),
-            "gap closed": f"{100 * gap:.0f} %" if pd.notna(gap) else "–",
-            "hold gain": f"{r.hold_gain:.3f}" if held else "–",
+            "family (seeds)": f"{r.policy} ({r.pooled_seeds})", "task": r.task,
+            "ratio to the tracking form [95 % CI]": _ratio_cell(r, col),
+            "ratio to the LQR": _ratio_cell(r, f"ratio_to_{BEST_YARDSTICK}"),
+            "ratio to the MPC oracle": _ratio_cell(r, "ratio_to_oracle"),
+            "hold gain": _num(r.hold_gain, 3),
             "slack steps / episode": f"{r.slack_steps:.2f}",
             "terminated": f"{r.terminated:.2f}",
-            "action rate (x the reference's)": f"{r.action_rate / rate_ref:.2f}",
+            "action rate (x paper's)": f"{r.action_rate_ratio:.2f}",
             "met": "**yes**" if met else "no"})
     return pd.DataFrame(rows).to_markdown(index=False) if rows else ""
 
 
 def verdicts(summary: pd.DataFrame) -> list[str]:
-    """One sentence per policy and task: its cost against the paper's controller's, with
-    the paired 95 % CI (seed-pooled families included)."""
+    """One sentence per policy and task: its cost against the paper's controller's and
+    against the strongest controller with the same information, with the 95 % CIs."""
     out = []
     for _, r in summary.iterrows():
-        if r.policy == REFERENCE or "ratio_to_reference" not in r or pd.isna(
-                r.ratio_to_reference):
+        if r.policy == REFERENCE or pd.isna(r.get("ratio_to_reference")):
             continue
         pooled = f" ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds else ""
-        ratio = r.ratio_to_reference
-        word = "costs" if ratio >= 0.995 else "costs only"
-        verdict = ("better than" if r.ratio_ci_high < 1.0 else "worse than"
-                   if r.ratio_ci_low > 1.0 else "not told apart from")
-        out.append(f"{r.policy}{pooled} {word} {ratio:.3f}x the paper's controller on "
-                   f"{r.task} [{r.ratio_ci_low:.3f}, {r.ratio_ci_high:.3f}]: {verdict} it.")
+        text = (f"{r.policy}{pooled} costs {r.ratio_to_reference:.3f}x the paper's "
+                f"controller on {r.task} [{r.ratio_ci_low:.3f}, {r.ratio_ci_high:.3f}]")
+        best = r.get("strongest_controller")
+        if isinstance(best, str) and best != r.policy and pd.notna(r.get("ratio_to_strongest")):
+            text += (f" and {r.ratio_to_strongest:.3f}x the strongest controller with its "
+                     f"information, {best} [{r.ratio_to_strongest_ci_low:.3f}, "
+                     f"{r.ratio_to_strongest_ci_high:.3f}]")
+            text += ": " + _word(r.ratio_to_strongest_ci_low,
+                                 r.ratio_to_strongest_ci_high) + " it."
+        else:
+            text += ": " + _word(r.ratio_ci_low, r.ratio_ci_high) + " it."
+        out.append(text)
     return out
+
+
+def _word(lo: float, hi: float) -> str:
+    return "better than" if hi < 1.0 else "worse than" if lo > 1.0 else "not told apart from"
 
 
 def plot_task(first: dict[str, Episode], task: str, path: Path) -> None:
@@ -459,7 +621,7 @@ def plot_task(first: dict[str, Episode], task: str, path: Path) -> None:
     axes[0, 2].set_title("— flexor, ··· extensor", fontsize=9)
     fig.suptitle(f"{task}: the first evaluation episode of each policy")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic_savefig(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -506,7 +668,7 @@ def plot_ratios(summary: pd.DataFrame, path: Path) -> None:
     fig.suptitle("cost ratio with its paired 95 % CI (red: a family, seeds pooled; dashed: "
                  "the paper's controller)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic_savefig(fig, path, dpi=100)
     plt.close(fig)
 
 

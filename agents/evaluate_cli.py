@@ -1,26 +1,24 @@
 #!/usr/bin/env python
 """Compare policies against the paper's controller, or reproduce the paper's figures.
 
-    python evaluate.py --policy ppo_residual_s0 --policy baseline-colocated --out runs/eval
-    python evaluate.py --policy runs/my_run --policy lqr --task step --episodes 20
-    python evaluate.py reproduce-paper --out runs/paper
+    %(prog)s --policy ppo_residual_s0 --policy baseline-tracking-colocated --out runs/eval
+    %(prog)s --policy runs/my_run --policy lqr --task step --episodes 20 --out runs/e2
+    %(prog)s reproduce-paper --out runs/paper
 
-A policy is the name of a shipped model (ppo_residual_s0, ...), a trained run folder or
-model .zip (a run folder's best model, best_model.zip, unless --last), or one of
-baseline-colocated, baseline-noncolocated, zero, random, or the model-based lqr (Kalman
-state estimate from the sensors), lqr-true and mpc (privileged oracles on the true
-state; mpc is a sampling MPC on the batched simulator, run on the first --mpc-episodes
-seeds, slow). Every policy runs the same episodes (seeds SEED..SEED+EPISODES-1, held out
-from training and model selection by default), batched in one vector env per task. An
---out folder that holds results is refused unless --overwrite (which empties it first).
+A policy is the name of a shipped model, a trained run folder or model .zip (a run
+folder's best model, best_model.zip, unless --last), or a named controller (listed under
+--policy). Every policy runs the same episodes (seeds SEED..SEED+EPISODES-1, held out
+from training and model selection by default), batched in one vector env per task.
 Ends with one sentence per policy and task: its cost ratio to the paper's controller
-and the paired 95 % CI. Writes results.json/.csv
-(per policy and task: mean, IQM and 95 % bootstrap CI of the env's cost, the paired cost
-ratio to baseline-colocated and to the best model-based controller with their CIs, the
-cost per reward term, tracking, tension and action-rate metrics), episodes.csv (every
-episode), timing.csv (seconds per episode), results.md (tables), one PNG per task (small
-multiples per policy family) and cost_ratios.png. ``reproduce-paper`` writes Figs 7-12 as PNG plus
-metrics.json/.csv.
+and to the strongest controller with the same information on that task, with 95 % CIs.
+Writes results.json/.csv (per policy and task: mean, IQM and 95 % bootstrap CI of the
+env's cost, the paired cost ratios with their CIs, the cost per reward term, tracking,
+tension and action-rate metrics), episodes.csv (every episode), timing.csv (seconds per
+episode), results.md (tables with a legend), one PNG per task, cost_ratios.png and the
+trained policies' learning curves, and manifest.json (the files it wrote). An --out
+folder that holds anything is refused; --overwrite replaces an earlier comparison there,
+removing only the files its manifest lists. ``reproduce-paper`` writes Figs 7-12 as PNG
+plus metrics.json/.csv.
 """
 
 from __future__ import annotations
@@ -35,11 +33,15 @@ DEFAULT_TASKS = ["moves", "step", "sine", "chirp"]
 
 
 def compare_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    # (argparse formats the description with %: the examples' %(prog)s stays)
+    p = argparse.ArgumentParser(description=__doc__.replace("%", "%%").replace(
+        "%%(prog)s", "%(prog)s"), formatter_class=argparse.RawDescriptionHelpFormatter)
+    from tendon_gym.agents.policies import NAMED, shipped_models
+
     p.add_argument("--policy", action="append", required=True, metavar="P",
-                   help="a run folder / .zip, or baseline-colocated, baseline-noncolocated, "
-                        "zero, random (repeat the flag for several)")
+                   help="a run folder or .zip, a shipped model ("
+                        + (", ".join(shipped_models()) or "none installed") + "), or one of "
+                        + ", ".join(NAMED) + " (repeat the flag for several)")
     p.add_argument("--task", action="append", choices=TASKS, default=None,
                    help="task(s) to run (repeatable; default: moves, step, sine, chirp; "
                         "random_steps is v1's default task)")
@@ -51,7 +53,8 @@ def compare_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("runs/eval"),
                    help="output folder (default runs/eval)")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace the results in an existing --out (default: refuse)")
+                   help="replace an earlier comparison in --out: remove the files its "
+                        "manifest lists (refused if the folder holds anything else)")
     p.add_argument("--last", action="store_true",
                    help="score a run folder's last model (model.zip) instead of its best "
                         "(best_model.zip, the one model selection chose; a shipped model "
@@ -94,18 +97,37 @@ def paper_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="evaluate.py reproduce-paper",
                                 description="Reproduce the paper's Figs 7-12 with the "
                                             "baseline controller in both sensing modes.")
-    p.add_argument("--out", type=Path, default=Path("runs/paper"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("runs/paper"),
+                   help="output folder: new or empty (default runs/paper)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the figures written there before (only the files its "
+                        "manifest lists)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    try:
+        return _main(sys.argv[1:] if argv is None else argv)
+    except KeyboardInterrupt:  # results are written only at the end
+        print("\ninterrupted: nothing was written (--out is as it was)", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
+    from tendon_gym.agents.outdir import OutputError, check, writing
+
     if argv and argv[0] == "reproduce-paper":
-        args = paper_parser().parse_args(argv[1:])
+        pp = paper_parser()
+        args = pp.parse_args(argv[1:])
+        try:
+            check(args.out, "reproduce-paper", overwrite=args.overwrite)
+        except OutputError as e:
+            pp.error(f"--out: {e}")
         from tendon_gym.agents.paper import format_table, reproduce_paper
 
-        results = reproduce_paper(args.out, seed=args.seed)
+        with writing(args.out, "reproduce-paper", overwrite=args.overwrite):
+            results = reproduce_paper(args.out, seed=args.seed)
         print(format_table(results))
         print(f"wrote {args.out}")
         return 0
@@ -129,10 +151,10 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error(f"--policy {spec!r}: neither a file or folder, nor a shipped "
                              f"model ({', '.join(shipped_models()) or 'none'}), nor one of "
                              f"{', '.join(NAMED)}")
-    if args.out.exists() and any(args.out.iterdir()):
-        if not args.overwrite:
-            parser.error(f"--out {args.out} already holds results: give another folder, or "
-                         "--overwrite to replace them")
+    try:
+        check(args.out, "evaluate.py", overwrite=args.overwrite)
+    except OutputError as e:
+        parser.error(f"--out: {e}")
     import gymnasium as gym
     from tendon_gym.agents.compare import check_policies, compare, markdown_table, verdicts
 
@@ -142,10 +164,6 @@ def main(argv: list[str] | None = None) -> int:
     problem = check_policies(args.policy, gym.make("TendonArmStep-v2"), best=best)
     if problem:
         parser.error(problem)
-    if args.out.exists() and args.overwrite:
-        import shutil
-
-        shutil.rmtree(args.out)  # no file of the earlier comparison is left beside these
     for spec in args.policy:
         if spec not in NAMED:
             src = getattr(load_source(spec, best), "source", None)
@@ -153,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     results = compare(args.policy, args.task or DEFAULT_TASKS,
                       args.episodes, args.seed, args.out, best=best,
                       progress=not args.no_progress, mpc=mpc,
-                      mpc_episodes=min(args.mpc_episodes, args.episodes))
+                      mpc_episodes=min(args.mpc_episodes, args.episodes),
+                      overwrite=args.overwrite)
     import pandas as pd
 
     summary = pd.DataFrame(results["summary"])

@@ -1,5 +1,9 @@
 """Atomic file writes: a temp file in the same folder, then ``os.replace``.
 
+Each file written is recorded in the manifest of the output folder being written
+(:func:`tendon_gym.agents.outdir.note`), so that a tool can later remove exactly what it
+wrote and nothing else.
+
 A stop signal that arrives while a file is being written (train.py's SIGINT/SIGTERM
 handler calls :func:`interrupt_now_or_later`) takes effect once the write is done: a
 ``KeyboardInterrupt`` raised inside ``torch.save``'s zip writer would otherwise surface
@@ -15,6 +19,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from tendon_gym.agents.outdir import note
 
 _writing = 0  # atomic writes under way (nested: a model save inside a checkpoint)
 _pending_stop = False  # a stop signal came during one
@@ -43,6 +49,7 @@ def _atomic(path: Path, suffix: str, write: Callable[[str], None]) -> None:
         write(tmp)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
+        note(path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -77,3 +84,14 @@ def atomic_save_model(model: Any, path: Path) -> None:
 
 def atomic_save_pickle(obj: Any, path: Path) -> None:
     atomic_write_bytes(path, pickle.dumps(obj))
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_savefig(fig: Any, path: Path, **kwargs: Any) -> None:
+    """``fig.savefig(path, **kwargs)`` (a matplotlib figure) atomically, in the format of
+    the path's suffix."""
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    _atomic(path, f".{fmt}", lambda tmp: fig.savefig(tmp, format=fmt, **kwargs))

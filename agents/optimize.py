@@ -1,6 +1,6 @@
 """Hyperparameter search with Optuna (``train.py --optimize``), after rl-zoo3's.
 
-Each trial trains the run spec's algorithm for ``--timesteps`` with hyperparameters drawn
+Each trial trains the run spec's algorithm for ``--decisions`` with hyperparameters drawn
 from the search space below, reports the periodic evaluation's mean cost (the env's own
 cost, on the model-selection seeds) to Optuna after every evaluation, and is pruned when
 the pruner finds it behind the other trials at the same step. The objective is the mean
@@ -117,13 +117,13 @@ def to_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     return cfg
 
 
-def _storage(spec: RunSpec, storage: str | None) -> Any:
+def _storage(spec: RunSpec, storage: str | None, folder: Any) -> Any:
     if storage is not None:
         return storage
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
-    spec.out.mkdir(parents=True, exist_ok=True)
+    folder.add(spec.out / "study.journal")  # written by Optuna: ours
     return JournalStorage(JournalFileBackend(str(spec.out / "study.journal")))
 
 
@@ -131,19 +131,29 @@ def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None 
              study_name: str | None = None, sampler: str = "tpe",
              pruner: str = "median") -> dict[str, Any]:
     """Run ``n_trials`` trials (``n_jobs`` at a time) of the study; write the best
-    trial's config to ``OUT/best_config.yaml``; return its cost and that path."""
+    trial's config to ``OUT/best_config.yaml``; return its cost and that path. ``OUT``
+    is the study's folder (:mod:`tendon_gym.agents.outdir`): a new or empty one, or the
+    folder of a study run before, which goes on."""
+    from tendon_gym.agents.outdir import read_manifest, writing
+
+    with writing(spec.out, "optimize", resume=read_manifest(spec.out) is not None) as folder:
+        return _optimize(spec, n_trials, n_jobs, storage, study_name, sampler, pruner, folder)
+
+
+def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
+              study_name: str | None, sampler: str, pruner: str, folder: Any) -> dict[str, Any]:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     name = study_name or f"tendon-{spec.algo}{'-residual' if spec.residual else ''}"
     samplers = {"tpe": optuna.samplers.TPESampler(seed=spec.seed, n_startup_trials=5),
                 "random": optuna.samplers.RandomSampler(seed=spec.seed)}
-    evals = max(spec.timesteps // spec.config.get("eval_freq", spec.timesteps), 1)
+    evals = max(spec.decisions // spec.config.get("eval_freq", spec.decisions), 1)
     pruners = {"median": optuna.pruners.MedianPruner(n_startup_trials=3,
-                                                     n_warmup_steps=spec.timesteps // 3,
+                                                     n_warmup_steps=spec.decisions // 3,
                                                      interval_steps=1),
                "none": optuna.pruners.NopPruner()}
-    study = optuna.create_study(storage=_storage(spec, storage), study_name=name,
+    study = optuna.create_study(storage=_storage(spec, storage, folder), study_name=name,
                                 direction="minimize", sampler=samplers[sampler],
                                 pruner=pruners[pruner], load_if_exists=True)
 
@@ -180,7 +190,7 @@ def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None 
         cfg.update({"residual": True, "residual_scale": spec.residual_scale,
                     "sensing": spec.sensing})
     head = (f"# best of study {name!r} (trial {best.number}, cost {best.value:.1f} on the "
-            f"model-selection seeds, {spec.timesteps} timesteps per trial)\n")
+            f"model-selection seeds, {spec.decisions} decisions per trial)\n")
     path = Path(spec.out) / "best_config.yaml"
     atomic_write_bytes(path, (head + yaml.safe_dump(cfg, sort_keys=False)).encode())
     return {"cost": float(best.value), "path": path, "params": best.params}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import csv
-import json
+import io
 import math
 from pathlib import Path
 from typing import Any
@@ -15,6 +15,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from tendon_gym.agents.baseline import SENSING, BaselineController  # noqa: E402
+from tendon_gym.agents.io import (  # noqa: E402
+    atomic_savefig,
+    atomic_write_json,
+    atomic_write_text,
+)
 from tendon_gym.agents.rollout import Episode, run_episode  # noqa: E402
 
 from tendon_gym.dynamics import lane_params, tension  # noqa: E402
@@ -103,13 +108,14 @@ def reproduce_paper(out: Path, seed: int = 0) -> dict[str, Any]:
     results["randomized_step/colocated"] = randomized_family(
         out / "randomized_step_family.png", seed=seed)
 
-    (out / "metrics.json").write_text(json.dumps(results, indent=2))
+    atomic_write_json(out / "metrics.json", results)
     keys = sorted({k for r in results.values() for k in r})
-    with open(out / "metrics.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["experiment", *keys])
-        for name, r in results.items():
-            w.writerow([name, *[r.get(k, "") for k in keys]])
+    text = io.StringIO()
+    w = csv.writer(text)
+    w.writerow(["experiment", *keys])
+    for name, r in results.items():
+        w.writerow([name, *[r.get(k, "") for k in keys]])
+    atomic_write_text(out / "metrics.csv", text.getvalue())
     return results
 
 
@@ -142,7 +148,7 @@ def randomized_family(path: Path, n: int = 20, seed: int = 0) -> dict[str, float
     ax.grid(alpha=0.3)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), fontsize=8, frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return {f"worst_{k}": v for k, v in worst.items()}
 
@@ -167,7 +173,7 @@ def _plot_tracking(episodes: dict, task: str, modes: tuple[str, ...], path: Path
     ax.legend(unique.values(), unique.keys(), loc="upper center", bbox_to_anchor=(0.5, -0.2),
               ncol=3, fontsize=8, frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -184,7 +190,7 @@ def _plot_tensions(episodes: dict, path: Path) -> None:
         ax.set_ylim(top=ax.get_ylim()[1] * 1.25)  # room for the legend above the curves
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -201,7 +207,7 @@ def _plot_tendon(path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
 
 

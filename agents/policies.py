@@ -133,6 +133,7 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
     else:
         model = _algo_class(algo).load(zip_path, device="cpu")
     config = meta.get("config") or {}
+    check_preview(meta, env, zip_path)
     residual = ((meta["sensing"], meta["residual_scale"], config.get("residual_at") or "voltage")
                 if meta.get("residual") else None)
     norm = load_obs_norm(run_dir, zip_path)
@@ -149,6 +150,35 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
                        int(config.get("action_repeat") or 1))
     policy.source = zip_path
     return policy
+
+
+def preview_of(meta: dict[str, Any]) -> dict[str, Any]:
+    """The reference preview a run was trained with: its ``task.preview_points`` and
+    ``preview_spacing`` ({} without a preview)."""
+    task = (meta.get("env_kwargs") or {}).get("task")
+    if not isinstance(task, dict) or not task.get("preview_points"):
+        return {}
+    from tendon_gym.params import TaskParams
+
+    return {"preview_points": int(task["preview_points"]),
+            "preview_spacing": float(task.get("preview_spacing",
+                                              TaskParams().preview_spacing))}
+
+
+def check_preview(meta: dict[str, Any], env: Any, source: Any) -> None:
+    """``ValueError`` naming ``preview_points`` when ``env``'s observation lacks (or has
+    another) reference preview than the run was trained with."""
+    from tendon_gym.layout import N_OBS
+
+    want = preview_of(meta).get("preview_points", 0)
+    have = _config_of(env).task.preview_points
+    if want != have:
+        spacing = preview_of(meta).get("preview_spacing")
+        fix = (f"make the env with task={{'preview_points': {want}, 'preview_spacing': "
+               f"{spacing}}}" if want else "make the env without task.preview_points")
+        raise ValueError(f"{source} was trained with task.preview_points = {want}, but this "
+                         f"env's observation has {have} preview points (observation size "
+                         f"{N_OBS + have} instead of {N_OBS + want}): {fix}")
 
 
 def as_policy(model: Any, obs_norm: Any, env: Any,

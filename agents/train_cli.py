@@ -4,28 +4,34 @@ or search its hyperparameters with Optuna.
 
 Examples:
     python train.py --config ppo_residual --seed 0 --out runs/ppo_residual_s0
-    python train.py --algo ppo --timesteps 200000 --out runs/ppo
+    python train.py --algo ppo --decisions 200000 --out runs/ppo
     python train.py --algo sac --env-kwargs task=step --out runs/sac_step
-    python train.py --resume runs/ppo --timesteps 400000
-    python train.py --algo ppo --optimize --n-trials 20 --timesteps 300000 --out runs/opt
+    python train.py --resume runs/ppo --decisions 400000
+    python train.py --algo ppo --optimize --n-trials 20 --decisions 300000 --out runs/opt
     python train.py --algo ppo --optimize --storage sqlite:///opt.db --study-name ppo
 
-A run folder holds model.zip (+ model_vecnormalize.pkl), best_model.zip, checkpoints/,
-run.json (resolved config and arguments), tb/ (tensorboard), learning_curve.csv/.png.
-An existing run folder is never changed except by --resume (or replaced by --overwrite).
-Ctrl-C / SIGTERM save a checkpoint and exit with 130; --resume continues from it.
+The budget is in decisions of the network: with the recipes' action_repeat of 5 each
+decision is held for 5 control periods (10 ms), so 1 decision = 5 env steps of 2 ms; the
+log lines give both. A run folder holds model.zip (+ model_vecnormalize.pkl),
+best_model.zip, checkpoints/, run.json (resolved config and arguments), tb/
+(tensorboard), learning_curve.csv/.png and manifest.json (every file the run wrote).
+An existing run folder is never changed except by --resume, or replaced by --overwrite,
+which removes only the files its manifest lists and refuses a folder holding anything
+else. Ctrl-C / SIGTERM stop after the current update with a checkpoint (a second Ctrl-C
+stops at once, from the last one) and exit with 130; --resume continues from it, bit for
+bit. Stopped before its first checkpoint, a run removes what it wrote.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 from typing import Any
 
 import yaml
+from tendon_gym.agents.residual import BASES
 
 
 def parse_kv(items: list[str]) -> dict[str, Any]:
@@ -47,8 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", default=None, help="Gymnasium id (default TendonArm-v2)")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="env kwargs, e.g. task=step tendon='{stiffness: 5e4}'")
-    p.add_argument("--timesteps", type=int, default=None,
-                   help="total timesteps (default from the config; per trial with --optimize)")
+    p.add_argument("--decisions", type=int, default=None,
+                   help="the budget: decisions of the network, each held action_repeat "
+                        "control periods (default from the config; per trial with --optimize)")
+    p.add_argument("--timesteps", type=int, default=None, help=argparse.SUPPRESS)
     p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: config)")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/ALGO)")
@@ -59,14 +67,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the run in DIR from its last checkpoint")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace an existing run folder --out (default: refuse)")
+                   help="replace the run in --out: remove the files its manifest lists "
+                        "(refused if the folder holds anything else; default: refuse)")
     p.add_argument("--residual", action="store_true", default=None,
-                   help="learn a correction added to the paper's controller's voltages")
+                   help="learn a correction to a base controller (--sensing), entering as "
+                        "the config's residual_at says: at its tension set-points (the "
+                        "shipped recipes) or added to its voltages")
     p.add_argument("--residual-scale", type=float, default=None,
-                   help="scale of the residual action (fraction of full voltage; default 0.3)")
-    p.add_argument("--sensing", choices=["colocated", "noncolocated", "lqr"], default=None,
-                   help="base controller of a residual policy: the paper's with colocated "
-                        "(default) or noncolocated sensing, or the LQR (agents/lqr.py)")
+                   help="scale of the residual action: a fraction of the 100 N safe "
+                        "tension (residual_at tension) or of full voltage (voltage); "
+                        "default 0.3")
+    p.add_argument("--sensing", choices=list(BASES), default=None,
+                   help="base controller of a residual policy: the paper's controller "
+                        "(colocated, the default, or noncolocated sensing), the same in "
+                        "tracking form (tracking-colocated, tracking-noncolocated), or the "
+                        "LQR (lqr)")
     p.add_argument("--vec", choices=["auto", "native", "dummy"], default="auto",
                    help="vector env: the native batched one (auto for TendonArm) or DummyVecEnv")
     p.add_argument("--threads", type=int, default=1,
@@ -112,7 +127,7 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
     from tendon_gym.agents.training import (
         RunSpec,
         base_config,
-        checkpoint_timesteps,
+        checkpoint_decisions,
         merge,
         validate_config,
     )
@@ -125,7 +140,7 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
         run_json = args.resume / "run.json"
         if not run_json.exists():
             parser.error(f"--resume: {run_json} not found")
-        if checkpoint_timesteps(args.resume) is None:
+        if checkpoint_decisions(args.resume) is None:
             parser.error(f"--resume: {args.resume} has no checkpoint to continue from "
                          f"(checkpoints/latest.json); start a new run instead")
         prev = json.loads(run_json.read_text())
@@ -146,11 +161,14 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
         validate_config(config, algo)
     except ValueError as e:
         parser.error(f"--config: {e}")
-    timesteps = args.timesteps if args.timesteps is not None else (
-        prev.get("timesteps") or config["timesteps"])
+    if args.timesteps is not None:
+        parser.error("--timesteps is now --decisions (the same number: decisions of the "
+                     "network, each held action_repeat control periods)")
+    decisions = args.decisions if args.decisions is not None else (
+        prev.get("decisions") or prev.get("timesteps") or config["decisions"])
     n_envs = args.n_envs if args.n_envs is not None else (prev.get("n_envs") or config["n_envs"])
-    if timesteps <= 0:
-        parser.error(f"--timesteps must be positive, got {timesteps}")
+    if decisions <= 0:
+        parser.error(f"--decisions must be positive, got {decisions}")
     if n_envs <= 0:
         parser.error(f"--n-envs must be positive, got {n_envs}")
     if args.threads <= 0:
@@ -174,13 +192,18 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
     if residual_scale <= 0:
         parser.error("--residual-scale must be positive")
     out = args.resume or args.out or Path("runs") / algo
-    if not resume and not args.optimize and out.exists() and any(out.iterdir()):
-        if not args.overwrite:
-            parser.error(f"--out {out} already holds a run; continue it with --resume {out}, "
-                         f"replace it with --overwrite, or choose another --out")
+    from tendon_gym.agents.outdir import OutputError, check, read_manifest
+
+    try:
+        if args.optimize:  # a study goes on in its folder
+            check(out, "optimize", resume=read_manifest(out) is not None)
+        else:
+            check(out, "train.py", overwrite=args.overwrite, resume=resume)
+    except OutputError as e:
+        parser.error(f"--{'resume' if resume else 'out'}: {e}")
     try:
         spec = RunSpec(
-            algo=algo, env_id=env_id, env_kwargs=env_kwargs, timesteps=int(timesteps),
+            algo=algo, env_id=env_id, env_kwargs=env_kwargs, decisions=int(decisions),
             n_envs=int(n_envs), seed=args.seed if not prev else prev.get("seed", args.seed),
             out=out, config=config,
             residual=bool(pick(args.residual, "residual", False)),
@@ -194,6 +217,14 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # before the run started: nothing was written
+        print("\ninterrupted before training started: nothing was written", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.optimize and args.resume is not None:
@@ -210,26 +241,37 @@ def main(argv: list[str] | None = None) -> int:
                         sampler=args.sampler, pruner=args.pruner)
         print(f"best trial so far: cost {best['cost']:.1f}; its config: {best['path']}")
         return 0
-    from tendon_gym.agents.training import Interrupted, checkpoint_timesteps, train
+    from tendon_gym.agents.training import Interrupted, checkpoint_decisions, train
 
     if resume:
-        have = checkpoint_timesteps(spec.out) or 0
-        if have >= spec.timesteps:
-            print(f"{spec.out} already has {have} timesteps (>= --timesteps {spec.timesteps}): "
-                  f"nothing to train; pass a larger --timesteps to continue")
+        have = checkpoint_decisions(spec.out) or 0
+        if have >= spec.decisions:
+            print(f"{spec.out} already has {have} decisions (>= --decisions {spec.decisions}): "
+                  f"nothing to train; pass a larger --decisions to continue")
             return 0
-    elif args.overwrite and spec.out.exists():
-        shutil.rmtree(spec.out)
     warn_budget(spec)
     try:
-        final = train(spec, resume=resume)
+        final = train(spec, resume=resume, overwrite=args.overwrite)
     except Interrupted as e:
-        print(f"\ninterrupted at {e.timesteps} timesteps: checkpoint saved in {e.checkpoint}; "
-              f"continue with: python train.py --resume {spec.out}", file=sys.stderr)
+        if e.checkpoint is None:
+            print(f"\ninterrupted before the first checkpoint: nothing was kept (the files "
+                  f"this run wrote in {spec.out} are removed); start again with the same "
+                  "command", file=sys.stderr)
+        else:
+            print(f"\ninterrupted: the checkpoint at {e.decisions} decisions is kept in "
+                  f"{e.checkpoint.parent}; continue with: {command('train')} --resume "
+                  f"{spec.out}", file=sys.stderr)
         return 130
     print(f"saved {final}")
     print(verdict(spec.out))
     return 0
+
+
+def command(tool: str) -> str:
+    """How the user started ``tool`` (train, evaluate): ``python train.py`` from the
+    repository, else the installed ``tendon-gym-TOOL`` command."""
+    prog = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    return f"python {tool}.py" if prog.endswith(".py") else f"tendon-gym-{tool}"
 
 
 def verdict(run: Path) -> str:
@@ -242,7 +284,7 @@ def verdict(run: Path) -> str:
         return f"no evaluation was recorded in {run}"
     i = int(c["eval_score"].argmin())
     ratios = {k[len("ratio_"):]: float(v[i]) for k, v in c.items() if k.startswith("ratio_")}
-    at = f"at {int(c['timesteps'][i])} timesteps ({c['wall_s'][i] / 60:.1f} min)"
+    at = f"at {int(c['decisions'][i])} decisions ({c['wall_s'][i] / 60:.1f} min)"
     if ratios:
         worst = max(ratios.values())
         parts = ", ".join(f"{t} {r:.2f}x" for t, r in ratios.items())
@@ -256,15 +298,15 @@ def verdict(run: Path) -> str:
         head = (f"best model {at}: mean cost {cost:.1f} on the model-selection episodes, the "
                 f"paper's controller {ref:.1f} ({cost / ref:.2f}x; "
                 + ("better" if cost < ref else "not better") + ")")
-    return (f"{head}\nnext: python evaluate.py --policy {run} --policy baseline-colocated "
-            f"--out {run}/eval")
+    return (f"{head}\nnext: {command('evaluate')} --policy {run} --policy baseline-colocated "
+            f"--policy baseline-tracking-colocated --out {run.parent / (run.name + '_eval')}")
 
 
 def warn_budget(spec: Any) -> None:
     """Say when a budget cannot train at all (SAC before learning_starts)."""
     starts = spec.config["hyperparameters"].get("learning_starts")
-    if spec.algo == "sac" and starts is not None and spec.timesteps <= starts:
-        print(f"warning: --timesteps {spec.timesteps} <= learning_starts {starts}: SAC will "
+    if spec.algo == "sac" and starts is not None and spec.decisions <= starts:
+        print(f"warning: --decisions {spec.decisions} <= learning_starts {starts}: SAC will "
               f"only collect data, never update the policy", file=sys.stderr)
 
 

@@ -7,7 +7,9 @@ import csv
 import difflib
 import inspect
 import json
+import pickle
 import signal
+import sys
 import time
 from dataclasses import dataclass, field
 from importlib import resources
@@ -25,7 +27,9 @@ from tendon_gym.agents.features import FEATURES, FeaturesVecEnv
 from tendon_gym.agents.io import (
     atomic_save_model,
     atomic_save_pickle,
+    atomic_savefig,
     atomic_write_json,
+    atomic_write_text,
     interrupt_now_or_later,
 )
 from tendon_gym.agents.lowpass import LowPassVecEnv, filter_settings
@@ -54,12 +58,13 @@ EVAL_SEED = 10_000
 #: keys a config file may have (besides ``hyperparameters``), with what they mean
 CONFIG_KEYS = {
     "algo": "ppo or sac",
-    "timesteps": "total timesteps",
+    "decisions": "the training budget: decisions of the network (each held for "
+                 "action_repeat control periods of 2 ms; SB3's timesteps)",
     "n_envs": "parallel envs",
     "normalize": "VecNormalize on observations and rewards",
-    "eval_freq": "timesteps between evaluations (learning curve, best model)",
+    "eval_freq": "decisions between evaluations (learning curve, best model)",
     "eval_episodes": "episodes per evaluation (batched in one vector env)",
-    "checkpoint_freq": "timesteps between checkpoints",
+    "checkpoint_freq": "decisions between checkpoints",
     "checkpoint_minutes": "wall-clock minutes between checkpoints",
     "action_filter": "{cutoff_hz: F}: a first-order low-pass on the policy's output, or null",
     "action_offset": "hold: a direct policy's output is added to the holding command",
@@ -74,8 +79,10 @@ CONFIG_KEYS = {
                        "largest task ratio: the model that beats the paper's controller on "
                        "every task by the most)",
     "selection_reference": "with a selection_mix, the controller the ratios are to: "
-                           "baseline-colocated (the paper's controller, default) or another "
-                           "named controller (baseline-tracking-colocated, lqr, ...)",
+                           "baseline-colocated (the paper's controller, default), another "
+                           "named controller (baseline-tracking-colocated, lqr, ...), or "
+                           "strongest: on each task the controller with the policy's "
+                           "information that costs least on those episodes",
     "residual": "learn a correction to the paper's controller",
     "residual_scale": "scale of the residual action: a fraction of full voltage "
                       "(residual_at voltage) or of the tendon's safe tension (tension)",
@@ -161,6 +168,9 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
     if not isinstance(config, dict):
         raise ValueError("a config must be a mapping of keys to values")
     for key in config:
+        if key == "timesteps":
+            raise ValueError("config key 'timesteps' is now 'decisions' (the same number: "
+                             "decisions of the network, each action_repeat control periods)")
         if key not in CONFIG_KEYS:
             raise ValueError(f"unknown config key {key!r}{_suggest(key, list(CONFIG_KEYS))}; "
                              f"known: {sorted(CONFIG_KEYS)}")
@@ -181,7 +191,7 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
                 float(v[4:])
             except ValueError:
                 raise ValueError(f"hyperparameter {key!r}: {v!r} is not lin_<number>") from None
-    for key in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
+    for key in ("decisions", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
         v = config.get(key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v <= 0):
             raise ValueError(f"config key {key!r} must be a positive integer, got {v!r}")
@@ -222,9 +232,9 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
     if ref is not None:
         from tendon_gym.agents.policies import CONTROLLERS
 
-        if ref not in CONTROLLERS:
-            raise ValueError(f"config key 'selection_reference' must be one of {CONTROLLERS}, "
-                             f"got {ref!r}")
+        if ref not in (*CONTROLLERS, "strongest"):
+            raise ValueError(f"config key 'selection_reference' must be one of {CONTROLLERS} "
+                             f"or strongest, got {ref!r}")
         if not config.get("selection_mix"):
             raise ValueError("config key 'selection_reference' needs a selection_mix")
     if config.get("sensing", "colocated") not in BASES:
@@ -272,7 +282,7 @@ class RunSpec:
     algo: str
     env_id: str = "TendonArm-v2"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    timesteps: int = 100_000
+    decisions: int = 100_000
     n_envs: int = 1
     seed: int = 0
     out: Path = Path("runs/run")
@@ -286,7 +296,8 @@ class RunSpec:
 
     def meta(self) -> dict[str, Any]:
         return {"algo": self.algo, "env_id": self.env_id, "env_kwargs": self.env_kwargs,
-                "timesteps": self.timesteps, "n_envs": self.n_envs, "seed": self.seed,
+                "decisions": self.decisions, "env_steps": self.decisions * self.repeat,
+                "n_envs": self.n_envs, "seed": self.seed,
                 "residual": self.residual, "residual_scale": self.residual_scale,
                 "sensing": self.sensing, "vec": self.vec, "threads": self.threads,
                 "config": self.config}
@@ -412,7 +423,7 @@ REPLAY_BUFFER = "latest_replay_buffer.pkl"
 #: eval_score: what the best model is chosen on (lowest): the mean cost, or with a
 #: ``selection_mix`` the weighted ratio to the paper's controller (:func:`selection_score`);
 #: with a ``selection_mix`` each task's ratio follows in a column ``ratio_<task>``
-CURVE_COLUMNS = ["timesteps", "wall_s", "eval_cost_mean", "eval_cost_sem",
+CURVE_COLUMNS = ["decisions", "env_steps", "wall_s", "eval_cost_mean", "eval_cost_sem",
                  "eval_cost_iqm", "eval_slack_steps", "eval_terminated", "train_return_mean",
                  "eval_score"]
 
@@ -442,6 +453,21 @@ def baseline_costs(venv: Any, seeds: list[int],
                                                         seeds)])
 
 
+def reference_costs(venv: Any, seeds: list[int], reference: str, tasks: list[str]
+                    ) -> tuple[np.ndarray, dict[str, str]]:
+    """The costs the selection ratios are to, per episode of ``venv``, and the controller
+    they are of on each task: ``reference``'s, or with ``strongest`` on each task the
+    lowest-cost deployable controller's on that task's episodes."""
+    from tendon_gym.agents.policies import CONTROLLERS
+
+    names = [reference] if reference != "strongest" else list(CONTROLLERS)
+    costs = {n: baseline_costs(venv, seeds, n) for n in names}
+    kinds = np.array(tasks)
+    chosen = {t: min(names, key=lambda n: costs[n][kinds == t].mean()) for t in set(tasks)}
+    out = np.array([costs[chosen[t]][i] for i, t in enumerate(tasks)])
+    return out, chosen
+
+
 def task_ratios(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> dict[str, float]:
     """Per task: mean cost / mean reference cost over that task's episodes."""
     names = np.array(tasks)
@@ -460,10 +486,13 @@ def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -
 class EvalCheckpointCallback(BaseCallback):
     """Periodic deterministic evaluation on ``eval_episodes`` held-out seeds (the learning
     curve and the best model, by lowest ``eval_score``: the mean cost, or with a
-    ``selection_mix`` the :func:`selection_score` against the paper's controller run once
-    on the same episodes) and checkpoints by timesteps and by wall time. A resumed run
+    ``selection_mix`` the :func:`selection_score` against the ``selection_reference``
+    controller run once on the same episodes) and checkpoints by decisions and by wall
+    time. Checkpoints are taken at the start of a rollout (after SB3's update, before
+    the next collection), where the run's whole state is known (:mod:`.resume`); a stop
+    asked for with :meth:`request_stop` comes there too, after a checkpoint. A resumed run
     keeps its best score, so resume with the ``selection_mix`` it started with.
-    ``on_eval(timesteps, cost)`` (if given) may raise to stop training (Optuna pruning)."""
+    ``on_eval(decisions, cost)`` (if given) may raise to stop training (Optuna pruning)."""
 
     def __init__(self, spec: RunSpec, eval_freq: int, eval_episodes: int,
                  checkpoint_freq: int, checkpoint_minutes: float = 5.0,
@@ -478,10 +507,11 @@ class EvalCheckpointCallback(BaseCallback):
         self.eval_env = make_eval_env(spec, self.eval_episodes)
         self.seeds = selection_seeds(self.eval_episodes)
         self.tasks = [c.task.kind for c in self.eval_env.configs]
-        # the paper's controller on the same episodes, once, for the ratio score
-        self.reference = (baseline_costs(self.eval_env, self.seeds, spec.config.get(
-            "selection_reference") or "baseline-colocated")
-            if spec.config.get("selection_mix") else None)
+        # the reference controller on the same episodes, once, for the ratio score
+        self.reference, self.yardsticks = (reference_costs(
+            self.eval_env, self.seeds, spec.config.get("selection_reference")
+            or "baseline-colocated", self.tasks) if spec.config.get("selection_mix")
+            else (None, {}))
         self.curve_path = spec.out / "learning_curve.csv"
         #: print a line per evaluation (when there is no progress bar)
         self.log_lines = not spec.progress
@@ -490,27 +520,31 @@ class EvalCheckpointCallback(BaseCallback):
         self._last_ckpt_time = time.time()
         self._next_eval = 0
         self._next_ckpt = 0
+        self._ckpt_due = False
+        self._stop = False
         self.last_eval_at = -1
+        self.last_checkpoint_at: int | None = None
         self.wall_offset = 0.0
-        if self.curve_path.exists():  # resuming: carry on the curve and the best score
-            with open(self.curve_path) as fh:
-                rows = list(csv.DictReader(fh))
-            if rows and "eval_score" not in rows[0]:  # a curve from before the column
-                for r in rows:
-                    r["eval_score"] = r["eval_cost_mean"]
-                with open(self.curve_path, "w", newline="") as fh:
-                    writer = csv.DictWriter(fh, CURVE_COLUMNS)
-                    writer.writeheader()
-                    writer.writerows(rows)
-            if rows:
-                self.best = min(float(r["eval_score"]) for r in rows)
-                self.last_eval_at = int(float(rows[-1]["timesteps"]))
-                self.wall_offset = float(rows[-1]["wall_s"])
+        rows = read_curve_rows(self.curve_path) if self.curve_path.exists() else []
+        done = checkpoint_decisions(spec.out)
+        if rows and done is not None and float(rows[-1]["decisions"]) > done:
+            # evaluations after the checkpoint resumed from come again: drop them
+            rows = [r for r in rows if float(r["decisions"]) <= done]
+            lines = self.curve_path.read_text().splitlines(keepends=True)
+            atomic_write_text(self.curve_path, "".join(lines[:1 + len(rows)]))
+        if rows:  # resuming: carry on the curve and the best score
+            self.best = min(float(r["eval_score"]) for r in rows)
+            self.last_eval_at = int(float(rows[-1]["decisions"]))
+            self.wall_offset = float(rows[-1]["wall_s"])
 
     def _on_training_start(self) -> None:
         n = self.num_timesteps
         self._next_eval = (n // self.eval_freq + 1) * self.eval_freq
         self._next_ckpt = (n // self.checkpoint_freq + 1) * self.checkpoint_freq
+
+    def request_stop(self) -> None:
+        """Stop at the next rollout start, after a checkpoint (SIGINT/SIGTERM)."""
+        self._stop = True
 
     def evaluate(self) -> dict[str, float]:
         policy = current_policy(self.model, self.training_env, self.spec, self.eval_env)
@@ -531,6 +565,12 @@ class EvalCheckpointCallback(BaseCallback):
                 "iqm": iqm(cost), "slack": float(np.mean([e.slack.sum() for e in eps])),
                 "terminated": float(np.mean([e.terminated for e in eps]))}
 
+    def _on_rollout_start(self) -> None:
+        if self._ckpt_due or self._stop:
+            self.checkpoint()
+        if self._stop:
+            raise KeyboardInterrupt
+
     def _on_step(self) -> bool:
         n = self.num_timesteps
         if n >= self._next_eval:
@@ -538,7 +578,8 @@ class EvalCheckpointCallback(BaseCallback):
             self.record_eval()
         if n >= self._next_ckpt or time.time() - self._last_ckpt_time > self.checkpoint_seconds:
             self._next_ckpt = (n // self.checkpoint_freq + 1) * self.checkpoint_freq
-            self.checkpoint()
+            self._last_ckpt_time = time.time()
+            self._ckpt_due = True  # taken at the next rollout start
         return True
 
     def record_eval(self) -> float:
@@ -548,10 +589,10 @@ class EvalCheckpointCallback(BaseCallback):
         train = float(np.mean([e["r"] for e in buf])) if buf else float("nan")
         ratios = r["ratios"]
         if not self.curve_path.exists():
-            with open(self.curve_path, "w", newline="") as fh:
-                csv.writer(fh).writerow(CURVE_COLUMNS + [f"ratio_{t}" for t in ratios])
+            atomic_write_text(self.curve_path, ",".join(
+                CURVE_COLUMNS + [f"ratio_{t}" for t in ratios]) + "\n")
         with open(self.curve_path, "a", newline="") as fh:
-            csv.writer(fh).writerow([self.num_timesteps,
+            csv.writer(fh).writerow([self.num_timesteps, self.num_timesteps * self.spec.repeat,
                                      round(self.wall_offset + time.time() - self.t0, 2),
                                      r["mean"], r["sem"], r["iqm"], r["slack"],
                                      r["terminated"], train, r["score"], *ratios.values()])
@@ -560,34 +601,54 @@ class EvalCheckpointCallback(BaseCallback):
             self.best = r["score"]
             save_run(self.model, self.training_env, self.spec.out / "best_model.zip")
         if self.log_lines:  # a line per evaluation (readable in a log file)
-            total = self.spec.timesteps
-            done = min(self.num_timesteps, total)
-            parts = (", ".join(f"{t} {v:.2f}x" for t, v in ratios.items()) if ratios
-                     else f"mean cost {r['mean']:.1f}")
-            print(f"[{done:>{len(str(total))}}/{total} timesteps, "
+            print(f"[{progress_text(self.num_timesteps, self.spec)}, "
                   f"{(self.wall_offset + time.time() - self.t0) / 60:.1f} min] "
-                  f"selection: {parts}{' (best so far)' if improved else ''}", flush=True)
+                  f"selection: {ratio_text(r)}{' (best so far)' if improved else ''}",
+                  flush=True)
         if self.on_eval is not None:
             self.on_eval(self.num_timesteps, r["mean"])
         return r["mean"]
 
     def checkpoint(self) -> Path:
+        """Save the run's whole state to ``checkpoints/`` (model, normalisation, replay
+        buffer, generators and env stack: :mod:`tendon_gym.agents.resume`)."""
+        from tendon_gym.agents.resume import capture
+
         ckpt = self.spec.out / "checkpoints"
         save_run(self.model, self.training_env, ckpt / "latest.zip")
         if getattr(self.model, "replay_buffer", None) is not None:  # SAC: resume needs it
             atomic_save_pickle(self.model.replay_buffer, ckpt / REPLAY_BUFFER)
-        atomic_write_json(ckpt / "latest.json", {"timesteps": int(self.num_timesteps)})
+        atomic_save_pickle(capture(self.model, self.training_env), ckpt / RUN_STATE)
+        atomic_write_json(ckpt / "latest.json", {"decisions": int(self.num_timesteps)})
         self._last_ckpt_time = time.time()
+        self._ckpt_due = False
+        self.last_checkpoint_at = int(self.num_timesteps)
         return ckpt / "latest.zip"
 
 
-class Interrupted(Exception):
-    """Training stopped by SIGINT/SIGTERM after a checkpoint was saved."""
+def progress_text(decisions: int, spec: RunSpec) -> str:
+    """'120000/3000000 decisions (600000 env steps)'."""
+    total = spec.decisions
+    done = min(decisions, total)
+    steps = f" ({done * spec.repeat} env steps)" if spec.repeat > 1 else ""
+    return f"{done:>{len(str(total))}}/{total} decisions{steps}"
 
-    def __init__(self, checkpoint: Path, timesteps: int) -> None:
-        super().__init__(f"interrupted at {timesteps} timesteps; checkpoint {checkpoint}")
+
+def ratio_text(r: dict[str, Any]) -> str:
+    ratios = r["ratios"]
+    return (", ".join(f"{t} {v:.2f}x" for t, v in ratios.items()) if ratios
+            else f"mean cost {r['mean']:.1f}")
+
+
+class Interrupted(Exception):
+    """Training stopped by SIGINT/SIGTERM. ``checkpoint``: the checkpoint it can resume
+    from (None: stopped before the first one; the run folder then holds nothing worth
+    keeping and was removed if the run had made it), at ``decisions``."""
+
+    def __init__(self, checkpoint: Path | None, decisions: int) -> None:
+        super().__init__(f"interrupted at {decisions} decisions; checkpoint {checkpoint}")
         self.checkpoint = checkpoint
-        self.timesteps = timesteps
+        self.decisions = decisions
 
 
 def set_threads(n: int) -> None:
@@ -597,10 +658,13 @@ def set_threads(n: int) -> None:
     torch.set_num_threads(int(n))
 
 
-def checkpoint_timesteps(out: Path) -> int | None:
-    """Timesteps of the run's last checkpoint, or None if it has none."""
+def checkpoint_decisions(out: Path) -> int | None:
+    """Decisions of the run's last checkpoint, or None if it has none."""
     p = Path(out) / "checkpoints" / "latest.json"
-    return int(json.loads(p.read_text())["timesteps"]) if p.exists() else None
+    if not p.exists():
+        return None
+    d = json.loads(p.read_text())
+    return int(d.get("decisions", d.get("timesteps", 0)))
 
 
 def schedules(hp: dict[str, Any]) -> dict[str, Any]:
@@ -614,97 +678,164 @@ def schedules(hp: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int]:
-    """A new model, or the run's checkpoint with its normalisation (resume)."""
+def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bool]:
+    """A new model, or the run's checkpoint with the run's whole state put back into it
+    and ``venv`` (resume); (model, decisions done, whether the resume is exact: False
+    for a checkpoint without the env stack's state, from an older version)."""
     cls = _algo_class(spec.algo)
     extra: dict[str, Any] = {}
     if spec.config.get("smoothness"):
         cls = {"ppo": smoothness.SmoothPPO, "sac": smoothness.SmoothSAC}[spec.algo]
         extra["smoothness"] = spec.config["smoothness"]
     ckpt = spec.out / "checkpoints" / "latest.zip"
-    if resume:
-        if not ckpt.exists():
-            raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
-        # the config's hyperparameters (a resumed run may change them, e.g. the learning
-        # rate of a fine-tune), not the checkpoint's; the network cannot change
-        hp = {k: v for k, v in schedules(spec.config["hyperparameters"]).items()
-              if k != "policy_kwargs"}
-        model = cls.load(ckpt, env=venv, device="cpu", custom_objects={
-            **hp, **(smoothness.load_overrides(spec.algo) if extra else {})})
-        if extra:  # the config's weights, also when a plain run is resumed with them
-            model.smoothness = dict(extra["smoothness"])
-        buffer = ckpt.with_name(REPLAY_BUFFER)
-        if hasattr(model, "replay_buffer") and buffer.exists():
-            # an off-policy run resumes with the transitions it had collected (without
-            # them it would take gradient steps on a nearly empty buffer at once)
-            model.load_replay_buffer(buffer)
-        return model, int(checkpoint_timesteps(spec.out) or 0)
-    model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
-                tensorboard_log=str(spec.out / "tb"), **extra,
-                **schedules(spec.config["hyperparameters"]))
-    return model, 0
+    if not resume:
+        model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
+                    tensorboard_log=str(spec.out / "tb"), **extra,
+                    **schedules(spec.config["hyperparameters"]))
+        return model, 0, True
+    if not ckpt.exists():
+        raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
+    # the config's hyperparameters (a resumed run may change them, e.g. the learning
+    # rate of a fine-tune), not the checkpoint's; the network cannot change
+    hp = {k: v for k, v in schedules(spec.config["hyperparameters"]).items()
+          if k != "policy_kwargs"}
+    model = cls.load(ckpt, env=venv, device="cpu", force_reset=False, custom_objects={
+        **hp, **(smoothness.load_overrides(spec.algo) if extra else {})})
+    if extra:  # the config's weights, also when a plain run is resumed with them
+        model.smoothness = dict(extra["smoothness"])
+    buffer = ckpt.with_name(REPLAY_BUFFER)
+    if hasattr(model, "replay_buffer") and buffer.exists():
+        # an off-policy run resumes with the transitions it had collected (without
+        # them it would take gradient steps on a nearly empty buffer at once)
+        model.load_replay_buffer(buffer)
+    state = ckpt.with_name(RUN_STATE)
+    exact = state.exists()
+    if exact:
+        from tendon_gym.agents.resume import restore
 
-
-def train(spec: RunSpec, resume: bool = False, on_eval: Any = None) -> Path:
-    """Train (or resume) the run; returns the final model path. On SIGINT/SIGTERM a
-    checkpoint is saved and :class:`Interrupted` raised."""
-    set_threads(spec.threads)
-    spec.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(spec.out / "run.json", spec.meta())
-    venv = make_train_env(spec)
-    if resume:
-        norm = spec.out / "checkpoints" / "latest_vecnormalize.pkl"
+        with open(state, "rb") as fh:
+            restore(model, venv, pickle.load(fh))
+    else:  # an older checkpoint: the normalisation only, the envs start afresh
+        norm = ckpt.with_name("latest_vecnormalize.pkl")
         if isinstance(venv, VecNormalize) and norm.exists():
-            venv = VecNormalize.load(str(norm), venv.venv)
-    model, done = build_model(spec, venv, resume)
-    cfg = spec.config
-    cb = EvalCheckpointCallback(spec, cfg.get("eval_freq", 50_000), cfg.get("eval_episodes", 32),
-                                cfg.get("checkpoint_freq", 100_000),
-                                cfg.get("checkpoint_minutes", 5.0), on_eval=on_eval)
-    remaining = max(spec.timesteps - done, 0)
-    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+            saved = VecNormalize.load(str(norm), venv.venv)
+            vars(venv).update({k: v for k, v in vars(saved).items() if k != "venv"})
+        model._last_obs = None  # reset the envs at the start of learn()
+    return model, int(checkpoint_decisions(spec.out) or 0), exact
 
-    def stop(signum: int, frame: Any) -> None:
-        interrupt_now_or_later()  # not in the middle of writing a model file
 
-    try:  # both explicitly: a process started in the background of a script inherits
-        # SIGINT ignored, and Python then installs no KeyboardInterrupt handler of its own
-        for s in old:
-            signal.signal(s, stop)
-    except ValueError:  # not the main thread (e.g. an Optuna worker): no handlers
-        old.clear()
-    try:
-        if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=cb, progress_bar=spec.progress,
-                        reset_num_timesteps=not resume, tb_log_name=spec.algo)
-    except KeyboardInterrupt:
+#: the generators' and the env stack's state in checkpoints/ (:mod:`.resume`)
+RUN_STATE = "latest_state.pkl"
+
+
+def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
+          overwrite: bool = False, tool: str = "train.py") -> Path:
+    """Train (or resume) the run into ``spec.out``; returns the final model path.
+
+    The folder is claimed as ``tool``'s (:mod:`tendon_gym.agents.outdir`: a new or empty
+    folder; ``overwrite`` replaces what ``tool`` wrote there before; ``resume`` continues
+    the run from its last checkpoint, bit for bit). The first SIGINT/SIGTERM stops at the
+    next rollout start after a checkpoint, a second one at once (the last checkpoint
+    kept); either raises :class:`Interrupted`. Interrupted before its first checkpoint, a
+    run removes what it wrote (and the folder, if it made it)."""
+    from tendon_gym.agents.outdir import writing
+
+    set_threads(spec.threads)
+    with writing(spec.out, tool, overwrite=overwrite, resume=resume) as folder:
+        cb: EvalCheckpointCallback | None = None
+        venv: Any = None
+        stops = 0
+        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+        def stop(signum: int, frame: Any) -> None:
+            nonlocal stops
+            stops += 1
+            if stops == 1 and cb is not None and cb.model is not None:
+                print("\nstopping after this update, with a checkpoint (press Ctrl-C "
+                      "again to stop at once, from the last checkpoint)", file=sys.stderr,
+                      flush=True)
+                cb.request_stop()
+            else:
+                interrupt_now_or_later()  # not in the middle of writing a model file
+
+        try:  # both explicitly: a process started in the background of a script inherits
+            # SIGINT ignored, and Python then installs no KeyboardInterrupt handler of its own
+            for s in old:
+                signal.signal(s, stop)
+        except ValueError:  # not the main thread (e.g. an Optuna worker): no handlers
+            old.clear()
+        try:
+            atomic_write_json(spec.out / "run.json", spec.meta())
+            venv = make_train_env(spec)
+            model, done, exact = build_model(spec, venv, resume)
+            if resume and not exact:
+                print(f"resuming {spec.out} from a checkpoint without the envs' state (an "
+                      "older version's): the envs start new episodes and the generators "
+                      "restart, so this is not the run it continues, bit for bit",
+                      file=sys.stderr)
+            cfg = spec.config
+            cb = EvalCheckpointCallback(spec, cfg.get("eval_freq", 50_000),
+                                        cfg.get("eval_episodes", 32),
+                                        cfg.get("checkpoint_freq", 100_000),
+                                        cfg.get("checkpoint_minutes", 5.0), on_eval=on_eval)
+            if resume:
+                cb.last_checkpoint_at = done
+            remaining = max(spec.decisions - done, 0)
+            if remaining > 0:
+                model.learn(total_timesteps=remaining, callback=cb,
+                            progress_bar=spec.progress, reset_num_timesteps=not resume,
+                            tb_log_name=spec.algo)
+        except KeyboardInterrupt:
+            kept = cb.last_checkpoint_at if cb is not None else None
+            if venv is not None:
+                venv.close()
+            folder.adopt(spec.out / "tb")
+            if kept is None and not resume:
+                folder.discard()
+                raise Interrupted(None, 0) from None
+            raise Interrupted(spec.out / "checkpoints" / "latest.zip", int(kept or 0)) from None
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+        if remaining == 0:
+            cb.init_callback(model)
         cb.num_timesteps = model.num_timesteps
-        path = cb.checkpoint()
+        if cb.last_eval_at != model.num_timesteps:
+            cb.record_eval()
+        cb.checkpoint()
+        final = spec.out / "model.zip"
+        save_run(model, venv, final)
+        plot_learning_curve(spec.out / "learning_curve.csv", spec.out / "learning_curve.png",
+                            title=f"{spec.algo.upper()}{' residual' if spec.residual else ''} "
+                            f"on {spec.env_id}")
         venv.close()
-        raise Interrupted(path, int(model.num_timesteps)) from None
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-    if remaining == 0:
-        cb.init_callback(model)
-    cb.num_timesteps = model.num_timesteps
-    if cb.last_eval_at != model.num_timesteps:
-        cb.record_eval()
-    cb.checkpoint()
-    final = spec.out / "model.zip"
-    save_run(model, venv, final)
-    plot_learning_curve(spec.out / "learning_curve.csv", spec.out / "learning_curve.png",
-                        title=f"{spec.algo.upper()}{' residual' if spec.residual else ''} on "
-                        f"{spec.env_id}")
-    venv.close()
-    cb.eval_env.close()
-    return final
+        cb.eval_env.close()
+        folder.adopt(spec.out / "tb")
+        return final
+
+
+def selection_reference(run: Path) -> str:
+    """The controller a run's selection ratios are to (its ``selection_reference``)."""
+    p = Path(run) / "run.json"
+    cfg = (json.loads(p.read_text()).get("config") or {}) if p.exists() else {}
+    return cfg.get("selection_reference") or "baseline-colocated"
+
+
+def read_curve_rows(csv_path: Path) -> list[dict[str, str]]:
+    """The rows of a learning_curve.csv (the decisions column named so also in curves
+    written before it was renamed from timesteps)."""
+    with open(csv_path) as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        if "decisions" not in r and "timesteps" in r:
+            r["decisions"] = r.pop("timesteps")
+        r.setdefault("eval_score", r.get("eval_cost_mean", "nan"))
+    return rows
 
 
 def read_curve(csv_path: Path) -> dict[str, np.ndarray]:
     """A run's learning_curve.csv as columns (CURVE_COLUMNS; empty if it has no rows)."""
-    with open(csv_path) as fh:
-        rows = list(csv.DictReader(fh))
+    rows = read_curve_rows(csv_path)
     return {k: np.array([float(r[k]) for r in rows]) for k in (rows[0] if rows else {})}
 
 
@@ -721,27 +852,28 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
     c = read_curve(csv_path)
     if not c:
         return
-    x = c["timesteps"]
+    yardstick = selection_reference(Path(csv_path).parent)
+    x = c["decisions"]
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     tasks = [k[len("ratio_"):] for k in c if k.startswith("ratio_")]
     if tasks:
         for t in tasks:
             ax.plot(x, c[f"ratio_{t}"], "-", lw=1.3, label=t)
-        ax.axhline(1.0, color="k", ls="--", lw=1, label="the paper's controller")
-        ax.set_ylabel("cost / the paper's controller's\n(model-selection episodes)")
+        ax.axhline(1.0, color="k", ls="--", lw=1, label=yardstick)
+        ax.set_ylabel(f"cost / {yardstick}'s\n(model-selection episodes)")
     else:
         y, s = c["eval_cost_mean"], c["eval_cost_sem"]
         ax.plot(x, y, "o-", label="deterministic evaluation: mean cost")
         ax.fill_between(x, y - 1.96 * s, y + 1.96 * s, alpha=0.2,
                         label="± 1.96 standard errors over the episodes")
         ax.set_ylabel("episode cost (lower is better)")
-    ax.set_xlabel("timesteps")
+    ax.set_xlabel("decisions of the network")
     ax.set_yscale("log")
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(png_path, dpi=110)
+    atomic_savefig(fig, png_path, dpi=110)
     plt.close(fig)
 
 
@@ -786,9 +918,10 @@ def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
                     continue
                 col = f"ratio_{tasks[j]}" if tasks else "eval_cost_mean"
                 if col in c:
-                    ax.plot(c["timesteps"], c[col], "-", lw=1.2, label=run.name)
+                    ax.plot(c["decisions"], c[col], "-", lw=1.2, label=run.name)
             if tasks:
-                ax.axhline(1.0, ls="--", lw=1, color="k", label="the paper's controller")
+                ax.axhline(1.0, ls="--", lw=1, color="k",
+                           label=selection_reference(members[0]))
                 ax.set_title(f"{name}: {tasks[j]}", fontsize=9)
             else:
                 if (members[0] / "run.json").exists():
@@ -800,18 +933,8 @@ def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
         row[0].set_ylabel("cost ratio" if tasks else "mean cost")
         row[0].legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
-        ax.set_xlabel("timesteps")
+        ax.set_xlabel("decisions of the network")
     fig.suptitle("model selection (seeds 10000+) during training", fontsize=10)
     fig.tight_layout()
-    fig.savefig(png_path, dpi=100)
+    atomic_savefig(fig, png_path, dpi=100)
     plt.close(fig)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    import argparse
-
-    ap = argparse.ArgumentParser(description="Plot the learning curves of run folders.")
-    ap.add_argument("out", type=Path, help="PNG to write")
-    ap.add_argument("runs", type=Path, nargs="+", help="run folders")
-    a = ap.parse_args()
-    plot_learning_curves(a.runs, a.out)

@@ -142,6 +142,9 @@ class KernelBatch:
     def __init__(self, configs: list[EnvConfig], horizon: int | list[int],
                  variation: EpisodeVariation, aux_rows: int = N_AUX,
                  num_threads: int | None = None) -> None:
+        from tendon_gym.compile import ensure_compiled
+
+        ensure_compiled()  # once per process: announces and does a cold cache's compile
         n = len(configs)
         self.n = n
         self.configs = list(configs)

@@ -73,7 +73,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     | 9 | reference rate | rad/s | ±velocity_limit |
     | 10, 11 | last applied action (clipped) | - | ±1 |
 
-    ## Reward (v1; all weights in :class:`~tendon_gym.params.RewardParams`)
+    ## Reward (all weights in :class:`~tendon_gym.params.RewardParams`)
     Per-step cost from the true state, ``c = w_track·(θ−θ_ref)² [10 /rad²]
     + w_fluct·ΣΔF² [0.01 /N², tension change per step] + w_slack·Σ slack_k [10; 1 per fully
     slack tendon, rising below slack_band = 2 N] + w_effort·Σa² [1e-3] + w_rate·ΣΔa² [0.5,
@@ -100,6 +100,10 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     default per task); ``render_mode`` ("rgb_array" or "human").
 
     ## Version history
+    * v2: the default task of ``TendonArm-v2`` is ``moves`` (minimum-jerk moves to random
+      targets in ±60° within the plant's speed and acceleration; v1's was random steps);
+      the step, sine and chirp ids keep the paper's tasks. Plant, sensors, reward and
+      observations as v1; the v1 ids stay registered with their trajectories unchanged.
     * v1: reward redesigned (action-rate term, w_fluct 1e-3 → 1e-2, w_slack 1 → 10, the
       termination cost spread as a per-step survival reward instead of one lump);
       ``info["cost"]`` and ``info["reward_terms"]["rate"]`` added. Plant, sensors, tasks

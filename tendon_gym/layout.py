@@ -163,6 +163,7 @@ PARAMS = (
     _copy("STEP_TIME", "task.step_time"),
     _copy("AMP", "task.amplitude"),
     _copy("FREQ", "task.frequency"),
+    _copy("PHASE", "task.phase"),
     _copy("CF0", "task.chirp_f0"),
     _copy("CF1", "task.chirp_f1"),
     _copy("CDUR", "task.chirp_duration"),
@@ -259,6 +260,7 @@ P_W_EFFORT, P_TERM_COST = P["W_EFFORT"], P["TERM_COST"]
 P_W_RATE, P_SURVIVAL = P["W_RATE"], P["SURVIVAL"]
 P_TASK, P_STEP_SIZE, P_STEP_TIME, P_AMP = P["TASK"], P["STEP_SIZE"], P["STEP_TIME"], P["AMP"]
 P_FREQ, P_CF0, P_CF1, P_CDUR, P_TRANGE = P["FREQ"], P["CF0"], P["CF1"], P["CDUR"], P["TRANGE"]
+P_PHASE = P["PHASE"]
 P_HOLD_MIN, P_HOLD_MAX, P_HORIZON = P["HOLD_MIN"], P["HOLD_MAX"], P["HORIZON"]
 P_MOVE_TMIN, P_MOVE_TMAX, P_MOVE_PROFILE = P["MOVE_TMIN"], P["MOVE_TMAX"], P["MOVE_PROFILE"]
 P_MOVE_KV, P_MOVE_KA, P_NPREV = P["MOVE_KV"], P["MOVE_KA"], P["NPREV"]

@@ -291,6 +291,9 @@ class TaskParams(_Validated):
     step_time: float = _f(0.1, "s", "design: time of the step", NONNEG)
     amplitude: float = _f(math.radians(20.0), "rad", "estimate: sine/chirp amplitude (Figs 10-11)")
     frequency: float = _f(2.0, "Hz", "paper: 2 Hz sine (Figs 10, 11)")
+    phase: float = _f(0.0, "rad", "design: the sine's and the chirp's phase at t = 0 "
+                      "(θ_ref(0) = amplitude · sin(phase)); held-out evaluation draws it "
+                      "in [0, 2π), as a rerun on the rig starts anywhere in the cycle", ANY)
     chirp_f0: float = _f(0.1, "Hz", "design: chirp start frequency")
     chirp_f1: float = _f(4.0, "Hz", "design: chirp end frequency")
     chirp_duration: float = _f(5.0, "s", "design: sweep time, then the end frequency holds")

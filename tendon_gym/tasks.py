@@ -1,10 +1,10 @@
 """Joint references θ_ref(t) (rad) and their rates (rad/s), compiled.
 
 - ``step``: 0 until ``step_time``, then ``step_size`` (paper: 25°, Figs 7-9).
-- ``sine``: ``amplitude`` · sin(2π f t) (paper: 2 Hz, Figs 10-11).
+- ``sine``: ``amplitude`` · sin(2π f t + ``phase``) (paper: 2 Hz, Figs 10-11).
 - ``random_steps``: a new target uniform in ±``target_range`` after holds drawn uniform in
   [``hold_min``, ``hold_max``] s, the first at t = 0 (v1's default task).
-- ``chirp``: amplitude · sin(φ(t)) with the frequency rising linearly from ``chirp_f0`` to
+- ``chirp``: amplitude · sin(φ(t) + phase) with the frequency rising linearly from ``chirp_f0`` to
   ``chirp_f1`` over ``chirp_duration``, then held.
 - ``moves`` (v2's default task): from 0, moves to targets uniform in ±``target_range``,
   each followed by a hold drawn in [``hold_min``, ``hold_max``] s. A move of distance D
@@ -46,6 +46,7 @@ from tendon_gym.layout import (
     P_MOVE_TMAX,
     P_MOVE_TMIN,
     P_NPREV,
+    P_PHASE,
     P_PREV_STEPS,
     P_STEP_SIZE,
     P_STEP_TIME,
@@ -152,7 +153,8 @@ def _rule_at(w: np.ndarray, e: int, kind: int, t: float) -> tuple[float, float]:
         ref = w[P_STEP_SIZE * L + e] * (t >= w[P_STEP_TIME * L + e])
     elif kind == TASK_SINE:
         om = TWO_PI * w[P_FREQ * L + e]
-        ref, rate = amp * math.sin(om * t), amp * om * math.cos(om * t)
+        phi = om * t + w[P_PHASE * L + e]
+        ref, rate = amp * math.sin(phi), amp * om * math.cos(phi)
     elif kind == TASK_CHIRP:
         f0, f1, dur = w[P_CF0 * L + e], w[P_CF1 * L + e], w[P_CDUR * L + e]
         if t < dur:
@@ -161,6 +163,7 @@ def _rule_at(w: np.ndarray, e: int, kind: int, t: float) -> tuple[float, float]:
         else:
             f = f1
             phase = TWO_PI * (0.5 * (f0 + f1) * dur + f1 * (t - dur))
+        phase += w[P_PHASE * L + e]
         ref, rate = amp * math.sin(phase), amp * TWO_PI * f * math.cos(phase)
     elif kind == TASK_MOVES:
         ref, rate = _moves_at(w, e, t)

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -58,14 +59,14 @@ def tiny(tmp_path_factory) -> dict[str, Path]:
 @pytest.fixture(scope="module")
 def ppo_run(tiny) -> Path:
     out = tiny["dir"] / "ppo"
-    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "512",
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--decisions", "512",
         "--n-envs", "2", "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress")
     return out
 
 
 def test_help_documents_every_flag():
     t = call("train.py", "--help").stdout
-    for flag in ("--algo", "--env", "--env-kwargs", "--timesteps", "--n-envs", "--seed",
+    for flag in ("--algo", "--env", "--env-kwargs", "--decisions", "--n-envs", "--seed",
                  "--out", "--config", "--resume", "--residual", "--threads", "--overwrite",
                  "--optimize", "--n-trials", "--n-jobs", "--storage", "--study-name"):
         assert flag in t
@@ -78,13 +79,13 @@ def test_help_documents_every_flag():
 
 @pytest.mark.parametrize(("args", "message"), [
     (["--algo", "dqn"], "invalid choice"),
-    (["--algo", "ppo", "--timesteps", "-5"], "--timesteps must be positive"),
+    (["--algo", "ppo", "--decisions", "-5"], "--decisions must be positive"),
     (["--algo", "ppo", "--env-kwargs", "bogus=1"], "bogus"),
     (["--algo", "ppo", "--env-kwargs", "tendon={stiffness: -1}"], "TendonParams.stiffness"),
     (["--resume", "/nonexistent/run"], "not found"),
     (["--config", "ppo_stepp"], "neither a file nor one of"),
     # a recipe name resolves (else the error would be the --config one)
-    (["--config", "ppo_residual", "--timesteps", "-5"], "--timesteps must be positive"),
+    (["--config", "ppo_residual", "--decisions", "-5"], "--decisions must be positive"),
 ])
 def test_bad_flags_fail_before_any_work(args, message, tmp_path):
     r = call("train.py", *args, "--out", str(tmp_path / "x"))
@@ -104,9 +105,9 @@ def test_train_writes_every_artefact(ppo_run):
 
 
 def test_resume_continues_from_the_checkpoint(ppo_run, tiny):
-    before = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())["timesteps"]
-    run("train.py", "--resume", str(ppo_run), "--timesteps", "1024", "--no-progress")
-    after = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())["timesteps"]
+    before = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())["decisions"]
+    run("train.py", "--resume", str(ppo_run), "--decisions", "1024", "--no-progress")
+    after = json.loads((ppo_run / "checkpoints" / "latest.json").read_text())["decisions"]
     assert before >= 512 and after >= 1024
     rows = (ppo_run / "learning_curve.csv").read_text().strip().splitlines()
     steps = [int(r.split(",")[0]) for r in rows[1:]]
@@ -115,14 +116,14 @@ def test_resume_continues_from_the_checkpoint(ppo_run, tiny):
 
 def test_sac_and_residual_train(tiny):
     sac = tiny["dir"] / "sac"
-    run("train.py", "--algo", "sac", "--env", "TendonArmStep-v1", "--timesteps", "300",
+    run("train.py", "--algo", "sac", "--env", "TendonArmStep-v1", "--decisions", "300",
         "--config", str(tiny["sac"]), "--out", str(sac), "--no-progress")
     assert (sac / "model.zip").exists()
     res = tiny["dir"] / "residual"
     extra = tiny["dir"] / "tension.yaml"
     extra.write_text("residual_at: tension\naction_repeat: 5\n")
     run("train.py", "--algo", "ppo", "--residual", "--env", "TendonArmStep-v2",
-        "--timesteps", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--config",
+        "--decisions", "256", "--n-envs", "2", "--config", str(tiny["ppo"]), "--config",
         str(extra), "--out", str(res), "--no-progress")
     meta = json.loads((res / "run.json").read_text())
     assert meta["residual"] is True and meta["residual_scale"] == 0.3
@@ -221,7 +222,7 @@ def test_short_ppo_run_beats_the_zero_policy(tmp_path):
     cfg = merge(default_config("ppo"), {"eval_freq": 10**9, "checkpoint_freq": 10**9,
                                         "hyperparameters": {"n_steps": 256,
                                                             "batch_size": 256}})
-    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=30_000, n_envs=8,
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", decisions=30_000, n_envs=8,
                    out=tmp_path / "learn", config=cfg, progress=False)
     train(spec)
     env = gym.make("TendonArmStep-v1")
@@ -238,22 +239,28 @@ def test_short_ppo_run_beats_the_zero_policy(tmp_path):
 
 def test_an_existing_run_is_never_changed_without_resume(ppo_run, tiny):
     before = {p: p.stat().st_mtime_ns for p in ppo_run.rglob("*") if p.is_file()}
-    r = run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256",
+    r = run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--decisions", "256",
             "--config", str(tiny["ppo"]), "--out", str(ppo_run), "--no-progress", check=False)
     assert r.returncode == 2 and "--resume" in r.stderr and "--overwrite" in r.stderr
     assert before == {p: p.stat().st_mtime_ns for p in ppo_run.rglob("*") if p.is_file()}
 
 
-def test_overwrite_starts_afresh(tiny, tmp_path):
+def test_overwrite_starts_afresh_and_removes_only_what_the_run_wrote(tiny, tmp_path):
     out = tmp_path / "x"
-    args = ["--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256", "--n-envs",
+    args = ["--algo", "ppo", "--env", "TendonArmStep-v1", "--decisions", "256", "--n-envs",
             "2", "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress"]
     run("train.py", *args)
-    (out / "stale.txt").write_text("old")
+    first = set(json.loads((out / "manifest.json").read_text())["files"])
+    events = {f for f in first if f.startswith("tb/")}
+    assert events and "model.zip" in first and "checkpoints/latest_state.pkl" in first
     run("train.py", *args, "--overwrite")
-    assert not (out / "stale.txt").exists() and (out / "model.zip").exists()
+    assert not any((out / f).exists() for f in events)  # the old run's tensorboard files
     rows = (out / "learning_curve.csv").read_text().strip().splitlines()
     assert int(rows[-1].split(",")[0]) == 256 and len(rows) == 2  # not appended to
+    (out / "thesis.tex").write_text("mine")
+    r = run("train.py", *args, "--overwrite", check=False)
+    assert r.returncode == 2 and "thesis.tex" in r.stderr
+    assert (out / "thesis.tex").read_text() == "mine" and (out / "model.zip").exists()
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -280,7 +287,7 @@ def test_interrupt_saves_a_checkpoint_and_resume_continues(tiny, tmp_path):
     # started with SIGINT ignored, as a script's background job (`cmd &`) is: train.py
     # must still stop on it, not leave the run going
     p = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--algo", "ppo", "--env",
-                          "TendonArmStep-v1", "--timesteps", "10000000", "--n-envs", "2",
+                          "TendonArmStep-v1", "--decisions", "10000000", "--n-envs", "2",
                           "--config", str(tiny["ppo"]), "--out", str(out), "--no-progress"],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
@@ -299,14 +306,14 @@ def test_interrupt_saves_a_checkpoint_and_resume_continues(tiny, tmp_path):
         raise
     assert p.returncode == 130, err
     assert "Traceback" not in err and f"--resume {out}" in err
-    have = json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"]
+    have = json.loads((out / "checkpoints" / "latest.json").read_text())["decisions"]
     assert have > 0 and (out / "checkpoints" / "latest.zip").exists()
-    r = run("train.py", "--resume", str(out), "--timesteps", str(have), "--no-progress")
-    assert f"already has {have} timesteps" in r.stdout
+    r = run("train.py", "--resume", str(out), "--decisions", str(have), "--no-progress")
+    assert f"already has {have} decisions" in r.stdout
 
 
 def test_sac_below_learning_starts_warns(tiny, tmp_path):
-    r = run("train.py", "--algo", "sac", "--env", "TendonArmStep-v1", "--timesteps", "50",
+    r = run("train.py", "--algo", "sac", "--env", "TendonArmStep-v1", "--decisions", "50",
             "--config", str(tiny["sac"]), "--out", str(tmp_path / "s"), "--no-progress")
     assert "learning_starts" in r.stderr
 
@@ -317,7 +324,7 @@ def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
     cfg.write_text("eval_freq: 256\neval_episodes: 2\ncheckpoint_freq: 100000\n"
                    "n_envs: 2\nhyperparameters:\n  n_epochs: 1\n")
     args = ["--algo", "ppo", "--env", "TendonArmStep-v1", "--optimize", "--n-trials", "2",
-            "--timesteps", "512", "--config", str(cfg), "--out", str(out), "--no-progress",
+            "--decisions", "512", "--config", str(cfg), "--out", str(out), "--no-progress",
             "--study-name", "t"]
     run("train.py", *args)
     best = out / "best_config.yaml"
@@ -331,7 +338,7 @@ def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
     study = optuna.load_study(study_name="t", storage=JournalStorage(
         JournalFileBackend(str(out / "study.journal"))))
     assert len(study.trials) == 3
-    run("train.py", "--env", "TendonArmStep-v1", "--timesteps", "256", "--config", str(best),
+    run("train.py", "--env", "TendonArmStep-v1", "--decisions", "256", "--config", str(best),
         "--out", str(tmp_path / "from_best"), "--no-progress")
     meta = json.loads((tmp_path / "from_best" / "run.json").read_text())
     lr = study.best_trial.params["learning_rate"]
@@ -357,7 +364,7 @@ def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
 def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
     out = tmp_path / "demo"
     res = subprocess.run([sys.executable, str(ROOT / "demo.py"), "--out", str(out),
-                          "--timesteps", "2048", "--episodes", "2", "--models", "ppo_s0",
+                          "--decisions", "2048", "--episodes", "2", "--models", "ppo_s0",
                           "ppo_residual_s0"], capture_output=True,
                          text=True, cwd=ROOT, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -392,7 +399,7 @@ def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):
     cfg.write_text(tiny["ppo"].read_text() + "env_kwargs:\n  randomize:\n    task.step_time:"
                    " {low: 0.05, high: 0.5, relative: false}\n")
     out = tmp_path / "run"
-    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256",
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--decisions", "256",
         "--n-envs", "2", "--config", str(cfg), "--out", str(out), "--no-progress",
         "--env-kwargs", "horizon=500")
     meta = json.loads((out / "run.json").read_text())
@@ -414,8 +421,54 @@ def test_a_resume_config_overrides_the_runs_env_kwargs(tiny, tmp_path):
     first.write_text(tiny["ppo"].read_text() + "env_kwargs: {horizon: 500}\n")
     later.write_text("env_kwargs: {horizon: 400}\n")
     out = tmp_path / "run"
-    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--timesteps", "256",
+    run("train.py", "--algo", "ppo", "--env", "TendonArmStep-v1", "--decisions", "256",
         "--n-envs", "2", "--config", str(first), "--out", str(out), "--no-progress")
-    run("train.py", "--resume", str(out), "--config", str(later), "--timesteps", "512",
+    run("train.py", "--resume", str(out), "--config", str(later), "--decisions", "512",
         "--no-progress")
     assert json.loads((out / "run.json").read_text())["env_kwargs"]["horizon"] == 400
+
+
+def _interrupt_when(cmd: list[str], ready: Any, timeout: float = 600) -> tuple[int, str]:
+    """Start ``cmd``, send SIGINT once ``ready()`` holds; (exit code, stderr)."""
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, *cmd], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + timeout
+    while not ready() and time.time() < deadline and p.poll() is None:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=300)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.communicate()
+        raise
+    return p.returncode, err
+
+
+def test_an_interrupt_during_setup_keeps_nothing_and_says_so(tmp_path):
+    out = tmp_path / "run"
+    code, err = _interrupt_when([str(ROOT / "train.py"), "--config", "ppo_residual", "--out",
+                                 str(out), "--no-progress"],
+                                lambda: (out / "run.json").exists())
+    assert code == 130, err
+    assert "Traceback" not in err and "nothing was kept" in err
+    assert not out.exists()  # the folder it made, and everything in it, is gone
+
+
+def test_evaluate_and_demo_stop_cleanly_on_an_interrupt(tmp_path):
+    import time
+
+    out = tmp_path / "eval"
+    t0 = time.time()
+    code, err = _interrupt_when([str(ROOT / "evaluate.py"), "--policy", "mpc", "--task",
+                                 "moves", "--out", str(out), "--no-progress"],
+                                lambda: time.time() > t0 + 8)
+    assert code == 130 and "Traceback" not in err and "nothing was written" in err, err
+    assert not out.exists()
+    demo = tmp_path / "demo"
+    code, err = _interrupt_when([str(ROOT / "demo.py"), "--out", str(demo)],
+                                lambda: (demo / "paper").exists())
+    assert code == 130 and "Traceback" not in err and "interrupted while" in err, err

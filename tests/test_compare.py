@@ -36,7 +36,7 @@ def test_families_pool_seeds_and_ratios_pair_episodes():
     lo, hi = s.loc["sac_s0", "ratio_ci_low"], s.loc["sac_s0", "ratio_ci_high"]
     assert lo < s.loc["sac_s0", "ratio_to_reference"] < hi and lo > 1.0  # +1 every episode
     table = markdown_table(summarize(df), 40, 100)
-    assert "**ppo** (2 seeds pooled)" in table and "ratio to baseline-colocated" in table
+    assert "**ppo** (2 seeds)" in table and "ratio to the paper's controller" in table
 
 
 def test_ci_of_the_mean_covers_the_truth_about_95_percent_of_the_time():
@@ -50,13 +50,15 @@ def test_ci_of_the_mean_covers_the_truth_about_95_percent_of_the_time():
 
 
 def test_targets_table_needs_every_target_on_the_task():
-    """A pooled family meets the targets on a task only with the ratio at most 0.90 and
-    its CI below 1, no slack step, no termination, at most 1.5x the reference's action
-    rate and (a task that holds targets) a hold gain of at least 0.97."""
-    from tendon_gym.agents.compare import targets_table
+    """A pooled family meets the targets on a task only with its ratio to the tracking
+    form at most 0.90 and its CI below 1, no slack step, no termination, at most 1.5x the
+    paper's controller's action rate and (a task that holds targets) a hold gain of at
+    least 0.97."""
+    from tendon_gym.agents.compare import TARGET_YARDSTICK, targets_table
 
     base = np.linspace(50, 150, 20)
-    df = _frame({REFERENCE: list(base), "ppo_s0": list(0.85 * base), "ppo_s1": list(0.85 * base),
+    df = _frame({REFERENCE: list(2 * base), TARGET_YARDSTICK: list(base),
+                 "ppo_s0": list(0.85 * base), "ppo_s1": list(0.85 * base),
                  "ppo_residual_s0": list(0.95 * base), "ppo_residual_s1": list(0.95 * base)})
     df["action_rate"] = np.where(df.policy == REFERENCE, 0.01, 0.014)
     df["hold_gain"] = 0.99
@@ -71,29 +73,41 @@ def test_targets_table_needs_every_target_on_the_task():
     assert targets_table(summarize(df[~df.policy.str.endswith(("_s1",))])) == ""
 
 
-def test_gap_closed_is_the_share_of_the_way_to_the_best_model_based_controller():
-    from tendon_gym.agents.compare import gap_closed
-
-    base = np.linspace(50, 150, 20)
-    df = _frame({REFERENCE: list(base), "lqr": list(0.5 * base), "ppo_s0": list(0.6 * base),
-                 "zero": list(3.0 * base)})
-    s = summarize(df).set_index("policy")
-    assert s.loc["ppo_s0", "gap_closed"] == pytest.approx(0.8)  # 0.4 of the 0.5 gap
-    assert s.loc["lqr", "gap_closed"] == pytest.approx(1.0)
-    assert s.loc["zero", "gap_closed"] == pytest.approx(-4.0)
-    assert np.isnan(gap_closed(0.9, 1.2))  # no gap to close
-
-
-def test_the_best_model_based_controller_is_chosen_on_the_seeds_it_ran():
-    """An oracle run on the first 3 (cheap) episodes only must not be taken for the best
-    because its mean cost is lower: the choice is by the ratio on the shared seeds."""
+def test_the_strongest_same_information_controller_is_chosen_on_the_seeds_it_ran():
+    """The yardstick of each task is the controller with the policies' information of
+    lowest ratio to the paper's controller on its own seeds, among those that end no
+    episode early; the privileged oracle is never it, and is a column of its own."""
     base = np.linspace(10, 200, 20)
-    df = _frame({REFERENCE: list(base), "lqr": list(0.5 * base), "ppo_s0": list(0.6 * base)})
-    mpc = _frame({"mpc": list(0.8 * base[:3])})
+    df = _frame({REFERENCE: list(base), "lqr": list(0.5 * base),
+                 "baseline-tracking-colocated": list(0.6 * base), "ppo_s0": list(0.4 * base)})
+    mpc = _frame({"mpc": list(0.1 * base[:3])})
     s = summarize(pd.concat([df, mpc], ignore_index=True)).set_index("policy")
-    assert 0.8 * base[:3].mean() < 0.5 * base.mean()  # the trap: the oracle's mean is lower
-    assert s.loc["ppo_s0", "best_model_based"] == "lqr"
-    assert s.loc["ppo_s0", "gap_closed"] == pytest.approx(0.8)
+    assert s.loc["ppo_s0", "strongest_controller"] == "lqr"
+    assert s.loc["ppo_s0", "ratio_to_strongest"] == pytest.approx(0.8)
+    assert s.loc["ppo_s0", "ratio_to_oracle"] == pytest.approx(4.0)
+    assert s.loc["ppo_s0", "ratio_to_baseline-tracking-colocated"] == pytest.approx(0.4 / 0.6)
+    failing = df.copy()
+    failing.loc[(failing.policy == "lqr") & (failing.seed == 105), "terminated"] = 1.0
+    s = summarize(failing).set_index("policy")  # the LQR ends an episode early: skipped
+    assert s.loc["ppo_s0", "strongest_controller"] == "baseline-tracking-colocated"
+    table = markdown_table(summarize(df), 20, 100)
+    assert "strongest same-information controller (lqr)" in table and "Columns:" in table
+
+
+def test_a_familys_ci_spans_its_training_seeds_not_only_its_episodes():
+    """Three seeds of one family that differ (0.5x, 0.7x, 0.9x on every episode): the
+    two-level CI covers the spread of the seeds; a CI over the pooled episodes alone
+    would be a point near their mean."""
+    from tendon_gym.agents.compare import two_level_ratio
+
+    base = np.linspace(50, 150, 30)
+    df = _frame({REFERENCE: list(base), "ppo_s0": list(0.5 * base),
+                 "ppo_s1": list(0.7 * base), "ppo_s2": list(0.9 * base)})
+    r = summarize(df).set_index("policy").loc["ppo"]
+    assert r.ratio_to_reference == pytest.approx(0.7)
+    assert r.ratio_ci_low <= 0.55 and r.ratio_ci_high >= 0.85
+    one = two_level_ratio(np.stack([0.7 * base] * 3), base)
+    assert one == pytest.approx((0.7, 0.7, 0.7))  # identical seeds, exact ratios: a point
 
 
 def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():

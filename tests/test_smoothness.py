@@ -135,13 +135,13 @@ def test_a_smooth_run_trains_resumes_and_loads_as_plain_ppo(tmp_path):
         "eval_freq": 512, "checkpoint_freq": 512, "eval_episodes": 1, "task_mix": None,
         "task_weights": None, "selection_mix": None, "selection_score": None, "smoothness": None,
         "hyperparameters": {"n_steps": 256, "batch_size": 256, "n_epochs": 1}})
-    plain = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=512, n_envs=2,
+    plain = RunSpec(algo="ppo", env_id="TendonArmStep-v1", decisions=512, n_envs=2,
                     out=tmp_path / "ppo", config=cfg, progress=False)
     train(plain)
-    smooth = RunSpec(**{**plain.__dict__, "timesteps": 1024,
+    smooth = RunSpec(**{**plain.__dict__, "decisions": 1024,
                         "config": {**cfg, "smoothness": {"temporal": 0.5}}})
     venv = make_train_env(smooth)
-    model, done = build_model(smooth, venv, resume=True)  # a plain checkpoint, resumed
+    model, done, _ = build_model(smooth, venv, resume=True)  # a plain checkpoint, resumed
     assert isinstance(model, SmoothPPO) and model.smoothness == {"temporal": 0.5}
     assert isinstance(model.rollout_buffer, SmoothRolloutBuffer) and done == 512
     venv.close()

@@ -307,12 +307,12 @@ def test_sac_resumes_with_its_replay_buffer(tmp_path):
     cfg = merge(default_config("sac"), {
         "eval_freq": 200, "checkpoint_freq": 200, "eval_episodes": 1,
         "hyperparameters": {"learning_starts": 100, "buffer_size": 2000, "batch_size": 32}})
-    spec = RunSpec(algo="sac", env_id="TendonArmStep-v1", timesteps=400, n_envs=1,
+    spec = RunSpec(algo="sac", env_id="TendonArmStep-v1", decisions=400, n_envs=1,
                    out=tmp_path / "sac", config=cfg, progress=False)
     train(spec)
     assert (spec.out / "checkpoints" / REPLAY_BUFFER).exists()
     venv = make_train_env(spec)
-    model, done = build_model(spec, venv, resume=True)
+    model, done, _ = build_model(spec, venv, resume=True)
     assert done >= 200 and model.replay_buffer.size() == done  # one transition a step
     venv.close()
 
@@ -346,7 +346,7 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
         "eval_freq": 128, "checkpoint_freq": 512, "eval_episodes": 4,
         "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
     cfg["selection_mix"] = {"step": 1, "sine": 1}  # (merge would add the default's tasks)
-    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=512, n_envs=2,
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", decisions=512, n_envs=2,
                    out=tmp_path / "run", config=cfg, progress=False)
     train(spec)
     curve = read_curve(spec.out / "learning_curve.csv")
@@ -392,16 +392,16 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
         "eval_freq": 256, "checkpoint_freq": 256, "eval_episodes": 1,
         "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1,
                             "learning_rate": 3e-4}})
-    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", timesteps=256, n_envs=2,
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", decisions=256, n_envs=2,
                    out=tmp_path / "run", config=cfg, progress=False)
     train(spec)
     spec.config = merge(cfg, {"hyperparameters": {"learning_rate": 5e-5, "clip_range": 0.1}})
     venv = make_train_env(spec)
-    model, done = build_model(spec, venv, resume=True)
+    model, done, _ = build_model(spec, venv, resume=True)
     assert done >= 256
     assert model.lr_schedule(1.0) == pytest.approx(5e-5)
     assert model.clip_range(1.0) == pytest.approx(0.1)
-    model.learn(64, reset_num_timesteps=False)
+    model.learn(64, reset_num_decisions=False)
     assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(5e-5)
     venv.close()
 
@@ -506,3 +506,42 @@ def test_cost_reward_removes_the_survival_constant():
         r0, r1 = plain.step(a)[1], shifted.step(a)[1]
         np.testing.assert_allclose(r1, r0 - 25.0, rtol=1e-6)
         assert (r1 <= 0).all()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
+    """Stopped (here by an exception from an evaluation, as a signal stops it) and resumed
+    from its last checkpoint, a run ends with the same weights, normaliser and learning
+    curve as the same run uninterrupted."""
+    import torch
+    from tendon_gym.agents.training import Interrupted, merge, read_curve, recipe_config, train
+
+    recipe = "ppo_residual" if algo == "ppo" else "sac"
+    hp = ({"n_steps": 16, "batch_size": 64, "n_epochs": 2} if algo == "ppo" else
+          {"learning_starts": 64, "buffer_size": 5000, "batch_size": 32})
+    cfg = merge(recipe_config(recipe), {"eval_freq": 256, "eval_episodes": 4,
+                                        "checkpoint_freq": 128, "hyperparameters": hp})
+
+    def spec(name: str) -> RunSpec:
+        return RunSpec(algo=algo, decisions=1024, n_envs=4, seed=3, out=tmp_path / name,
+                       config=cfg, residual=True, residual_scale=0.3,
+                       env_kwargs=cfg["env_kwargs"], progress=False)
+
+    def stop_at_half(decisions: int, cost: float) -> None:
+        if decisions >= 512:
+            raise KeyboardInterrupt
+
+    train(spec("whole"))
+    with pytest.raises(Interrupted) as stopped:
+        train(spec("parts"), on_eval=stop_at_half)
+    assert 0 < stopped.value.decisions < 1024
+    train(spec("parts"), resume=True)
+    from tendon_gym.agents.policies import _algo_class
+
+    a = _algo_class(algo).load(tmp_path / "whole" / "model.zip", device="cpu")
+    b = _algo_class(algo).load(tmp_path / "parts" / "model.zip", device="cpu")
+    for (k, x), (_, y) in zip(a.policy.state_dict().items(), b.policy.state_dict().items(),
+                              strict=True):
+        assert torch.equal(x, y), k
+    ca, cb = (read_curve(tmp_path / n / "learning_curve.csv") for n in ("whole", "parts"))
+    assert np.array_equal(ca["eval_cost_mean"], cb["eval_cost_mean"])

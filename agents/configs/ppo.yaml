@@ -3,7 +3,7 @@
 # every selection task after 2.8 min alone on two cores (4.1-6.9 min two runs side by
 # side); the shipped seeds' best models came at 6.5-14.1 min (docs/experiments.md, §22).
 algo: ppo
-timesteps: 3000000        # decisions of the network (action_repeat periods each)
+decisions: 3000000        # of the network (action_repeat periods each)
 n_envs: 64                # native envs in one kernel call: collection is cheap, the learner is not
 normalize: true           # VecNormalize on observations and rewards
 eval_freq: 40000

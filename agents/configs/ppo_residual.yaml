@@ -5,7 +5,7 @@
 # after 0.4 min alone on two cores (0.1-0.6 min side by side); the shipped seeds' best
 # models came at 5.9-9.6 min (docs/experiments.md, §22).
 algo: ppo
-timesteps: 3000000
+decisions: 3000000
 n_envs: 64
 normalize: true
 eval_freq: 40000

@@ -7,7 +7,7 @@
 # after 2.2 min alone on two cores (0.6-3.7 min side by side); the shipped seeds' best
 # models came at 14-32 min, two runs side by side (docs/experiments.md, §22).
 algo: sac
-timesteps: 1500000
+decisions: 1500000
 n_envs: 64
 normalize: true
 eval_freq: 40000
