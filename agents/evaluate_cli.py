@@ -60,7 +60,7 @@ def compare_parser() -> argparse.ArgumentParser:
                         "(best_model.zip, the one model selection chose; a shipped model "
                         "is its run's best either way)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    g = p.add_argument_group("mpc", "settings of --policy mpc (agents/mpc.py)")
+    g = p.add_argument_group("mpc", "settings of --policy mpc (tendon_gym.agents.mpc)")
     g.add_argument("--mpc-episodes", type=int, default=10,
                    help="episodes per task for mpc: the first N seeds (default 10)")
     g.add_argument("--mpc-horizon", type=int, default=50, help="steps planned (default 50)")
@@ -94,7 +94,7 @@ def mpc_settings(args: argparse.Namespace) -> object:
 
 
 def paper_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="evaluate.py reproduce-paper",
+    p = argparse.ArgumentParser(prog=f"{Path(sys.argv[0]).name} reproduce-paper",
                                 description="Reproduce the paper's Figs 7-12 with the "
                                             "baseline controller in both sensing modes.")
     p.add_argument("--out", type=Path, default=Path("runs/paper"),

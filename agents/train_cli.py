@@ -3,12 +3,12 @@
 or search its hyperparameters with Optuna.
 
 Examples:
-    python train.py --config ppo_residual --seed 0 --out runs/ppo_residual_s0
-    python train.py --algo ppo --decisions 200000 --out runs/ppo
-    python train.py --algo sac --env-kwargs task=step --out runs/sac_step
-    python train.py --resume runs/ppo --decisions 400000
-    python train.py --algo ppo --optimize --n-trials 20 --decisions 300000 --out runs/opt
-    python train.py --algo ppo --optimize --storage sqlite:///opt.db --study-name ppo
+    %(prog)s --config ppo_residual --seed 0 --out runs/ppo_residual_s0
+    %(prog)s --algo ppo --decisions 200000 --out runs/ppo
+    %(prog)s --algo sac --env-kwargs task=step --out runs/sac_step
+    %(prog)s --resume runs/ppo --decisions 400000
+    %(prog)s --algo ppo --optimize --n-trials 20 --decisions 300000 --out runs/opt
+    %(prog)s --algo ppo --optimize --storage sqlite:///opt.db --study-name ppo
 
 The budget is in decisions of the network: with the recipes' action_repeat of 5 each
 decision is held for 5 control periods (10 ms), so 1 decision = 5 env steps of 2 ms; the
@@ -46,8 +46,9 @@ def parse_kv(items: list[str]) -> dict[str, Any]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    # (argparse formats the description with %: the examples' %(prog)s stays)
+    p = argparse.ArgumentParser(description=__doc__.replace("%", "%%").replace(
+        "%%(prog)s", "%(prog)s"), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", choices=["ppo", "sac"],
                    help="algorithm (default: the --config's, required otherwise)")
     p.add_argument("--env", default=None, help="Gymnasium id (default TendonArm-v2)")
@@ -62,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/ALGO)")
     p.add_argument("--config", action="append", default=[], metavar="FILE|NAME",
                    help="YAML file, or a shipped recipe name (a file NAME.yaml of "
-                        "agents/configs/), overriding the algo's default config; "
+                        "tendon_gym.agents' configs/), overriding the algo's default config; "
                         "repeatable, later files win")
     p.add_argument("--resume", type=Path, default=None, metavar="DIR",
                    help="continue the run in DIR from its last checkpoint")
@@ -85,8 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vec", choices=["auto", "native", "dummy"], default="auto",
                    help="vector env: the native batched one (auto for TendonArm) or DummyVecEnv")
     p.add_argument("--threads", type=int, default=1,
-                   help="torch threads (default 1: measured fastest on 2 cores, "
-                        "docs/experiments.md)")
+                   help="torch threads (default 1: measured fastest on 2 cores, also for "
+                        "two runs side by side)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar: a line per evaluation instead (also when the "
                         "output is not a terminal)")

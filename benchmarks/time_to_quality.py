@@ -1,10 +1,12 @@
-"""Time to quality: when a training run's selected model first beats the paper's
-controller on every model-selection task.
+"""Time to quality: when a training run's selected model first beats its selection
+yardstick on every model-selection task.
 
 Read from each run's learning curve (``learning_curve.csv``: every evaluation's wall
-time, timesteps and, for a recipe with a ``selection_mix``, each task's cost ratio to the
-paper's colocated controller on the same selection episodes, seeds 10000+). A run
-reaches quality at the first evaluation with every task's ratio below 1 (``--below``).
+time, decisions and, for a recipe with a ``selection_mix``, each task's cost ratio to its
+``selection_reference`` on the same selection episodes, seeds 10000+: the paper's
+controller, the tracking form, or the strongest same-information controller per task).
+A run reaches quality at the first evaluation with every task's ratio below 1
+(``--below``).
 
     python benchmarks/time_to_quality.py agents/models/ppo_residual_s0 runs/my_run ...
     python benchmarks/time_to_quality.py --train ppo_residual --seed 7 --minutes 6
@@ -27,6 +29,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +41,7 @@ from tendon_gym.agents.training import read_curve  # noqa: E402
 
 def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
     """When the run first had every selection task's ratio below ``below``: wall seconds,
-    timesteps, the ratios then, and the run's best ratios (at its best score)."""
+    decisions, the ratios then, and the run's best ratios (at its best score)."""
     c = read_curve(Path(run) / "learning_curve.csv")
     tasks = [k[len("ratio_"):] for k in c if k.startswith("ratio_")]
     if not tasks:
@@ -49,7 +52,7 @@ def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
     best = int(np.argmin(c["eval_score"]))
     return {"run": str(run), "tasks": tasks,
             "seconds": float(c["wall_s"][first]) if first is not None else math.nan,
-            "timesteps": int(c["timesteps"][first]) if first is not None else None,
+            "decisions": int(c["decisions"][first]) if first is not None else None,
             "ratios": ({t: float(c[f"ratio_{t}"][first]) for t in tasks}
                        if first is not None else {}),
             "best_seconds": float(c["wall_s"][best]),
@@ -57,10 +60,13 @@ def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
             "trained_seconds": float(c["wall_s"][-1])}
 
 
-def train(recipe: str, seed: int, out: Path, minutes: float) -> subprocess.Popen:
-    """Start ``train.py`` on ``recipe`` and ``seed`` into ``out`` (replaced)."""
+def train(recipe: str, seed: int, out: Path, minutes: float, folder: Any) -> subprocess.Popen:
+    """Start ``train.py`` on ``recipe`` and ``seed`` into ``out`` (a run this benchmark
+    wrote before is replaced; anything else there is refused), its log beside it."""
     cmd = [sys.executable, str(ROOT / "train.py"), "--config", recipe, "--seed", str(seed),
            "--out", str(out), "--overwrite", "--no-progress"]
+    folder.add_dir(out)  # the run's own manifest lists its files
+    folder.add(out.with_suffix(".log"))
     log = open(out.with_suffix(".log"), "w")  # noqa: SIM115 - closed with the process
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
@@ -96,27 +102,30 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     runs = list(args.runs)
     if args.train:
-        args.out.mkdir(parents=True, exist_ok=True)
+        from tendon_gym.agents.outdir import read_manifest, writing
+
         todo = [args.out / f"{args.train}_s{s}" for s in (args.seed or [0])]
         width = 2 if args.side_by_side else 1
-        for i in range(0, len(todo), width):
-            group = todo[i:i + width]
-            wait([train(args.train, int(r.name.rsplit("_s", 1)[1]), r, args.minutes)
-                  for r in group])
+        with writing(args.out, "time_to_quality",
+                     resume=read_manifest(args.out) is not None) as folder:
+            for i in range(0, len(todo), width):
+                group = todo[i:i + width]
+                wait([train(args.train, int(r.name.rsplit("_s", 1)[1]), r, args.minutes,
+                            folder) for r in group])
         runs += todo
     if not runs:
         p.error("give run folders or --train RECIPE")
     results = [time_to_quality(r, args.below) for r in runs]
-    print(f"quality: every selection task's ratio to the paper's controller below "
+    print(f"quality: every selection task's ratio to the run's selection yardstick below "
           f"{args.below:g}\n")
-    print("| run | time to quality | timesteps then | ratios then | best ratios (at) |")
+    print("| run | time to quality | decisions then | ratios then | best ratios (at) |")
     print("|---|---|---|---|---|")
     for r in results:
         when = (f"{r['seconds'] / 60:.1f} min" if math.isfinite(r["seconds"])
                 else f"not within {r['trained_seconds'] / 60:.1f} min")
         then = ", ".join(f"{t} {v:.2f}" for t, v in r["ratios"].items()) or "–"
         best = ", ".join(f"{t} {v:.2f}" for t, v in r["best_ratios"].items())
-        print(f"| {r['run']} | {when} | {r['timesteps'] or '–'} | {then} | {best} "
+        print(f"| {r['run']} | {when} | {r['decisions'] or '–'} | {then} | {best} "
               f"({r['best_seconds'] / 60:.1f} min) |")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))

@@ -370,10 +370,16 @@ def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     text = (out / "REPORT.md").read_text()
     first = text.splitlines()[2:5]  # the three-line summary under the title
-    assert first[0].startswith("1. **The run trained here**") and "train longer" in first[0]
-    assert first[1].startswith("2.") and first[2].startswith("3.")
-    assert "paired bootstrap" in text and "ratio to baseline-colocated" in text
-    assert "What looks alarming and is not" in text and "**zero**" in text
+    assert first[0].startswith("1. **The run trained here**")
+    # 2048 decisions learn nothing: the verdict says so, and that it stops short
+    assert "not yet better than the paper's controller" in first[0]
+    assert "strongest same-information controller on" in first[0]
+    assert "stops short of its held targets" in first[0]
+    assert first[1].startswith("2.") and first[2].startswith("3. The paper's experiments")
+    assert "paired bootstrap" in text and "Columns:" in text and "**zero**" in text
+    zero = [ln for ln in text.splitlines() if ln.startswith("- **zero**")][0]
+    lo, hi = (float(v) for v in zero.split("costs ")[1].split("x")[0].split("-"))
+    assert lo < hi  # the range of the zero policy's ratios over the tasks, not one number
     for png in ("paper/fig7_step_noncolocated.png", "eval/cost_ratios.png", "eval/moves.png",
                 "ppo_residual_demo/learning_curve.png"):
         assert (out / png).exists(), png
@@ -472,3 +478,13 @@ def test_evaluate_and_demo_stop_cleanly_on_an_interrupt(tmp_path):
     code, err = _interrupt_when([str(ROOT / "demo.py"), "--out", str(demo)],
                                 lambda: (demo / "paper").exists())
     assert code == 130 and "Traceback" not in err and "interrupted while" in err, err
+
+
+def test_evaluate_help_lists_every_named_policy_and_shipped_model():
+    import re
+
+    from tendon_gym.agents.policies import NAMED, shipped_models
+
+    text = re.sub(r"-\s+", "-", " ".join(call("evaluate.py", "--help").stdout.split()))
+    for name in (*NAMED, *shipped_models()):
+        assert name in text, name

@@ -192,3 +192,13 @@ def test_every_writer_goes_through_the_manifest():
         for pattern in (r"rmtree\(", r"\.unlink\(", r"os\.remove\(", r"\.savefig\(",
                         r"\.write_text\(", r"open\([^)]*[\"']w"):
             assert not re.search(pattern, text), f"{path.name}: {pattern}"
+
+
+def test_time_to_quality_never_deletes_a_planted_file(tmp_path):
+    from tests.test_compare import _benchmark
+
+    mine = plant(tmp_path / "ttq")
+    with pytest.raises(OutputError, match=THESIS):
+        _benchmark("time_to_quality").main(["--train", "ppo", "--seed", "7", "--minutes",
+                                            "0.01", "--out", str(tmp_path / "ttq")])
+    assert survives(mine)

@@ -401,7 +401,7 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
     assert done >= 256
     assert model.lr_schedule(1.0) == pytest.approx(5e-5)
     assert model.clip_range(1.0) == pytest.approx(0.1)
-    model.learn(64, reset_num_decisions=False)
+    model.learn(64, reset_num_timesteps=False)
     assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(5e-5)
     venv.close()
 
