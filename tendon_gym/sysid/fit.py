@@ -247,6 +247,24 @@ def _bounds(names: list[str], start: np.ndarray, bounds: dict[str, tuple[float, 
     return log_scale, span, lo, hi
 
 
+def sensitivities(logs: list[Log], names: list[str], base: EnvConfig | None = None,
+                  settings: FitSettings | None = None) -> dict[str, Any]:
+    """:func:`identifiability` of ``names`` at ``base``'s values on every segment of
+    ``logs`` (what an experiment tells of each parameter, before any fit)."""
+    base = base or EnvConfig()
+    s = settings or FitSettings()
+    check_names(names, base)
+    seg = cut(logs, s.segment, s.burn_in, base.sim.dt)
+    if len(seg) > s.max_segments:
+        seg = seg.take(np.linspace(0, len(seg) - 1, s.max_segments).astype(int))
+    start = np.array([get_field(base, n) for n in names])
+    bounds = {n: (-1.0, 1.0) for n, v in zip(names, start, strict=True) if v <= 0}
+    log_scale, span, _, _ = _bounds(names, start, bounds, s.bound_factor)
+    prob = _Problem(logs, seg, base, names, start, log_scale, span,
+                    channel_scales(logs, s.weights))
+    return identifiability(prob.jacobian(np.zeros(len(names)), s.diff_step)[1], names, s)
+
+
 def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
         bounds: dict[str, tuple[float, float]] | None = None,
         settings: FitSettings | None = None, progress: Any = None) -> FitResult:

@@ -1,0 +1,138 @@
+"""System identification: the log format's checks, a record-fit-recover round trip on a
+short log, identifiability, and the commands."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from tendon_gym.params import EnvConfig
+from tendon_gym.sysid import FitSettings, fit, read_log
+from tendon_gym.sysid.excite import plan
+from tendon_gym.sysid.fit import get_field, sensitivities, with_values
+
+
+@pytest.fixture(scope="module")
+def truth() -> EnvConfig:
+    """A plant 30 % stiffer, with 20 % more amplifier gain and 30 % less link inertia."""
+    nom = EnvConfig()
+    names = ["tendon.stiffness", "motor.amp_gain", "link.inertia"]
+    return with_values(nom, names, np.array([get_field(nom, n) * f
+                                             for n, f in zip(names, (1.3, 1.2, 0.7), strict=True)]))
+
+
+@pytest.fixture(scope="module")
+def rig_log(truth):
+    return plan(6.0, seed=3, config=truth)[1]
+
+
+def test_a_recorded_log_reads_back_in_the_documented_format(rig_log):
+    from tendon_gym.sysid.log import LOG_COLUMNS
+
+    assert list(rig_log.columns) == list(LOG_COLUMNS)
+    lg = read_log(rig_log)
+    assert len(lg) == 3000 and lg.dt == 0.002
+    assert np.allclose(lg.t[1] - lg.t[0], 0.002)
+    assert np.all(np.abs(lg.u) <= 1.0) and lg.sensors.shape == (3000, 5)
+    # the schedule a lab's controller follows
+    schedule, _ = plan(3.0, seed=3)
+    assert set(schedule.columns) == {"t", "reference", "reference_rate", "bias_tension"}
+    assert set(schedule.bias_tension) == {10.0, 25.0}  # the co-contraction steps
+
+
+def test_the_fit_recovers_the_plant_it_was_recorded_on(rig_log, truth):
+    names = ["tendon.stiffness", "motor.amp_gain", "link.inertia"]
+    res = fit([read_log(rig_log)], names, EnvConfig(), settings=FitSettings())
+    for n in names:
+        assert res.values[n] == pytest.approx(get_field(truth, n), rel=0.02), n
+        assert 0 < res.std[n] < 0.05 * res.values[n]
+    before, after = res.validation["before"], res.validation["after"]
+    assert after["rms_joint_error_deg"] < 0.3 * before["rms_joint_error_deg"]
+    assert res.overrides["tendon"]["stiffness"] == res.values["tendon.stiffness"]
+    lo = res.randomize["link.inertia"]["low"]
+    assert lo < res.values["link.inertia"] < res.randomize["link.inertia"]["high"]
+    import gymnasium as gym
+
+    env = gym.make("TendonArm-v2", **res.overrides, randomize=res.randomize)
+    env.reset(seed=0)  # the fitted plant and its spread make an env
+
+
+def test_a_parameter_the_log_cannot_tell_is_reported_and_held(rig_log):
+    lg = read_log(rig_log)
+    ident = sensitivities([lg], ["tendon.stiffness", "disturbance.magnitude",
+                                 "motor.amp_gain", "motor.torque_constant"])
+    assert ident["flat"] == ["disturbance.magnitude"]  # no disturbance in the log
+    assert [(a, b) for a, b, _ in ident["collinear"]] == [("motor.amp_gain",
+                                                          "motor.torque_constant")]
+    res = fit([lg], ["tendon.stiffness", "disturbance.magnitude"],
+              settings=FitSettings(max_iterations=3))
+    assert res.held == ["disturbance.magnitude"]
+    assert res.values["disturbance.magnitude"] == EnvConfig().disturbance.magnitude
+    assert "disturbance.magnitude" not in res.randomize
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d.drop(columns="pot"), "missing column"),
+    (lambda d: d.assign(tension_flexor=d.tension_flexor.where(d.index != 77)), "row 77"),
+    (lambda d: d.assign(t=d.t.where(d.index != 50, 0.0)), "does not increase at row 50"),
+    (lambda d: d.assign(t=d.t * 2), "sampled every 0.004 s"),
+    (lambda d: d.assign(t=d.t * 1000), "milliseconds"),
+    (lambda d: d.assign(tension_extensor=d.tension_extensor * 1000), "mN"),
+    (lambda d: d.assign(pot=np.degrees(d.pot) * 10), "degrees or mrad"),
+    (lambda d: d.assign(u_flexor=d.u_flexor * 10), "volts"),
+    (lambda d: d.drop(index=range(100, 110)), "gap"),
+])
+def test_a_bad_log_is_refused_naming_the_column_or_row(edit, message, rig_log):
+    with pytest.raises(ValueError, match=message):
+        read_log(edit(rig_log.copy()))
+
+
+def test_logs_in_volts_and_bad_parameters(rig_log):
+    volts = rig_log.rename(columns={"u_flexor": "v_flexor", "u_extensor": "v_extensor"})
+    volts[["v_flexor", "v_extensor"]] *= 10.0
+    assert np.allclose(read_log(volts).u, read_log(rig_log).u)
+    lg = read_log(rig_log)
+    for name, message in (("tendon.stifness", "no field"), ("task.step_size", "section"),
+                          ("sensors.pot_noise", "not a numeric constant")):
+        with pytest.raises(ValueError, match=message):
+            fit([lg], [name])
+    with pytest.raises(ValueError, match="give its bounds"):
+        fit([lg], ["tendon.path_friction"])  # starts at 0
+
+
+def test_the_fit_command_writes_its_report_and_never_overwrites(rig_log, tmp_path):
+    from tendon_gym.sysid.cli import fit_main
+    from tendon_gym.sysid.log import write_log
+
+    write_log(rig_log, tmp_path / "rig.csv")
+    out = tmp_path / "fit"
+    args = [str(tmp_path / "rig.csv"), "--fit", "tendon.stiffness", "--iterations", "4",
+            "--out", str(out)]
+    assert fit_main(args) == 0
+    for f in ("report.md", "fit.json", "overrides.json", "randomize.json", "validation.png"):
+        assert (out / f).exists(), f
+    text = (out / "report.md").read_text()
+    assert "Identifiability" in text and "Validation" in text and "tendon.stiffness" in text
+    with pytest.raises(SystemExit):
+        fit_main(args)  # an existing fit is not replaced without --overwrite
+    assert fit_main([*args, "--overwrite"]) == 0
+    (out / "thesis.tex").write_text("mine")
+    with pytest.raises(SystemExit):
+        fit_main([*args, "--overwrite"])
+    assert (out / "thesis.tex").read_text() == "mine"
+    fitted = json.loads((out / "fit.json").read_text())["parameters"]["tendon.stiffness"]
+    assert math.isfinite(fitted["fitted"]) and fitted["std"] > 0
+
+
+def test_the_commands_have_help(capsys):
+    from tendon_gym.sysid.cli import excite_main, fit_main
+
+    for main in (fit_main, excite_main):
+        with pytest.raises(SystemExit) as e:
+            main(["--help"])
+        assert e.value.code == 0
+    text = capsys.readouterr().out
+    assert "--fit" in text and "--overwrite" in text and "plan.csv" in text
