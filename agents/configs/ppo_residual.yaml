@@ -1,11 +1,13 @@
-# Residual PPO: a correction of ±30 N (0.3 × the 100 N safe tension) to the paper's
-# controller's two tension set-points, which its tension loops carry out (a correction
-# of its voltages is undone by their integrators: docs/experiments.md, §21).
-# Budget: 3e6 decisions. It first beats the paper's controller on every selection task
-# after 0.4 min alone on two cores (0.1-0.6 min side by side); the shipped seeds' best
-# models came at 5.9-9.6 min (docs/experiments.md, §22).
+# Residual PPO on the paper's controller in tracking form: a correction of ±30 N
+# (0.3 × the 100 N safe tension) to its two tension set-points, which its tension loops
+# carry out (a correction of its voltages is undone by their integrators:
+# docs/experiments.md, §21). The base already tracks moving references within a few
+# percent of the paper's form's cost; the correction is what it cannot do: the step's
+# transient, the loops' lag, the tendon and friction the linear design leaves out.
+# Budget: 4e6 decisions (2e7 control periods); a run alone on two cores takes about
+# 14 min, two side by side about 24 min each (docs/experiments.md, §23).
 algo: ppo
-decisions: 3000000
+decisions: 4000000
 n_envs: 64
 normalize: true
 eval_freq: 40000
@@ -15,15 +17,22 @@ checkpoint_minutes: 3
 residual: true
 residual_at: tension
 residual_scale: 0.3
-sensing: colocated        # the base: the paper's controller, colocated sensing
+sensing: tracking-colocated   # the base: the tracking form, colocated sensing
 action_repeat: 5
 task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
-task_weights: {step: 4}   # without it the step stayed at 0.8-1.0x while moves improved
+# per-task reward weights: a moves episode of the tracking form costs ~1/12 of a step
+# episode; without these the residual spent its correction on the step and made moves
+# 5-18x worse than its base (docs/experiments.md, §23)
+task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}
 selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
-selection_score: mean
-env_kwargs:
-  randomize:
+selection_reference: strongest  # the best model beats, on each selection task, the
+selection_score: worst          # strongest controller with its information by the most
+env_kwargs:               # training and model-selection envs; held-out evaluation draws
+  randomize:              # the paper's tasks over the same ranges (compare.VARIED)
     task.step_time: {low: 0.0, high: 0.5, relative: false}
+    task.step_size: {low: 0.3490658503988659, high: 0.5235987755982988, relative: false}
+    task.phase: {low: 0.0, high: 6.283185307179586, relative: false}
+    task.amplitude: {low: 0.2617993877991494, high: 0.4363323129985824, relative: false}
 cost_reward: true         # with the survival reward the first 5 min left every task near 1x
 termination_penalty: 500
 action_filter:
@@ -42,4 +51,4 @@ hyperparameters:
   max_grad_norm: 0.5
   policy_kwargs:
     net_arch: [64, 64]
-    log_std_init: -1.0
+    log_std_init: -2.0    # -1: the correction's exploration noise (11 N) swamped moves
