@@ -47,6 +47,7 @@ nav:
   - Baselines: baselines.md
   - Training and evaluation: training.md
   - Results: results.md
+  - System identification: sysid.md
   - Using other libraries: libraries.md
   - Speed: speed.md
   - Architecture: architecture.md

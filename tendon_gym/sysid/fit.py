@@ -12,8 +12,8 @@ parameter are a population of candidate plants replayed in one vector env call.
 Before the solve, :func:`identifiability` looks at the Jacobian at the start: a
 parameter whose effect on the residual is negligible (flat) or that moves it the way
 another one does (collinear) is reported and held at its starting value. After it: the
-uncertainty from the curvature (the Gauss-Newton covariance, inflated for the residuals'
-correlation in time), the validation error on held-out segments before and after, and
+uncertainty from the curvature (a cluster-robust Gauss-Newton covariance, the segments
+the independent units), the validation error on held-out segments before and after, and
 an override dict and ``randomize=`` ranges for training on the fitted plant.
 """
 
@@ -341,7 +341,8 @@ def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
     z = full(zf)
     values = prob.values(z)
     r, jac = prob.jacobian(z, s.diff_step)
-    std = _curvature_std(r, jac[:, free], values[free], log_scale[free], span[free])
+    std = _curvature_std(r, jac[:, free], values[free], log_scale[free], span[free],
+                         len(train))
     fitted = with_values(base, names, values)
     validation = {}
     if len(val):
@@ -368,19 +369,22 @@ def joint_rms(r: np.ndarray, scale: np.ndarray, seg: Segments) -> float:
 
 
 def _curvature_std(r: np.ndarray, jac: np.ndarray, values: np.ndarray,
-                   log_scale: np.ndarray, span: np.ndarray) -> np.ndarray:
-    """Standard deviations of the parameters from the Gauss-Newton curvature, the
-    residual variance estimated from the fit and inflated by (1 + ρ) / (1 − ρ) for the
-    lag-one correlation ρ of consecutive residuals (samples in time are not independent)."""
+                   log_scale: np.ndarray, span: np.ndarray, segments: int) -> np.ndarray:
+    """Standard deviations of the parameters from the curvature of the fit, by the
+    cluster-robust (sandwich) covariance H⁻¹ (Σ_s g_s g_sᵀ) H⁻¹ with H = JᵀJ and g_s = J_sᵀ
+    r_s the gradient of segment s: the segments are the independent units (the samples
+    of one segment are not: they share its state estimate), and what varies between them
+    (noise, state estimates, misfit) is what the spread measures."""
     m, n = jac.shape
     if n == 0:
         return np.zeros(0)
-    sigma2 = float(r @ r) / max(m - n, 1)
-    rho = float(np.corrcoef(r[:-1], r[1:])[0, 1]) if m > 2 and np.std(r) > 0 else 0.0
-    rho = min(max(rho, 0.0), 0.999)
     try:
-        cov = np.linalg.inv(jac.T @ jac) * sigma2 * (1 + rho) / (1 - rho)
+        h_inv = np.linalg.inv(jac.T @ jac)
     except np.linalg.LinAlgError:
         return np.full(n, math.inf)
+    js = jac.reshape(segments, -1, n)
+    g = np.einsum("skn,sk->sn", js, r.reshape(segments, -1))
+    meat = g.T @ g * segments / max(segments - 1, 1)
+    cov = h_inv @ meat @ h_inv
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     return np.where(log_scale, values * sd, span * sd)

@@ -94,9 +94,10 @@ def markdown(result: FitResult, channels: dict[str, dict[str, float]], command: 
             f"{sd:.3g}" if sd is not None and math.isfinite(sd) else "–")
         lines.append(f"| `{n}` | {s0:.5g} | {v:.5g} | {std} | {change} |")
     ident = r.identifiability
-    lines += ["", "The uncertainties are from the curvature of the fit (Gauss-Newton), the "
-              "residual variance inflated for the correlation of consecutive samples; they "
-              "do not cover a model that cannot represent the rig.", "",
+    lines += ["", "The uncertainties are from the curvature of the fit: a cluster-robust "
+              "Gauss-Newton covariance with the segments as the independent units, so "
+              "what varies from segment to segment (noise, the state estimates, misfit) "
+              "widens them; they do not cover a model that cannot represent the rig.", "",
               "## Identifiability (before the fit)", "",
               "| parameter | sensitivity (relative) | |", "|---|---|---|"]
     for n in r.names:
