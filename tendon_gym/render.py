@@ -1,7 +1,11 @@
 """Drawing of the test bed: two motor pulleys, the joint pulley, the link and both
 tendons coloured by tension on the colour scale drawn beside them (dark = slack, dotted;
 bright yellow = at the safe limit), the time and the readings. Matplotlib's Agg canvas,
-so no window is needed for ``rgb_array``; ``human`` opens a window if possible."""
+so no window is needed for ``rgb_array``; ``human`` opens a window if possible.
+
+The static parts (pulleys, colour bar) are drawn once; each frame restores them and draws
+only the moving artists over them (blitting): the same picture as a full redraw, pixel
+for pixel (tested), at video speed instead of ≈ 190 ms a frame."""
 
 from __future__ import annotations
 
@@ -55,9 +59,26 @@ class Renderer:
         cb.set_label("tendon tension (N)", fontsize=7)
         cb.ax.tick_params(labelsize=6)
         self._window = None
+        #: the artists that change per frame, in the order a full redraw draws them
+        self.moving = [self.link, self.ref, self.flex, self.ext, *self.marks, self.text,
+                       self.clock]
+        for a in self.moving:
+            a.set_animated(True)
+        self._background = None
 
-    def draw(self, st: np.ndarray, aux: np.ndarray) -> np.ndarray:
-        """Return an (H, W, 3) uint8 frame of state row ``st``."""
+    def _blit(self) -> None:
+        """The static background drawn once (the moving artists are animated, so a full
+        draw leaves them out), then the moving artists over a copy of it."""
+        if self._background is None:
+            self.canvas.draw()
+            self._background = self.canvas.copy_from_bbox(self.fig.bbox)
+        self.canvas.restore_region(self._background)
+        for a in self.moving:
+            self.ax.draw_artist(a)
+
+    def draw(self, st: np.ndarray, aux: np.ndarray, full: bool = False) -> np.ndarray:
+        """Return an (H, W, 3) uint8 frame of state row ``st`` (``full``: by a full redraw
+        instead of blitting)."""
         th = float(st[S_TJ]) if math.isfinite(st[S_TJ]) else 0.0
         ln = 0.25
         self.link.set_data([0, ln * math.cos(th)], [0, ln * math.sin(th)])
@@ -80,7 +101,14 @@ class Renderer:
             f"θ={math.degrees(th):6.1f}°  ref={math.degrees(r):6.1f}°\n"
             f"F_f={aux[A_FF]:6.1f} N  F_e={aux[A_FE]:6.1f} N"
         )
-        self.canvas.draw()
+        if full:  # every artist redrawn (the reference the blitted frame equals)
+            for m in self.moving:
+                m.set_animated(False)
+            self.canvas.draw()
+            for m in self.moving:
+                m.set_animated(True)
+        else:
+            self._blit()
         frame = np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
         if self.human:
             self._show(frame)

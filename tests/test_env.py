@@ -298,3 +298,15 @@ def test_frames_show_the_time_and_a_tension_colour_scale():
     assert not np.array_equal(first[clock], later[clock])
     bar = later[h // 4: 3 * h // 4, int(0.8 * w): int(0.84 * w)]  # the colour bar
     assert bar.std(axis=0).mean() > 20  # a gradient of colours, not blank background
+
+
+def test_a_blitted_frame_is_the_picture_a_full_redraw_gives():
+    env = gym.make("TendonArm-v2", render_mode="rgb_array")
+    env.reset(seed=0)
+    u = env.unwrapped
+    for _ in range(3):
+        env.step(np.array([0.4, -0.2], dtype=np.float32))
+        frame = env.render()
+        full = u._renderer.draw(u._batch.state[0], u._aux[:, 0], full=True)
+        assert frame.shape == (400, 400, 3) and np.array_equal(frame, full)
+    assert frame.std() > 10  # a drawing, not a blank
