@@ -9,7 +9,6 @@ STAMP  := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
 
 SEEDS  ?= 0 1 2
-RECIPES ?= $(basename $(notdir $(wildcard agents/configs/*.yaml)))
 
 .PHONY: venv demo test docs lint bench models results clean
 
@@ -39,26 +38,31 @@ docs: $(STAMP)
 
 # Retrain the shipped models (two seeds at a time on the two cores; see
 # docs/experiments.md for the time this takes), then copy each run's best model to
-# agents/models/NAME_sSEED (model, normalisation, run.json, learning curve).
+# agents/models/NAME_sSEED (model, normalisation, run.json, learning curve). SHIPPED: the
+# shipped families (the ppo and sac recipes are the algorithms' base configs, not shipped:
+# they do not meet the targets, docs/results.md).
+SHIPPED ?= ppo_residual
 models: $(STAMP)
-	for r in $(RECIPES); do \
+	for r in $(SHIPPED); do \
 	  for s in $(SEEDS); do \
 	    $(PY) train.py --config $$r --seed $$s --out runs/models/$${r}_s$$s --no-progress \
 	      --overwrite & \
 	    if [ $$(jobs -r | wc -l) -ge 2 ]; then wait -n; fi; \
 	  done; \
 	done; wait
-	for r in $(RECIPES); do for s in $(SEEDS); do \
+	for r in $(SHIPPED); do for s in $(SEEDS); do \
 	  $(PY) -m tendon_gym.agents.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
-# The README's results: every shipped model, both baselines, the model-based LQR and the
-# MPC oracle (its first 3 seeds per task) on held-out seeds, on the v2 tasks.
+# The README's results: every shipped model, the paper's controller in both forms and
+# sensings, the LQR, the privileged lqr-true and MPC oracle (its first 3 seeds per task)
+# on held-out seeds of the v2 tasks; evaluate.py also draws the models' learning curves.
 results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
-	  --policy baseline-colocated --policy baseline-noncolocated --policy zero \
-	  --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
-	  --task moves --task step --task sine --task chirp --out docs/results --overwrite
-	$(PY) -m tendon_gym.agents.training docs/results/learning_curves.png $(wildcard agents/models/*_s[0-9]*)
+	  --policy baseline-colocated --policy baseline-noncolocated \
+	  --policy baseline-tracking-colocated --policy baseline-tracking-noncolocated \
+	  --policy zero --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
+	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
+	  --no-progress
 	$(PY) -m tendon_gym.doc_tables --block results docs/results/results.md docs/results.md
 
 bench: $(STAMP)

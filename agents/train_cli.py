@@ -287,12 +287,18 @@ def verdict(run: Path) -> str:
     ratios = {k[len("ratio_"):]: float(v[i]) for k, v in c.items() if k.startswith("ratio_")}
     at = f"at {int(c['decisions'][i])} decisions ({c['wall_s'][i] / 60:.1f} min)"
     if ratios:
+        from tendon_gym.agents.training import selection_reference
+
         worst = max(ratios.values())
         parts = ", ".join(f"{t} {r:.2f}x" for t, r in ratios.items())
-        head = (f"best model {at}: cost ratio to the paper's controller on the model-selection "
-                f"episodes {parts}; "
-                + ("better than it on every task" if worst < 1.0 else
-                   "not better than it on every task: train longer or change the recipe"))
+        ref = selection_reference(run)
+        name = ("the strongest controller with its information on each task"
+                if ref == "strongest" else "the paper's controller"
+                if ref == "baseline-colocated" else ref)
+        head = (f"best model {at}: cost ratio to {name} on the model-selection episodes "
+                f"{parts}; " + ("better than it on every task" if worst < 1.0 else
+                                "not better than it on every task: train longer or change "
+                                "the recipe"))
     else:
         ref = baseline_selection_cost(run)
         cost = float(c["eval_cost_mean"][i])

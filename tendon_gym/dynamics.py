@@ -448,6 +448,22 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     return out
 
 
+@njit(**JIT)
+def jacobians(p: np.ndarray, xs: np.ndarray, currents: np.ndarray, eps: float) -> np.ndarray:
+    """A (n, 6, 6) of ẋ = f(x, i) at each state ``xs[k]`` with currents ``currents[k]``
+    by central differences of :func:`mech_derivative` (the one right-hand side), for the
+    parameter row ``p``: the stability guard's many operating points in one call."""
+    n = xs.shape[0]
+    out = np.empty((n, N_MECH, N_MECH))
+    for i in range(n):
+        for k in range(N_MECH):
+            dx = np.zeros(N_MECH)
+            dx[k] = eps
+            out[i, :, k] = (mech_derivative(xs[i] + dx, currents[i], p)
+                            - mech_derivative(xs[i] - dx, currents[i], p)) / (2 * eps)
+    return out
+
+
 def linear_matrices(cfg, include_path_friction: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Linearisation ẋ = A x + B i of the mechanics with both tendons taut, motors
     slipping (Coulomb friction left out, current headroom inactive), input = motor

@@ -97,7 +97,9 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     default task (``default_task``, set by the registration); ``randomize`` (per-reset parameter
     ranges), ``action_delay``, ``obs_delay`` (control periods, int or (low, high); see
     :mod:`tendon_gym.randomization`); ``horizon`` (steps the terminal cost assumes,
-    default per task); ``render_mode`` ("rgb_array" or "human").
+    default per task); ``render_mode`` ("rgb_array" or "human"). An unknown argument is
+    a ``TypeError`` (as Python's for an unexpected keyword); a bad value a ``ValueError``
+    naming the field.
 
     ## Version history
     * v2: the default task of ``TendonArm-v2`` is ``moves`` (minimum-jerk moves to random
@@ -134,8 +136,9 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         default_task: str | None = None,
         **unknown: Any,
     ) -> None:
-        if unknown:
-            raise ValueError(
+        if unknown:  # a TypeError, as Python's own for an unexpected keyword argument
+            # (libraries such as TorchRL's GymEnv drop an argument the env refuses so)
+            raise TypeError(
                 f"TendonArmEnv got unknown argument(s) {sorted(unknown)}; known: task, motor, "
                 "tendon, link, sensors, sim, reward, disturbance, randomize, action_delay, "
                 "obs_delay, config, horizon, render_mode"

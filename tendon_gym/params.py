@@ -475,6 +475,53 @@ def check_moves(cfg: EnvConfig) -> None:
 #: limit, and tendon tensions as fractions of the safe tension (both tendons at it)
 GUARD_ANGLES = (-1.0, -0.5, 0.0, 0.5, 1.0)
 GUARD_TENSIONS = (0.02, 1.0)
+#: quasi-random operating points the guard adds to that grid, over the declared ranges
+GUARD_SAMPLES = 96
+
+
+def _halton(n: int, dims: int) -> np.ndarray:
+    """The first ``n`` points (n, dims) of the Halton sequence in [0, 1)^dims."""
+    primes = (2, 3, 5, 7, 11, 13, 17, 19)[:dims]
+    out = np.empty((n, dims))
+    for d, b in enumerate(primes):
+        for i in range(n):
+            f, r, k = 1.0, 0.0, i + 1
+            while k:
+                f /= b
+                r += f * (k % b)
+                k //= b
+            out[i, d] = r
+    return out
+
+
+_UNIT_POINTS = _halton(GUARD_SAMPLES, 6)
+
+
+def guard_points(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(states (n, 6), currents (n, 2)): where the stability guard linearises the plant.
+    The grid of :data:`GUARD_ANGLES` × the joint limit and both tendons statically at
+    :data:`GUARD_TENSIONS` × the safe tension, and :data:`GUARD_SAMPLES` Halton points over
+    the declared operating range: the joint anywhere in its range, each tendon's tension
+    anywhere in 2-100 % of the safe tension (so the motor angles sweep every angle they
+    reach with both tendons taut: a term that depends on a motor's angle is seen where it
+    is stiffest), the motors at up to half and the joint at up to a fifth of the
+    no-load speed either way. The currents hold the tensions."""
+    from tendon_gym.geometry import moment_arm, motor_angles_for
+
+    m, t, lk = cfg.motor, cfg.tendon, cfg.link
+    grid = [(a, f, f, 0.0, 0.0, 0.0) for a in GUARD_ANGLES for f in GUARD_TENSIONS]
+    u = _UNIT_POINTS
+    w_m = 0.5 * (m.bus_voltage / m.back_emf if m.back_emf > 0 else 50.0)
+    w_j = 0.2 * w_m * t.drive_radius / float(moment_arm(0.0, cfg))
+    pts = np.array(grid + [(2 * a - 1, 0.02 + 0.98 * ff, 0.02 + 0.98 * fe,
+                            (2 * b - 1) * w_m, (2 * c - 1) * w_m, (2 * d - 1) * w_j)
+                           for a, ff, fe, b, c, d in u])
+    theta = pts[:, 0] * lk.joint_limit
+    tf, te = pts[:, 1] * t.safe_tension, pts[:, 2] * t.safe_tension
+    tmf, tme = motor_angles_for(theta, tf, te, cfg)
+    xs = np.stack([tmf, pts[:, 3], tme, pts[:, 4], theta, pts[:, 5]], axis=1)
+    currents = np.stack([tf, te], axis=1) * (t.drive_radius / m.torque_constant)
+    return xs, currents
 
 
 def check_stability(cfg: EnvConfig) -> None:
@@ -482,33 +529,34 @@ def check_stability(cfg: EnvConfig) -> None:
     range the env allows.
 
     The stiffest behaviour is the plant linearised with both tendons taut, the smoothed
-    path-friction law included (an extra damping K_fs / v on each tendon):
-    :func:`tendon_gym.dynamics.linearize`, the Jacobian of the same right-hand side the
-    RK4 stages evaluate, so a new force or geometry term is in the check as soon as it is
-    in the plant. It is linearised over the operating range: the joint at
-    :data:`GUARD_ANGLES` × its limit, both tendons statically at :data:`GUARD_TENSIONS` ×
-    the safe tension (a term that vanishes at rest still shows). Every eigenvalue λ must
-    satisfy |λ h| < 2.5 (inside RK4's stability region, |λ h| ≤ 2.78 on the real axis and
-    ≤ 2.83 on the imaginary axis); a ``ValueError`` names the parameter to change and the
-    point that fails.
+    path-friction law included (an extra damping K_fs / v on each tendon): the Jacobian of
+    the same right-hand side the RK4 stages evaluate
+    (:func:`tendon_gym.dynamics.jacobians` of ``mech_derivative``), so a new force or
+    geometry term is in the check as soon as it is in the plant. It is linearised over
+    the operating range (:func:`guard_points`: the joint over its range, both tendons
+    over 2-100 % of the safe tension and so the motors over every angle they reach, the
+    motors and the joint moving either way). Every eigenvalue λ must satisfy |λ h| < 2.5
+    (inside RK4's stability region, |λ h| ≤ 2.78 on the real axis and ≤ 2.83 on the
+    imaginary axis); a ``ValueError`` names the parameter to change and the point that
+    fails.
     """
-    worst, theta, tension = _stiffest(cfg.motor, cfg.tendon, cfg.link, cfg.sim)
+    worst, theta, tf, te = _stiffest(cfg.motor, cfg.tendon, cfg.link, cfg.sim)
     if not worst < 2.5:
         raise ValueError(
             "SimParams.substeps too few for these parameters: the stiffest mode has "
             f"|λ|·h = {worst:.2f} (RK4 needs < 2.5) with the joint at {theta:.3g} rad and "
-            f"both tendons at {tension:.3g} N; raise substeps or lower stiffness/"
+            f"the tendons at {tf:.3g} and {te:.3g} N; raise substeps or lower stiffness/"
             "friction_velocity ratio"
         )
 
 
 @lru_cache(maxsize=512)
 def _stiffest(motor: MotorParams, tendon: TendonParams, link: LinkParams,
-              sim: SimParams) -> tuple[float, float, float]:
-    """(max |λ| h, the joint angle and the tension where it occurs) over the guard's
+              sim: SimParams) -> tuple[float, float, float, float]:
+    """(max |λ| h, the joint angle and the tensions where it occurs) over the guard's
     operating points (cached: configs that differ in task or reward share a plant)."""
-    from tendon_gym.dynamics import linearize  # local: dynamics imports params
-    from tendon_gym.geometry import motor_angles_for
+    from tendon_gym.dynamics import jacobians  # local: dynamics imports params
+    from tendon_gym.layout import P_FMJ, P_HFMJ, pack_params
 
     cfg = EnvConfig.__new__(EnvConfig)  # the plant sections only (no validation loop)
     for name, value in (("motor", motor), ("tendon", tendon), ("link", link), ("sim", sim),
@@ -516,19 +564,13 @@ def _stiffest(motor: MotorParams, tendon: TendonParams, link: LinkParams,
                                                        "disturbance"))):
         object.__setattr__(cfg, name, value)
     h = sim.dt / sim.substeps
-    out = (-1.0, 0.0, 0.0)
-    for a in GUARD_ANGLES:
-        theta = a * link.joint_limit
-        for f in GUARD_TENSIONS:
-            tension = f * tendon.safe_tension
-            tmf, tme = motor_angles_for(theta, tension, tension, cfg)
-            x = np.array([float(tmf), 0.0, float(tme), 0.0, theta, 0.0])
-            current = np.full(2, tendon.drive_radius * tension / motor.torque_constant)
-            lam = np.linalg.eigvals(linearize(cfg, x, current)[0])
-            worst = float(np.max(np.abs(lam))) * h
-            if worst > out[0]:
-                out = (worst, theta, tension)
-    return out
+    xs, currents = guard_points(cfg)
+    p = pack_params(cfg, 1)
+    p[P_FMJ] = p[P_HFMJ] = 0.0  # Coulomb friction left out: no derivative at rest
+    lam = np.abs(np.linalg.eigvals(jacobians(p, xs, currents, 1e-7))).max(axis=1) * h
+    k = int(np.argmax(lam))
+    f = currents[k] * motor.torque_constant / tendon.drive_radius
+    return float(lam[k]), float(xs[k, 4]), float(f[0]), float(f[1])
 
 
 def parameter_table() -> str:

@@ -116,12 +116,20 @@ def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     p = pack_params(cfg, 1)
     checked = 0
-    for _ in range(20):
+    states = []
+    for _ in range(12):
         theta = rng.uniform(-0.9, 0.9) * lk.joint_limit
         tf, te = geometry.motor_angles_for(theta, rng.uniform(5, 40), rng.uniform(5, 40), cfg)
-        x = np.array([float(tf), rng.uniform(-0.5, 0.5), float(te), rng.uniform(-0.5, 0.5),
-                      theta, rng.uniform(-1, 1)])
+        x = np.array([float(tf), rng.uniform(0.05, 3.0), float(te), rng.uniform(0.05, 3.0),
+                      theta, rng.uniform(0.05, 3.0)]) * np.array([1, 1, 1, -1, 1, 1])
         cur = rng.uniform(0.0, 0.3, 2)
+        # every speed both ways: a force whose power depends on a speed's sign (a friction
+        # law that adds energy one way, a sgn(ω) factor) shows on one side
+        for signs in ((1, 1, 1), (-1, -1, -1), (1, -1, 1), (-1, 1, -1)):
+            y = x.copy()
+            y[[1, 3, 5]] *= signs
+            states.append((y, cur))
+    for x, cur in states:
         headroom = m.bus_voltage - m.resistance * cur - m.back_emf * np.abs(x[[1, 3]])
         if (headroom <= 0).any() or min(geometry.stretches(x, cfg)) <= 0:
             continue  # the supply limit or a slack tendon: not the smooth balance
@@ -133,6 +141,11 @@ def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
         rate = [(a - b) / (2 * h) for a, b in zip(geometry.stretches(x + h * f, cfg),
                                                    geometry.stretches(x - h * f, cfg),
                                                    strict=True)]
+        pull = [t.stiffness * d + t.damping * r + t.path_friction * math.tanh(
+            r / t.friction_velocity) for d, r in zip(geometry.stretches(x, cfg), rate,
+                                                   strict=True)]
+        if min(pull) <= 0:
+            continue  # a tendon released faster than it can follow: its tension clamps
         diss = sum(t.damping * d * d + t.path_friction * math.tanh(d / t.friction_velocity) * d
                    for d in rate)
         expect = (m.torque_constant * (cur[0] * x[1] + cur[1] * x[3])
@@ -142,7 +155,7 @@ def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
         scale = float(np.abs(grad * f).sum()) + abs(diss) + 1e-3
         assert grad @ f == pytest.approx(expect, abs=2e-5 * scale)
         checked += 1
-    assert checked >= 5
+    assert checked >= 8
 
 
 @settings(max_examples=25, deadline=None,
@@ -205,26 +218,99 @@ def test_parameters_reach_the_kernels_only_through_an_env_config():
         other.set_state(bad)
 
 
-def test_the_stability_guard_looks_over_the_operating_range(monkeypatch):
+def test_the_stability_guard_looks_over_the_operating_range():
     """The guard linearises at the joint limits and at the safe tension, not only at rest,
-    and names the point of the stiffest mode when it rejects a plant."""
-    import tendon_gym.dynamics as dynamics
-    from tendon_gym import params
+    with the motors over every angle they reach with both tendons taut and moving either
+    way, and names the point of the stiffest mode when it rejects a plant."""
+    from tendon_gym.params import guard_points
 
-    points = []
-    real = dynamics.linearize
-
-    def spy(cfg, x=None, current=None, eps=1e-7):
-        points.append((float(x[4]), tuple(geometry.stretches(x, cfg))))
-        return real(cfg, x, current, eps)
-
-    monkeypatch.setattr(dynamics, "linearize", spy)
-    params._stiffest.cache_clear()
-    cfg = EnvConfig.from_overrides(link={"damping": 0.0011})  # a plant not yet cached
+    cfg = EnvConfig()
+    xs, currents = guard_points(cfg)
     lim = cfg.link.joint_limit
-    thetas = sorted({round(p[0], 9) for p in points})
-    assert thetas[0] == pytest.approx(-lim) and thetas[-1] == pytest.approx(lim)
-    tensions = {round(cfg.tendon.stiffness * p[1][0]) for p in points}
-    assert {round(cfg.tendon.safe_tension), round(0.02 * cfg.tendon.safe_tension)} <= tensions
-    with pytest.raises(ValueError, match="joint at .* rad and both tendons at"):
+    assert xs[:, 4].min() == pytest.approx(-lim) and xs[:, 4].max() == pytest.approx(lim)
+    tension = currents * cfg.motor.torque_constant / cfg.tendon.drive_radius
+    assert tension.max() == pytest.approx(cfg.tendon.safe_tension)
+    assert tension.min() == pytest.approx(0.02 * cfg.tendon.safe_tension)
+    for col in (0, 2):  # the motor angles: no gap wider than 0.15 rad in what they reach
+        assert np.diff(np.sort(xs[:, col])).max() < 0.15
+    for col in (1, 3, 5):  # speeds of both signs
+        assert xs[:, col].min() < 0 < xs[:, col].max()
+    assert min(np.min(geometry.stretches(xs, cfg), axis=1)) > 0  # every point taut
+    with pytest.raises(ValueError, match="joint at .* rad and the tendons at"):
         EnvConfig.from_overrides(tendon={"stiffness": 3e8})
+
+
+def _random_taut_states(cfg: EnvConfig, rng: np.random.Generator, n: int
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` states drawn uniformly over the declared operating range with both tendons
+    taut (the joint anywhere in its range, tensions in 2-100 % of the safe one, speeds up
+    to the guard's either way), and the currents that hold those tensions."""
+    m, t, lk = cfg.motor, cfg.tendon, cfg.link
+    theta = rng.uniform(-1, 1, n) * lk.joint_limit
+    tf, te = (rng.uniform(0.02, 1.0, n) * t.safe_tension for _ in range(2))
+    tmf, tme = geometry.motor_angles_for(theta, tf, te, cfg)
+    w_m = 0.5 * (m.bus_voltage / m.back_emf if m.back_emf > 0 else 50.0)
+    w_j = 0.2 * w_m * t.drive_radius / float(geometry.moment_arm(0.0, cfg))
+    xs = np.stack([tmf, rng.uniform(-w_m, w_m, n), tme, rng.uniform(-w_m, w_m, n), theta,
+                   rng.uniform(-w_j, w_j, n)], axis=1)
+    return xs, np.stack([tf, te], axis=1) * (t.drive_radius / m.torque_constant)
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(cfg=configs(), seed=st.integers(0, 2**16))
+def test_every_plant_the_guard_accepts_is_stable_anywhere_in_its_range(cfg, seed):
+    """Whatever the guard's own points, a plant it lets through (every drawn config here
+    was constructed, so accepted) has |λ| h inside RK4's stability region at states drawn
+    at random over the declared range: a stiffness the guard's points miss fails this."""
+    from tendon_gym.dynamics import jacobians
+    from tendon_gym.layout import P_FMJ, P_HFMJ
+
+    xs, currents = _random_taut_states(cfg, np.random.default_rng(seed), 200)
+    p = pack_params(cfg, 1)
+    p[P_FMJ] = p[P_HFMJ] = 0.0
+    lam = np.abs(np.linalg.eigvals(jacobians(p, xs, currents, 1e-7))).max(axis=1)
+    assert lam.max() * cfg.sim.dt / cfg.sim.substeps < 2.78
+
+
+@settings(max_examples=30, deadline=None,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(cfg=configs(), seed=st.integers(0, 2**16))
+def test_the_integrator_integrates_the_one_right_hand_side(cfg, seed):
+    """One control period of the kernel's RK4 from a state with both motors slipping
+    (their friction's sign fixed) equals RK4 over ``mech_derivative`` with the same
+    substeps: a force written where the integrator sees it but the right-hand side (so
+    the linearisation, the guard and the LQR) does not, or the other way, fails this."""
+    from tendon_gym.dynamics import advance_batch
+    from tendon_gym.layout import N_STATE, S_IE, S_IF, S_TMF
+
+    cfg = dataclasses.replace(cfg, motor=cfg.motor.replace(current_lag=0.0))
+    rng = np.random.default_rng(seed)
+    xs, currents = _random_taut_states(cfg, rng, 8)
+    p = pack_params(cfg, 100)
+    h = cfg.sim.dt / cfg.sim.substeps
+    checked = 0
+    for x0, cur in zip(xs, currents, strict=True):
+        x0[[1, 3]] = np.sign(x0[[1, 3]] + 1e-12) * (2.0 + np.abs(x0[[1, 3]]))  # slipping
+        m = cfg.motor
+        if (m.bus_voltage - m.resistance * np.abs(cur) - m.back_emf * np.abs(x0[[1, 3]])
+                <= 0.5).any():
+            continue  # the supply limit engaged: a clip, not the smooth right-hand side
+        st_ = np.zeros((1, N_STATE))
+        st_[0, S_TMF:S_TMF + N_MECH] = x0
+        st_[0, [S_IF, S_IE]] = cur
+        advance_batch(st_, cur[None, :].copy(), p[None, :])
+        x = x0.copy()
+        for _ in range(cfg.sim.substeps):
+            k1 = mech_derivative(x, cur, p)
+            k2 = mech_derivative(x + 0.5 * h * k1, cur, p)
+            k3 = mech_derivative(x + 0.5 * h * k2, cur, p)
+            k4 = mech_derivative(x + h * k3, cur, p)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if np.sign(x[1]) != np.sign(x0[1]) or np.sign(x[3]) != np.sign(x0[3]):
+            continue  # a motor stopped within the period: friction switched
+        got = st_[0, S_TMF:S_TMF + N_MECH]
+        scale = np.abs(x - x0) + 1e-9
+        np.testing.assert_allclose(got - x0, x - x0, rtol=1e-6, atol=1e-6 * scale.max())
+        checked += 1
+    assume(checked > 0)

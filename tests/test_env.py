@@ -216,7 +216,7 @@ def test_kwargs_override_the_plant_and_bad_ones_raise():
         gym.make("TendonArm-v1", link={"inertia": float("nan")})
     with pytest.raises(ValueError, match="stifness"):
         gym.make("TendonArm-v1", tendon={"stifness": 1.0})
-    with pytest.raises(ValueError, match="bogus"):
+    with pytest.raises(TypeError, match="bogus"):  # Python's convention for a keyword
         gym.make("TendonArm-v1", bogus=1)
     with pytest.raises(ValueError, match="kind"):
         gym.make("TendonArm-v1", task="walk")
