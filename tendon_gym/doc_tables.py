@@ -2,10 +2,11 @@
 (:mod:`tendon_gym.params` for the config fields, :mod:`tendon_gym.layout` for the
 observation, ``info``, kernel parameter rows and state rows), so the docs cannot drift
 from the code: ``python -m tendon_gym.doc_tables docs/*.md`` rewrites every block
-between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` in the files given; a test keeps
-them equal. ``python -m tendon_gym.doc_tables --block NAME FROM PAGE`` puts a measured
-table (the text of FROM, e.g. ``results.md`` as ``evaluate.py`` wrote it) into PAGE's
-block NAME.
+between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` in the files given, and the code
+generated from the declarations (:data:`CODE`: the switched terms' dispatch in
+``dynamics.py``); a test keeps them equal. ``python -m tendon_gym.doc_tables --block
+NAME FROM PAGE`` puts a measured table (the text of FROM, e.g. ``results.md`` as
+``evaluate.py`` wrote it) into PAGE's block NAME.
 """
 
 from __future__ import annotations
@@ -81,6 +82,53 @@ TABLES: dict[str, Callable[[], str]] = {
 }
 
 
+#: the code generated from the declarations: (file of the package, block name)
+CODE = {"switch-dispatch": "dynamics.py"}
+
+
+def switch_dispatch() -> str:
+    """``dynamics._advance_switched``: a call of ``_advance`` with the switched-term mask a
+    constant, one per combination of :data:`tendon_gym.layout.SWITCHES` (so the compiler
+    makes a copy of the loops per combination, each without the terms that are off)."""
+    n = 1 << len(layout.SWITCHES)
+    names = ", ".join(layout.SWITCHES)
+    lines = ["@njit(**PHYS_JIT)",
+             "def _advance_switched(w: np.ndarray, m: int, nmin: int, nmax: int, on: int) -> None:",
+             f'    """:func:`_advance` with ``on`` (bits of {names}) a constant at each call: a',
+             "    copy of the loops per combination of switched terms, each without the code of",
+             '    the terms that are off."""']
+    for k in range(n):
+        lines.append(f"    {'if' if k == 0 else 'elif' if k < n - 1 else 'else'}"
+                     + (f" on == {k}:" if k < n - 1 else ":"))
+        lines.append(f"        _advance(w, m, nmin, nmax, {k})")
+    return "\n".join(lines)
+
+
+def code_blocks(text: str) -> dict[str, str]:
+    """The generated code blocks found in a source file's ``text``."""
+    out = {}
+    for name in CODE:
+        a, b = f"# <generated: {name}>", f"# </generated: {name}>"
+        if a in text:
+            out[name] = text.split(a, 1)[1].split("\n", 1)[1].split(b, 1)[0].strip()
+    return out
+
+
+def update_code() -> None:
+    """Rewrite the generated code blocks of the package's sources (:data:`CODE`)."""
+    makers = {"switch-dispatch": switch_dispatch}
+    for name, fname in CODE.items():
+        path = Path(__file__).with_name(fname)
+        text = path.read_text()
+        a, b = f"# <generated: {name}>", f"# </generated: {name}>"
+        head, rest = text.split(a, 1)
+        first, rest = rest.split("\n", 1)
+        _, tail = rest.split(b, 1)
+        new = f"{head}{a}{first}\n{makers[name]()}\n{b}{tail}"
+        if new != text:
+            path.write_text(new)
+
+
 def blocks(text: str) -> dict[str, str]:
     """The text of each generated block ``NAME`` found in ``text``."""
     out = {}
@@ -111,6 +159,7 @@ if __name__ == "__main__":  # pragma: no cover
     if len(sys.argv) == 5 and sys.argv[1] == "--block":  # --block NAME FROM.md PAGE.md
         update_file(sys.argv[4], {sys.argv[2]: Path(sys.argv[3]).read_text().strip()})
     elif len(sys.argv) > 1:
+        update_code()
         for f in sys.argv[1:]:
             update_file(f)
     else:

@@ -85,6 +85,8 @@ from tendon_gym.layout import (
     S_SE,
     S_SF,
     S_TMF,
+    SWITCH_BIT,
+    SWITCH_ROWS,
     W_ACE,
     W_ACF,
     W_ADE,
@@ -119,30 +121,31 @@ from tendon_gym.simd_math import tanh_
 #: (or another compiler version) can differ in the last bits.
 PHYS_JIT = {**JIT, "fastmath": {"contract"}}
 L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
+_PATH_FRICTION = SWITCH_BIT["KFS"]  # the path-friction term's bit in the ``on`` mask
 
 
 @njit(**PHYS_JIT)
-def _unilateral(s: float, f: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
+def _unilateral(s: float, f: float, ddelta: float, w: np.ndarray, e: int, on: int) -> float:
     """The tendon law from its parts: ``s`` = K_t δ (N), ``f`` = K_t δ + B_t δ̇ (N),
-    ``ddelta`` = δ̇ (m/s, read only with path friction). ``fs``: path friction may be on
-    in this batch (False drops its term: a constant flag lets the compiler remove that
-    code from the loop over envs)."""
-    if fs:
+    ``ddelta`` = δ̇ (m/s, read only with path friction). ``on``: the switched terms that
+    may be on in this batch (:data:`tendon_gym.layout.SWITCHES`; a constant mask lets the
+    compiler remove an off term's code from the loop over envs)."""
+    if on & _PATH_FRICTION:
         f += w[P_KFS * L + e] * tanh_(ddelta * w[P_INV_VFS * L + e])
     f = max(f, 0.0)
     return f if s > 0.0 else 0.0  # K_t > 0: s > 0 exactly when the tendon is stretched
 
 
 @njit(**PHYS_JIT)
-def tension(delta: float, ddelta: float, w: np.ndarray, e: int, fs: bool) -> float:
+def tension(delta: float, ddelta: float, w: np.ndarray, e: int, on: int) -> float:
     """Unilateral tendon tension (N) from stretch ``delta`` (m) and its rate (m/s)."""
     s = w[P_KT * L + e] * delta
-    return _unilateral(s, s + w[P_BT * L + e] * ddelta, ddelta, w, e, fs)
+    return _unilateral(s, s + w[P_BT * L + e] * ddelta, ddelta, w, e, on)
 
 
 @njit(**PHYS_JIT)
 def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: float,
-             w: np.ndarray, e: int, fs: bool) -> tuple[float, float]:
+             w: np.ndarray, e: int, on: int) -> tuple[float, float]:
     """(F_f, F_e) in N for a mechanical state: :func:`tension` of both stretches
     (:mod:`tendon_gym.geometry`), with the joint's terms K_t ℓ(θ_j) = K_t r_j S(θ_j) and
     B_t r(θ_j) ω_j = B_t r_j S'(θ_j) ω_j (shared, opposite signs) formed once."""
@@ -152,49 +155,68 @@ def tensions(tmf: float, wmf: float, tme: float, wme: float, tj: float, wj: floa
     sf = kra * tmf + kd0 - pj  # K_t δ_f
     se = kra * tme + kd0 + pj  # K_t δ_e
     ddf, dde = 0.0, 0.0
-    if fs:
+    if on & _PATH_FRICTION:
         ra, rj = w[P_RA * L + e], w[P_RJ * L + e] * ds_j
         ddf, dde = ra * wmf - rj * wj, ra * wme + rj * wj
-    ff = _unilateral(sf, sf + bra * wmf - vj, ddf, w, e, fs)
-    fe = _unilateral(se, se + bra * wme + vj, dde, w, e, fs)
+    ff = _unilateral(sf, sf + bra * wmf - vj, ddf, w, e, on)
+    fe = _unilateral(se, se + bra * wme + vj, dde, w, e, on)
     return ff, fe
 
 
 @njit(**PHYS_JIT)
-def _motor_accel(a_i: float, om: float, f: float, w: np.ndarray, e: int) -> float:
+def motor_forces(th: float, om: float, w: np.ndarray, e: int, on: int) -> float:
+    """The declared forces on a motor beyond the model's own, as an acceleration (rad/s²,
+    torque / J_eq) at angle ``th`` (rad) and speed ``om`` (rad/s): where a new force on a
+    motor is written (a term of a switched row, :data:`tendon_gym.layout.SWITCHES`,
+    under ``if on & BIT``). None today."""
+    return 0.0
+
+
+@njit(**PHYS_JIT)
+def joint_forces(th: float, om: float, w: np.ndarray, e: int, on: int) -> float:
+    """The declared forces on the joint beyond the model's own, as an acceleration
+    (rad/s², torque / J_j) at joint angle ``th`` and speed ``om``: where a new force on the
+    link is written. None today."""
+    return 0.0
+
+
+@njit(**PHYS_JIT)
+def _motor_accel(a_i: float, th: float, om: float, f: float, w: np.ndarray, e: int,
+                 on: int) -> float:
     """Motor acceleration (rad/s²) without Coulomb friction: (A_t i − B_m ω − r_a F) / J_eq
-    with ``a_i`` = A_t i / J_eq, the current clipped so that R i + k_e ω fits inside the
-    ±V_bus supply (back-EMF headroom)."""
+    plus :func:`motor_forces`, with ``a_i`` = A_t i / J_eq, the current clipped so that
+    R i + k_e ω fits inside the ±V_bus supply (back-EMF headroom)."""
     ake_w = w[P_AKE * L + e] * om
     avr = w[P_AVR * L + e]
     a_i = max(min(a_i, avr - ake_w), -avr - ake_w)
-    return a_i - w[P_BMJ * L + e] * om - w[P_RAJ * L + e] * f
+    return (a_i - w[P_BMJ * L + e] * om - w[P_RAJ * L + e] * f
+            + motor_forces(th, om, w, e, on))
 
 
 @njit(**PHYS_JIT)
 def _joint_accel(tj: float, wj: float, ff: float, fe: float, load: float, w: np.ndarray,
-                 e: int) -> float:
+                 e: int, on: int) -> float:
     """Joint acceleration (rad/s²): (r(θ_j) (F_f − F_e) − B_j ω_j − K_j θ_j) / J_j −
-    ``load`` (the tip-load torque / J_j), the moment arm r(θ) = r_j S'(θ) of
-    :mod:`tendon_gym.geometry`."""
+    ``load`` (the tip-load torque / J_j) plus :func:`joint_forces`, the moment arm
+    r(θ) = r_j S'(θ) of :mod:`tendon_gym.geometry`."""
     ds_j = joint_shape(tj, w, e)[1]
     return (w[P_RJJ * L + e] * ds_j * (ff - fe) - w[P_BJJ * L + e] * wj
-            - w[P_KJJ * L + e] * tj - load)
+            - w[P_KJJ * L + e] * tj - load + joint_forces(tj, wj, w, e, on))
 
 
 @njit(**PHYS_JIT)
 def _stage(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
            a_f: float, a_e: float, stuck_f: bool, stuck_e: bool, fric_f: float,
-           fric_e: float, load: float, w: np.ndarray, e: int, fs: bool):
+           fric_e: float, load: float, w: np.ndarray, e: int, on: int):
     """Time derivative of the mechanical state with the friction modes fixed: ``a_f, a_e``
     amplifier currents × A_t / J_eq, ``fric_*`` slip friction / J_eq (rad/s²), ``load``
     tip-load torque / J_j. A stuck motor's speed is 0 throughout (its state entry stays
     0, its acceleration is 0)."""
-    ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
-    d1 = _motor_accel(a_f, x1, ff, w, e) - fric_f
-    d3 = _motor_accel(a_e, x3, fe, w, e) - fric_e
+    ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, on)
+    d1 = _motor_accel(a_f, x0, x1, ff, w, e, on) - fric_f
+    d3 = _motor_accel(a_e, x2, x3, fe, w, e, on) - fric_e
     return (x1, 0.0 if stuck_f else d1, x3, 0.0 if stuck_e else d3, x5,
-            _joint_accel(x4, x5, ff, fe, load, w, e))
+            _joint_accel(x4, x5, ff, fe, load, w, e, on))
 
 
 @njit(**PHYS_JIT)
@@ -210,7 +232,7 @@ def _friction_mode(om: float, acc: float, w: np.ndarray, e: int) -> tuple[bool, 
 @njit(**PHYS_JIT)
 def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
             ff: float, fe: float, af0: float, afh: float, af1: float, ae0: float,
-            aeh: float, ae1: float, load: float, w: np.ndarray, e: int, fs: bool):
+            aeh: float, ae1: float, load: float, w: np.ndarray, e: int, on: int):
     """One RK4 substep of length h = ``w[P_H * L + e]``.
 
     ``ff, fe``: tensions at the start state; ``a?0, a?h, a?1``: amplifier currents
@@ -218,29 +240,30 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
     / J_j. Returns the new state and tensions.
     """
     h = w[P_H * L + e]
-    acc_f = _motor_accel(af0, x1, ff, w, e)
-    acc_e = _motor_accel(ae0, x3, fe, w, e)
+    acc_f = _motor_accel(af0, x0, x1, ff, w, e, on)
+    acc_e = _motor_accel(ae0, x2, x3, fe, w, e, on)
     stuck_f, fric_f = _friction_mode(x1, acc_f, w, e)
     stuck_e, fric_e = _friction_mode(x3, acc_e, w, e)
     # a stuck motor's speed is zeroed, so its stretch rate and tension change; a slipping
     # one keeps its speed and tension, so its first-stage acceleration is acc − friction
     x1 = 0.0 if stuck_f else x1
     x3 = 0.0 if stuck_e else x3
-    ff_s, fe_s = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
+    ff_s, fe_s = tensions(x0, x1, x2, x3, x4, x5, w, e, on)
     ff = ff_s if stuck_f else ff
     fe = fe_s if stuck_e else fe
     a0, a1, a2 = x1, 0.0 if stuck_f else acc_f - fric_f, x3
-    a3, a4, a5 = 0.0 if stuck_e else acc_e - fric_e, x5, _joint_accel(x4, x5, ff, fe, load, w, e)
+    a3, a4 = 0.0 if stuck_e else acc_e - fric_e, x5
+    a5 = _joint_accel(x4, x5, ff, fe, load, w, e, on)
     hh = 0.5 * h
     b0, b1, b2, b3, b4, b5 = _stage(x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3,
                                   x4 + hh * a4, x5 + hh * a5, afh, aeh,
-                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, on)
     c0, c1, c2, c3, c4, c5 = _stage(x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3,
                                   x4 + hh * b4, x5 + hh * b5, afh, aeh,
-                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, on)
     g0, g1, g2, g3, g4, g5 = _stage(x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3,
                                   x4 + h * c4, x5 + h * c5, af1, ae1,
-                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, fs)
+                                  stuck_f, stuck_e, fric_f, fric_e, load, w, e, on)
     s = w[P_H6 * L + e]
     x0 = x0 + s * (a0 + 2.0 * b0 + 2.0 * c0 + g0)
     x1 = x1 + s * (a1 + 2.0 * b1 + 2.0 * c1 + g1)
@@ -248,7 +271,7 @@ def substep(x0: float, x1: float, x2: float, x3: float, x4: float, x5: float,
     x3 = x3 + s * (a3 + 2.0 * b3 + 2.0 * c3 + g3)
     x4 = x4 + s * (a4 + 2.0 * b4 + 2.0 * c4 + g4)
     x5 = x5 + s * (a5 + 2.0 * b5 + 2.0 * c5 + g5)
-    ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, fs)
+    ff, fe = tensions(x0, x1, x2, x3, x4, x5, w, e, on)
     return x0, x1, x2, x3, x4, x5, ff, fe
 
 
@@ -270,22 +293,45 @@ def advance_lanes(w: np.ndarray, m: int) -> None:
     Envs may differ in ``substeps``: each keeps its state after its own last substep.
     """
     nmin, nmax = 1 << 30, 0
-    fs = False
     for e in range(m):
         nsub = int(w[P_NSUB * L + e])
         nmin, nmax = min(nmin, nsub), max(nmax, nsub)
-        fs = fs | (w[P_KFS * L + e] > 0.0)
-    if fs:  # two copies of the loops: the common one without the path-friction code
-        _advance(w, m, nmin, nmax, True)
-    else:
-        _advance(w, m, nmin, nmax, False)
+    _advance_switched(w, m, nmin, nmax, switches_on(w, m))
 
 
 @njit(**PHYS_JIT)
-def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
-    """:func:`advance_lanes` for lanes taking ``nmin`` … ``nmax`` substeps; ``fs`` (a
-    compile-time constant: a run-time flag would leave the path-friction code in every
-    loop, computed and discarded) says whether path friction may be on."""
+def switches_on(w: np.ndarray, m: int) -> int:
+    """The mask of the switched terms (:data:`tendon_gym.layout.SWITCHES`) whose row is
+    non-zero in some lane 0 … m−1 of the block."""
+    on = 0
+    for k in range(SWITCH_ROWS.shape[0]):
+        row = SWITCH_ROWS[k]
+        for e in range(m):
+            if w[row * L + e] != 0.0:
+                on |= 1 << k
+                break
+    return on
+
+
+# <generated: switch-dispatch> (python -m tendon_gym.doc_tables; a test keeps it current)
+@njit(**PHYS_JIT)
+def _advance_switched(w: np.ndarray, m: int, nmin: int, nmax: int, on: int) -> None:
+    """:func:`_advance` with ``on`` (bits of KFS) a constant at each call: a
+    copy of the loops per combination of switched terms, each without the code of
+    the terms that are off."""
+    if on == 0:
+        _advance(w, m, nmin, nmax, 0)
+    else:
+        _advance(w, m, nmin, nmax, 1)
+# </generated: switch-dispatch>
+
+
+@njit(**PHYS_JIT)
+def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, on: int) -> None:
+    """:func:`advance_lanes` for lanes taking ``nmin`` … ``nmax`` substeps; ``on`` (a
+    constant at each call of :func:`_advance_switched`: a run-time mask would leave an
+    off term's code in every loop, computed and discarded) says which switched terms may
+    be on."""
     for e in range(m):
         lag = w[P_QLAG * L + e] > 0.0  # ideal amplifier: the current is the command at once
         aj = w[P_AJ * L + e]
@@ -297,8 +343,8 @@ def _advance(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
         w[W_PW * L + e] = 1.0  # q**(2k) at the start of substep k
         w[W_FF * L + e], w[W_FE * L + e] = tensions(
             w[W_TMF * L + e], w[W_WMF * L + e], w[W_TME * L + e], w[W_WME * L + e],
-            w[W_TJ * L + e], w[W_WJ * L + e], w, e, fs)
-    _substeps(w, m, nmin, nmax, fs)
+            w[W_TJ * L + e], w[W_WJ * L + e], w, e, on)
+    _substeps(w, m, nmin, nmax, on)
     for e in range(m):  # the winding currents, within what the supply allows
         lag = w[P_QLAG * L + e] > 0.0
         ivr, ike = w[P_IVR * L + e], w[P_IKE * L + e]
@@ -316,23 +362,23 @@ def _supply_limited(i: float, om: float, ivr: float, ike: float) -> float:
 
 
 @njit(**PHYS_JIT)
-def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, fs: bool) -> None:
-    """The RK4 substeps of :func:`advance_lanes` (``fs``: path friction on) when the lanes
+def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, on: int) -> None:
+    """The RK4 substeps of :func:`advance_lanes` (``on``: the switched terms) when the lanes
     take ``nmin`` … ``nmax`` of them: runs of four (then one) substeps with the state in
     registers when all lanes take the same number, else one substep at a time with each
     lane stopping after its own number. Each lane does the same arithmetic either way."""
     if nmin == nmax:
         for _ in range(nmax // 4):
-            _substep_run(w, m, fs, True, 0)
+            _substep_run(w, m, on, True, 0)
         for _ in range(nmax % 4):
-            _substep_run(w, m, fs, False, 0)
+            _substep_run(w, m, on, False, 0)
     else:
         for k in range(nmax):
-            _substep_run(w, m, fs, False, k)
+            _substep_run(w, m, on, False, k)
 
 
 @njit(**PHYS_JIT)
-def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
+def _substep_run(w: np.ndarray, m: int, on: int, four: bool, k: int) -> None:
     """Four (``four``, a compile-time constant) or one RK4 substep(s) of every lane: the
     loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
     state and parameters stay in registers between its substeps (≈ 20 % faster than a
@@ -358,7 +404,7 @@ def _substep_run(w: np.ndarray, m: int, fs: bool, four: bool, k: int) -> None:
             x0, x1, x2, x3, x4, x5, ff, fe = substep(
                 x0, x1, x2, x3, x4, x5, ff, fe,
                 acf + adf * pw, acf + adf * ph, acf + adf * p1,
-                ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, fs)
+                ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, on)
             sf = ff + (sf - f0) * decay - (ff - f0) * foh
             se = fe + (se - g0) * decay - (fe - g0) * foh
             pw = p1
@@ -439,9 +485,10 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     """ẋ of the mechanical state x = [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j] with the
     actual motor currents ``current`` = [i_f, i_e] (A) and Coulomb friction as sgn(ω)."""
     aj, fmj = p[P_AJ], p[P_FMJ]
+    w = lane_params(p)
     d = _stage(x[0], x[1], x[2], x[3], x[4], x[5], aj * current[0], aj * current[1], False,
                False, fmj * np.sign(x[1]), fmj * np.sign(x[3]), p[P_LENJ] * p[P_FEXT],
-               lane_params(p), 0, p[P_KFS] > 0.0)
+               w, 0, switches_on(w, 1))
     out = np.empty(N_MECH)
     for k in range(N_MECH):
         out[k] = d[k]

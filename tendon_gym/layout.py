@@ -245,6 +245,14 @@ P = {name: i for i, name in enumerate(_P_NAMES)}
 N_PARAMS = len(_P_NAMES)
 #: the parameter rows the physics reads (``dynamics.load_lanes`` copies them)
 PHYSICS_PARAMS = np.array([i for i, r in enumerate(PARAMS) if r.physics], dtype=np.int64)
+#: the optional terms' parameter rows: a term whose row is 0 in every lane of a block is
+#: compiled out of that block's loops (its bit of the physics' ``on`` mask is clear:
+#: ``dynamics.switches_on``, and a copy of the loops exists per mask). Path friction:
+#: ``KFS``. A new optional term adds its row here and runs ``python -m
+#: tendon_gym.doc_tables``, which writes the dispatch over the masks.
+SWITCHES = ("KFS",)
+SWITCH_BIT = {name: 1 << k for k, name in enumerate(SWITCHES)}
+SWITCH_ROWS = np.array([P[name] for name in SWITCHES], dtype=np.int64)
 
 P_DT, P_NSUB = P["DT"], P["NSUB"]
 P_KAMP, P_VMAX, P_IMAX = P["KAMP"], P["VMAX"], P["IMAX"]

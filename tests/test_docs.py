@@ -76,3 +76,19 @@ def test_every_file_the_readme_and_docs_name_exists():
 def test_the_reference_finder_sees_links_and_md_names():
     refs = _local_references("see [x](docs/a.png) and NOTES.md, not [y](https://e.org/z.md)")
     assert refs == {"docs/a.png", "NOTES.md"}
+
+
+def test_the_code_generated_from_the_declarations_is_current():
+    """dynamics.py's dispatch over the switched terms (layout.SWITCHES) is what the
+    generator writes: a switch declared without regenerating fails here."""
+    from pathlib import Path
+
+    import tendon_gym
+    from tendon_gym.doc_tables import CODE, code_blocks, switch_dispatch
+
+    makers = {"switch-dispatch": switch_dispatch}
+    for name, fname in CODE.items():
+        text = (Path(tendon_gym.__file__).parent / fname).read_text()
+        assert code_blocks(text).get(name) == makers[name](), (
+            f"{fname}: the generated block {name!r} is stale: run `python -m "
+            "tendon_gym.doc_tables docs/*.md`")
