@@ -55,7 +55,8 @@ models: $(STAMP)
 
 # The README's results: every shipped model, the paper's controller in both forms and
 # sensings, the LQR, the privileged lqr-true and MPC oracle (its first 3 seeds per task)
-# on held-out seeds of the v2 tasks; evaluate.py also draws the models' learning curves.
+# on held-out seeds of the v2 tasks, then every task in 4 s episodes (TendonArm-v2's
+# length); evaluate.py also draws the models' learning curves.
 results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated \
@@ -63,7 +64,14 @@ results: $(STAMP)
 	  --policy zero --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
 	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
 	  --no-progress
+	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
+	  --policy baseline-colocated --policy baseline-tracking-colocated \
+	  --policy baseline-tracking-noncolocated --policy lqr \
+	  --task moves --task step --task sine --task chirp --seconds 4 --out docs/results-4s \
+	  --overwrite --no-progress
 	$(PY) -m tendon_gym.doc_tables --block results docs/results/results.md docs/results.md
+	$(PY) -m tendon_gym.doc_tables --block results-targets docs/results/targets.md docs/results.md
+	$(PY) -m tendon_gym.doc_tables --block results-4s docs/results-4s/targets.md docs/results.md
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_speed.py

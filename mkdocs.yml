@@ -7,6 +7,7 @@ exclude_docs: |
   griffe_tendon.py
   results/results.md
   results/targets.md
+  results-4s/*.md
 theme:
   name: readthedocs
   navigation_depth: 3

@@ -126,11 +126,12 @@ VARIED["chirp"] = VARIED["sine"]
 
 
 def vector_env(task: str, episodes: int, vary: bool = True, preview: dict[str, Any] | None
-               = None, **task_fields: Any) -> Any:
-    """The native vector env of ``episodes`` envs on ``task`` at its default horizon,
-    each episode drawn as :data:`VARIED` says (``vary``; not when ``task_fields`` fix the
-    task's fields, e.g. ``step_time=0.3``); ``preview``: the TaskParams preview fields
-    (``preview_points``, ``preview_spacing``) of the policies compared."""
+               = None, steps: int | None = None, **task_fields: Any) -> Any:
+    """The native vector env of ``episodes`` envs on ``task`` at its default horizon (or
+    ``steps`` control periods), each episode drawn as :data:`VARIED` says (``vary``; not
+    when ``task_fields`` fix the task's fields, e.g. ``step_time=0.3``); ``preview``: the
+    TaskParams preview fields (``preview_points``, ``preview_spacing``) of the policies
+    compared."""
     from tendon_gym.vector import TendonArmVectorEnv
 
     fields = {**(preview or {}), **task_fields}
@@ -139,12 +140,13 @@ def vector_env(task: str, episodes: int, vary: bool = True, preview: dict[str, A
         kwargs["randomize"] = VARIED[task]
     return TendonArmVectorEnv(num_envs=episodes,
                               task={"kind": task, **fields} if fields else task,
-                              max_episode_steps=DEFAULT_HORIZON[task], **kwargs)
+                              max_episode_steps=steps or DEFAULT_HORIZON[task],
+                              horizon=steps or DEFAULT_HORIZON[task], **kwargs)
 
 
 def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
-                mpc: Any, mpc_episodes: int | None,
-                preview: dict[str, Any] | None = None) -> tuple[list[Episode], list[int], float]:
+                mpc: Any, mpc_episodes: int | None, preview: dict[str, Any] | None = None,
+                steps: int | None = None) -> tuple[list[Episode], list[int], float]:
     """(episodes, their seeds, wall seconds per episode) of one policy on one task. The
     MPC oracle plans one env at a time, on the first ``mpc_episodes`` seeds."""
     import time
@@ -156,31 +158,32 @@ def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
     seeds = seeds[:mpc_episodes] if mpc_episodes else seeds
     eps = []
     for s in seeds:
-        one = vector_env(task, 1, preview=preview)
+        one = vector_env(task, 1, preview=preview, steps=steps)
         eps += run_episodes(one, load_policy("mpc", one, mpc=mpc), [s])
     return eps, seeds, (time.perf_counter() - t0) / len(seeds)
 
 
 def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
             best: bool = False, progress: bool = True, mpc: Any = None,
-            mpc_episodes: int | None = None, preview: dict[str, Any] | None = None
-            ) -> tuple[pd.DataFrame, dict[str, dict[str, Episode]]]:
+            mpc_episodes: int | None = None, preview: dict[str, Any] | None = None,
+            steps: int | None = None) -> tuple[pd.DataFrame, dict[str, dict[str, Episode]]]:
     """Per-episode metrics of every policy on every task (a DataFrame), and the first
     episode of each (for the plots). ``mpc``: the MPC oracle's settings; it runs on the
     first ``mpc_episodes`` seeds only (None: all), being slow. ``preview``: the reference
-    preview every policy's observation carries (:func:`common_preview`)."""
+    preview every policy's observation carries (:func:`common_preview`); ``steps``: every
+    task's episodes this many control periods long (default each task's own)."""
     rows: list[dict[str, Any]] = []
     first: dict[str, dict[str, Episode]] = {}
     bar = _bar(len(policies) * len(tasks), progress)
     all_seeds = [seed + i for i in range(episodes)]
     for task in tasks:
-        venv = vector_env(task, episodes, preview=preview)
+        venv = vector_env(task, episodes, preview=preview, steps=steps)
         cfg = venv.configs[0]
         first[task] = {}
         for spec in policies:
             name = policy_name(spec)
             eps, seeds, wall = _run_policy(spec, venv, task, all_seeds, best, mpc,
-                                           mpc_episodes, preview)
+                                           mpc_episodes, preview, steps)
             first[task][name] = eps[0]
             for s, ep in zip(seeds, eps, strict=True):
                 rows.append({"task": task, "policy": name, "family": family_of(name),
@@ -345,7 +348,8 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
 
 def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             out: Path, best: bool = False, progress: bool = True, mpc: Any = None,
-            mpc_episodes: int | None = None, overwrite: bool = False) -> dict[str, Any]:
+            mpc_episodes: int | None = None, overwrite: bool = False,
+            steps: int | None = None) -> dict[str, Any]:
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
     (every episode), results.md, targets.md (the pooled families against the targets,
@@ -359,7 +363,7 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     check(out, "evaluate.py", overwrite=overwrite)
     preview = common_preview(policies, best)
     df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes,
-                        preview)
+                        preview, steps)
     with writing(out, "evaluate.py", overwrite=overwrite):
         return _write(df, first, policies, tasks, episodes, seed, out, best, preview)
 

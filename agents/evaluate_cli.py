@@ -47,6 +47,9 @@ def compare_parser() -> argparse.ArgumentParser:
                         "random_steps is v1's default task)")
     p.add_argument("--episodes", type=int, default=50,
                    help="episodes (seeds) per task and policy (default 50)")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="every task's episodes this long (default each task's own: moves "
+                        "4 s, step 1 s, sine 2 s, chirp 5 s)")
     p.add_argument("--seed", type=int, default=1000,
                    help="first seed; episode i uses seed+i (default 1000: held out from "
                         "training, seeds 0+, and model selection, 10000+)")
@@ -137,6 +140,11 @@ def _main(argv: list[str]) -> int:
         parser.error("--episodes must be positive")
     if args.mpc_episodes <= 0:
         parser.error("--mpc-episodes must be positive")
+    steps = None
+    if args.seconds is not None:
+        if not args.seconds > 0:
+            parser.error("--seconds must be positive")
+        steps = max(1, round(args.seconds / 0.002))
     try:
         mpc = mpc_settings(args)
     except ValueError as e:
@@ -172,7 +180,7 @@ def _main(argv: list[str]) -> int:
                       args.episodes, args.seed, args.out, best=best,
                       progress=not args.no_progress, mpc=mpc,
                       mpc_episodes=min(args.mpc_episodes, args.episodes),
-                      overwrite=args.overwrite)
+                      overwrite=args.overwrite, steps=steps)
     import pandas as pd
 
     summary = pd.DataFrame(results["summary"])

@@ -504,14 +504,16 @@ def guard_points(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
     the declared operating range: the joint anywhere in its range, each tendon's tension
     anywhere in 2-100 % of the safe tension (so the motor angles sweep every angle they
     reach with both tendons taut: a term that depends on a motor's angle is seen where it
-    is stiffest), the motors at up to half and the joint at up to a fifth of the
-    no-load speed either way. The currents hold the tensions."""
+    is stiffest), the motors at up to half the no-load speed (or of the sensors' velocity
+    limit, if lower) and the joint at up to a fifth of that, either way. The currents
+    hold the tensions."""
     from tendon_gym.geometry import moment_arm, motor_angles_for
 
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     grid = [(a, f, f, 0.0, 0.0, 0.0) for a in GUARD_ANGLES for f in GUARD_TENSIONS]
     u = _UNIT_POINTS
-    w_m = 0.5 * (m.bus_voltage / m.back_emf if m.back_emf > 0 else 50.0)
+    w_m = 0.5 * min(m.bus_voltage / m.back_emf if m.back_emf > 0 else math.inf,
+                    cfg.sensors.velocity_limit)
     w_j = 0.2 * w_m * t.drive_radius / float(moment_arm(0.0, cfg))
     pts = np.array(grid + [(2 * a - 1, 0.02 + 0.98 * ff, 0.02 + 0.98 * fe,
                             (2 * b - 1) * w_m, (2 * c - 1) * w_m, (2 * d - 1) * w_j)

@@ -68,9 +68,15 @@ def _value(f: dataclasses.Field, u: float) -> float | int:
 
 
 @st.composite
-def configs(draw) -> EnvConfig:
+def configs(draw, guarded: bool = True) -> EnvConfig:
     """An EnvConfig with every drawn field at a value of its range (invalid
-    combinations, which construction rejects naming the field, are discarded)."""
+    combinations, which construction rejects naming the field, are discarded). With
+    ``guarded=False`` the stability guard is not asked: a plant it would reject is drawn
+    too (for checks of the right-hand side that do not integrate it)."""
+    from unittest import mock
+
+    from tendon_gym import params
+
     sections = {}
     for name in DRAWN:
         fields = [f for s, f in FIELDS if s == name]
@@ -78,7 +84,10 @@ def configs(draw) -> EnvConfig:
         sections[name] = {f.name: _value(f, u) for f, u in zip(fields, us, strict=True)}
     sections["task"]["kind"] = "moves"
     try:
-        return EnvConfig.from_overrides(**sections)
+        if guarded:
+            return EnvConfig.from_overrides(**sections)
+        with mock.patch.object(params, "check_stability", lambda cfg: None):
+            return EnvConfig.from_overrides(**sections)
     except ValueError:
         assume(False)
 
@@ -156,6 +165,21 @@ def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
         assert grad @ f == pytest.approx(expect, abs=2e-5 * scale)
         checked += 1
     assert checked >= 8
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(cfg=configs(guarded=False), seed=st.integers(0, 2**16))
+def test_the_right_hand_side_balances_power_for_every_parameter_drawn(cfg, seed):
+    """The power balance, for every drawn plant, the stability guard's verdict aside (a
+    force whose slope the guard rejects everywhere, such as one with a sgn(ω), must
+    still show here)."""
+    from unittest import mock
+
+    from tendon_gym import params
+
+    with mock.patch.object(params, "check_stability", lambda cfg: None):
+        _balance(cfg, np.random.default_rng(seed))
 
 
 @settings(max_examples=25, deadline=None,
@@ -249,7 +273,8 @@ def _random_taut_states(cfg: EnvConfig, rng: np.random.Generator, n: int
     theta = rng.uniform(-1, 1, n) * lk.joint_limit
     tf, te = (rng.uniform(0.02, 1.0, n) * t.safe_tension for _ in range(2))
     tmf, tme = geometry.motor_angles_for(theta, tf, te, cfg)
-    w_m = 0.5 * (m.bus_voltage / m.back_emf if m.back_emf > 0 else 50.0)
+    w_m = 0.5 * min(m.bus_voltage / m.back_emf if m.back_emf > 0 else math.inf,
+                    cfg.sensors.velocity_limit)
     w_j = 0.2 * w_m * t.drive_radius / float(geometry.moment_arm(0.0, cfg))
     xs = np.stack([tmf, rng.uniform(-w_m, w_m, n), tme, rng.uniform(-w_m, w_m, n), theta,
                    rng.uniform(-w_j, w_j, n)], axis=1)
