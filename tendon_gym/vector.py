@@ -5,11 +5,14 @@ returns one of these. Every env is a row of the same arrays the single env uses,
 by the same compiled :func:`tendon_gym.kernel.step_batch`, so env ``i`` seeded with
 ``seed + i`` reproduces a single ``TendonArmEnv`` reset with ``seed + i`` bit for bit.
 
-Autoreset follows Gymnasium 1.x ``AutoresetMode.NEXT_STEP`` (the default): the step after
-an env terminates or truncates resets it and returns its first observation with reward 0
-and both flags False (the action for that env is ignored). ``SAME_STEP`` is also
-supported: a done env is reset in the same call, its last observation in
-``info["final_obs"]`` / ``info["final_info"]`` (what SB3's adapter needs).
+Every Gymnasium 1.x autoreset mode is honoured, with the observations, rewards and flags
+of Gymnasium's own ``SyncVectorEnv`` of the same env in that mode, bit for bit (tested):
+``NEXT_STEP`` (the default): the step after an env terminates or truncates resets it and
+returns its first observation with reward 0 and both flags False (the action for that
+env is ignored); ``SAME_STEP``: a done env is reset in the same call, its last
+observation in ``info["final_obs"]`` / ``info["final_info"]`` (what SB3's adapter
+needs); ``DISABLED``: a done env stays done until ``reset(options={"reset_mask": mask})``
+resets it (or ``reset()`` all), and stepping it before that is a ``RuntimeError``.
 
 Each env may have its own plant: pass ``configs=[EnvConfig, ...]`` (one per env), and
 ``randomize=`` / ``action_delay=`` / ``obs_delay=`` draw a new plant and delays per env at
@@ -72,6 +75,7 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError("TendonArmVectorEnv does not render; use the single env")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         self._next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
+        self._disabled = self.autoreset_mode == AutoresetMode.DISABLED
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         # One template env validates the kwargs exactly as gym.make would.
         template = TendonArmEnv(**env_kwargs)
@@ -186,6 +190,15 @@ class TendonArmVectorEnv(VectorEnv):
                 self._done = batch.terminated | batch.truncated
             elif prev:
                 self._done[:] = False
+        elif self._disabled:
+            if self._n_done:
+                rows = np.flatnonzero(self._done)
+                raise RuntimeError(f"envs {rows.tolist()} are done and autoreset is "
+                                   "DISABLED: reset them first, reset(options={'reset_mask': "
+                                   "mask})")
+            if batch.step(fresh=True):
+                self._done = batch.terminated | batch.truncated
+                self._n_done = int(np.count_nonzero(self._done))
         elif batch.step(fresh=True):
             return self._same_step_resets()
         return (batch.obs, batch.aux[A_REWARD], batch.terminated, batch.truncated,
@@ -220,7 +233,8 @@ class TendonArmVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ snapshots
     def get_state(self) -> Snapshot:
         """A snapshot of every env (one row each; :mod:`tendon_gym.snapshot`)."""
-        pending = self._batch.pending if self._fused else self._done
+        pending = self._batch.pending if self._fused else (
+            self._done if self._next_step else np.zeros(self.num_envs, dtype=bool))
         return self._batch.snapshot(self._np_randoms, pending)
 
     def set_state(self, snapshots: Snapshot, env_ids: Any = None) -> np.ndarray:
@@ -243,7 +257,9 @@ class TendonArmVectorEnv(VectorEnv):
         if self._next_step:
             target = self._batch.pending if self._fused else self._done
             target[rows] = snapshots.pending
-            self._n_done = int(np.count_nonzero(self._done))
+        else:  # a restored env is running, not done
+            self._done[rows] = False
+        self._n_done = int(np.count_nonzero(self._done))
         return self._batch.obs
 
     # ------------------------------------------------------------------ helpers

@@ -364,7 +364,7 @@ def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
 def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
     out = tmp_path / "demo"
     res = subprocess.run([sys.executable, str(ROOT / "demo.py"), "--out", str(out),
-                          "--decisions", "2048", "--episodes", "2", "--models", "ppo_s0",
+                          "--decisions", "2048", "--episodes", "2", "--models", "ppo_residual_s1",
                           "ppo_residual_s0"], capture_output=True,
                          text=True, cwd=ROOT, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
@@ -374,7 +374,10 @@ def test_demo_writes_a_report_that_says_what_it_shows(tmp_path):
     # 2048 decisions learn nothing: the verdict says so, and that it stops short
     assert "not yet better than the paper's controller" in first[0]
     assert "strongest same-information controller on" in first[0]
-    assert "stops short of its held targets" in first[0]
+    summary = json.loads((out / "eval" / "results.json").read_text())["summary"]
+    gains = [r["hold_gain"] for r in summary if r["policy"] == "ppo_residual_demo"
+             and r["hold_gain"] is not None and r["hold_gain"] == r["hold_gain"]]
+    assert ("stops short of its held targets" in first[0]) == (min(gains) < 0.97)
     assert first[1].startswith("2.") and first[2].startswith("3. The paper's experiments")
     assert "paired bootstrap" in text and "Columns:" in text and "**zero**" in text
     zero = [ln for ln in text.splitlines() if ln.startswith("- **zero**")][0]

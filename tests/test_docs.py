@@ -56,7 +56,8 @@ def _local_references(text: str) -> set[str]:
 
 
 #: files the tools write (named in the docs as outputs, not as files of the repository)
-GENERATED = {"REPORT.md", "results.md", "targets.md"}
+#: files tools write (named in the docs as what they write, not files of the repository)
+GENERATED = {"REPORT.md", "results.md", "targets.md", "report.md", "identifiability.md"}
 
 
 def test_every_file_the_readme_and_docs_name_exists():

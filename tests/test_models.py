@@ -1,17 +1,13 @@
 """The shipped models (agents/models, installed as tendon_gym/agents/models) load by name
-with the current code and still beat the paper's controller."""
+with the current code and still beat the paper's controller in tracking form."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from tendon_gym.agents.baseline import BaselineController
 from tendon_gym.agents.policies import load_policy, shipped_models
 from tendon_gym.agents.rollout import run_episodes
-
-from tendon_gym.env import DEFAULT_HORIZON
-from tendon_gym.vector import TendonArmVectorEnv
 
 MODELS = shipped_models()
 
@@ -34,10 +30,15 @@ def test_shipped_model_loads_by_name_and_acts_inside_the_action_space(name):
 
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.parametrize("task", ["moves", "step"])
-def test_shipped_models_beat_the_papers_controller(name, task):
+def test_shipped_models_beat_the_tracking_form_on_a_few_episodes(name, task):
+    """Every shipped model against the paper's controller in tracking form (on the step
+    the paper's form, the rate being 0) on a few held-out episodes: cheaper, no slack, no
+    termination."""
+    from tendon_gym.agents.compare import vector_env
+
     seeds = [2024 + i for i in range(3)]
-    venv = TendonArmVectorEnv(num_envs=3, task=task, max_episode_steps=DEFAULT_HORIZON[task])
+    venv = vector_env(task, 3)
     trained = run_episodes(venv, load_policy(name, venv), seeds)
-    base = run_episodes(venv, BaselineController(venv), seeds)
+    base = run_episodes(venv, load_policy("baseline-tracking-colocated", venv), seeds)
     assert np.mean([e.total_cost for e in trained]) < np.mean([e.total_cost for e in base])
     assert not any(e.terminated or e.slack.any() for e in trained)

@@ -226,3 +226,44 @@ def test_thread_chooser_uses_the_faster_mode_and_notices_a_change():
         last = m
         modes.append(m)
     assert np.mean(modes[-200:]) < 0.05  # serial nearly always
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_every_autoreset_mode_is_gymnasiums_own_bit_for_bit(mode):
+    """The native vector env against Gymnasium's SyncVectorEnv of the same env, in each
+    autoreset mode, through terminations and truncations: the same observations,
+    rewards and flags (and final observations), every step. In DISABLED mode the caller
+    resets the done envs with a mask, and stepping a done env is refused."""
+    n, steps = 4, 400
+    kw = {"max_episode_steps": 150}
+    ours = gym.make_vec("TendonArmStep-v2", num_envs=n, vectorization_mode="vector_entry_point",
+                        autoreset_mode=mode, **kw)
+    theirs = gym.make_vec("TendonArmStep-v2", num_envs=n, vectorization_mode="sync",
+                          vector_kwargs={"autoreset_mode": mode}, **kw)
+    assert ours.metadata["autoreset_mode"] == mode
+    a_obs, _ = ours.reset(seed=11)
+    b_obs, _ = theirs.reset(seed=11)
+    assert np.array_equal(a_obs, b_obs)
+    rng = np.random.default_rng(0)
+    seen = {"term": 0, "trunc": 0}
+    for _ in range(steps):
+        act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        act[0] = (1.0, -1.0)  # env 0 pulls into the tension limit: terminations
+        a, b = ours.step(act), theirs.step(act)
+        for x, y in zip(a[:4], b[:4], strict=True):
+            assert np.array_equal(x, y)
+        seen["term"] += int(a[2].sum())
+        seen["trunc"] += int(a[3].sum())
+        if mode == AutoresetMode.SAME_STEP and "final_obs" in b[4]:
+            done = b[4]["_final_obs"]
+            assert np.array_equal(a[4]["_final_obs"], done)
+            for i in np.flatnonzero(done):
+                assert np.array_equal(a[4]["final_obs"][i], b[4]["final_obs"][i])
+        if mode == AutoresetMode.DISABLED and (a[2] | a[3]).any():
+            done = a[2] | a[3]
+            with pytest.raises(RuntimeError, match="reset them first"):
+                ours.step(act)
+            a_obs, _ = ours.reset(options={"reset_mask": done})
+            b_obs, _ = theirs.reset(options={"reset_mask": done})
+            assert np.array_equal(a_obs, b_obs)
+    assert seen["term"] > 0 and seen["trunc"] > 0
