@@ -171,8 +171,7 @@ def main(argv: list[str] | None = None) -> int:
                         "folder holding anything else is refused")
     p.add_argument("--decisions", type=int, default=300_000,
                    help="decisions of the training run, 10 ms each (default 300000: 1.0 "
-                        "min on two cores alone, 1.5 min with one of them busy; the whole "
-                        "demo 2.5 and 3 min)")
+                        "min on two cores; the whole demo 2.1 min)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")

@@ -24,10 +24,15 @@ from tendon_gym.vector import TendonArmVectorEnv
 class TendonArmSB3VecEnv(VecEnv):
     """``num_envs`` TendonArm envs as one SB3 VecEnv. ``env_kwargs`` as for ``gym.make``;
     ``num_threads`` as for :class:`~tendon_gym.vector.TendonArmVectorEnv` (None: serial
-    or every core, whichever is faster at the moment)."""
+    or every core, whichever is faster at the moment). ``step_info``: every step's infos
+    carry what the single env's do (``cost``, the true quantities, ``slack`` and the
+    ``reward_terms``; True, the default), or only the episode ends (False: what SB3
+    itself reads, and faster: ``train.py`` uses it)."""
 
     def __init__(self, num_envs: int, max_episode_steps: int | list[int] | None = None,
-                 num_threads: int | None = None, **env_kwargs: Any) -> None:
+                 num_threads: int | None = None, step_info: bool = True,
+                 **env_kwargs: Any) -> None:
+        env_kwargs["info"] = "full"  # the adapter builds SB3's infos from the full one
         self.venv = TendonArmVectorEnv(num_envs=num_envs, max_episode_steps=max_episode_steps,
                                        autoreset_mode=AutoresetMode.SAME_STEP,
                                        num_threads=num_threads, **env_kwargs)
@@ -35,6 +40,7 @@ class TendonArmSB3VecEnv(VecEnv):
         super().__init__(num_envs, self.venv.single_observation_space,
                          self.venv.single_action_space)
         self._actions: np.ndarray | None = None
+        self.step_info = bool(step_info)
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> np.ndarray:
@@ -51,12 +57,14 @@ class TendonArmSB3VecEnv(VecEnv):
         assert self._actions is not None, "step_async first"
         obs, rew, term, trunc, info = self.venv.step(self._actions)
         dones = term | trunc
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        infos: list[dict[str, Any]] = (per_env_infos(info["final_info"] if dones.any() else
+                                                     info, dones) if self.step_info
+                                       else [{} for _ in range(self.num_envs)])
         if dones.any():
             final_obs = info["final_obs"]
             for i in np.flatnonzero(dones):
-                infos[i] = {"terminal_observation": final_obs[i],
-                            "TimeLimit.truncated": bool(trunc[i] and not term[i])}
+                infos[i].update({"terminal_observation": final_obs[i],
+                                 "TimeLimit.truncated": bool(trunc[i] and not term[i])})
                 code = int(info["final_info"]["termination_code"][i])
                 if code:
                     infos[i]["termination_code"] = code
@@ -87,3 +95,25 @@ class TendonArmSB3VecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
+
+
+def per_env_infos(info: dict[str, Any], dones: np.ndarray) -> list[dict[str, Any]]:
+    """The native vector env's ``info`` (arrays) as one dict per env, with the keys and
+    types of the single env's ``info`` (the step's values: a finished env's from its
+    last step, not its reset's)."""
+    from tendon_gym.layout import INFO_COLUMNS, REWARD_TERM_COLUMNS, TERMINATION_REASONS
+
+    n = len(dones)
+    cols = {k: np.asarray(info[k]).tolist() for k in INFO_COLUMNS}
+    terms = {k: np.asarray(info["reward_terms"][k]).tolist() for k in REWARD_TERM_COLUMNS}
+    slack = np.asarray(info["slack"]).tolist()
+    codes = np.asarray(info["termination_code"]).tolist()
+    out = []
+    for i in range(n):
+        d = {k: v[i] for k, v in cols.items()}
+        d["slack"] = bool(slack[i])
+        d["reward_terms"] = {k: v[i] for k, v in terms.items()}
+        if codes[i]:
+            d["termination_reason"] = TERMINATION_REASONS[int(codes[i])]
+        out.append(d)
+    return out

@@ -362,7 +362,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if use_native:
         from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
 
-        venv: VecEnv = TendonArmSB3VecEnv(spec.n_envs, **env_kwargs_for(spec, spec.n_envs))
+        venv: VecEnv = TendonArmSB3VecEnv(spec.n_envs, step_info=False,
+                                          **env_kwargs_for(spec, spec.n_envs))
     else:
         venv = make_vec_env(spec.env_id, n_envs=spec.n_envs, env_kwargs=spec.env_kwargs)
     venv.seed(spec.seed)

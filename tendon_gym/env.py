@@ -37,13 +37,36 @@ def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
     return -high, high
 
 
-def build_info(aux: list[float]) -> dict[str, Any]:
+#: what ``info`` holds (the ``info`` argument): ``full``: every true quantity, ``slack``,
+#: the nested ``reward_terms`` and a ``termination_reason`` string; ``flat``: the same as
+#: numbers at the top level (``reward_<term>``, ``slack`` 0/1, ``termination_code``),
+#: what vector wrappers and TorchRL's specs carry as they are; ``cost``: only the cost,
+#: the cheapest in a Python-wrapped loop
+INFO_FORMATS = ("full", "flat", "cost")
+#: the flat info's reward-term keys
+FLAT_TERMS = {f"reward_{k}": c for k, c in REWARD_TERM_COLUMNS.items()}
+
+
+def check_info_format(info: str) -> str:
+    if info not in INFO_FORMATS:
+        raise ValueError(f"info must be one of {INFO_FORMATS}, got {info!r}")
+    return info
+
+
+def build_info(aux: list[float], info_format: str = "full") -> dict[str, Any]:
     """The ``info`` dict of one env from its aux values (a column of the aux block, as
-    Python floats)."""
+    Python floats), in ``info_format`` (:data:`INFO_FORMATS`)."""
+    if info_format == "cost":
+        return {"cost": aux[INFO_COLUMNS["cost"]]}
     info: dict[str, Any] = {k: aux[c] for k, c in INFO_COLUMNS.items()}
+    code = int(aux[A_TERM])
+    if info_format == "flat":
+        info["slack"] = float(aux[A_SLACK] > 0.5)
+        info.update({k: aux[c] for k, c in FLAT_TERMS.items()})
+        info["termination_code"] = code
+        return info
     info["slack"] = aux[A_SLACK] > 0.5
     info["reward_terms"] = {k: aux[c] for k, c in REWARD_TERM_COLUMNS.items()}
-    code = int(aux[A_TERM])
     if code:
         info["termination_reason"] = TERMINATION_REASONS[code]
     return info
@@ -97,7 +120,8 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     default task (``default_task``, set by the registration); ``randomize`` (per-reset parameter
     ranges), ``action_delay``, ``obs_delay`` (control periods, int or (low, high); see
     :mod:`tendon_gym.randomization`); ``horizon`` (steps the terminal cost assumes,
-    default per task); ``render_mode`` ("rgb_array" or "human"). An unknown argument is
+    default per task); ``render_mode`` ("rgb_array" or "human"); ``info`` ("full", the
+    default, "flat" or "cost": :data:`INFO_FORMATS`). An unknown argument is
     a ``TypeError`` (as Python's for an unexpected keyword); a bad value a ``ValueError``
     naming the field.
 
@@ -134,15 +158,18 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         horizon: int | None = None,
         render_mode: str | None = None,
         default_task: str | None = None,
+        info: str = "full",
         **unknown: Any,
     ) -> None:
-        if unknown:  # a TypeError, as Python's own for an unexpected keyword argument
-            # (libraries such as TorchRL's GymEnv drop an argument the env refuses so)
+        if unknown:  # a TypeError in the words of Python's own for an unexpected keyword
+            # argument: libraries such as TorchRL's GymEnv drop an argument the env refuses so
             raise TypeError(
-                f"TendonArmEnv got unknown argument(s) {sorted(unknown)}; known: task, motor, "
+                f"TendonArmEnv got an unexpected keyword argument {sorted(unknown)[0]!r} "
+                f"(unknown: {sorted(unknown)}); known: task, motor, "
                 "tendon, link, sensors, sim, reward, disturbance, randomize, action_delay, "
-                "obs_delay, config, horizon, render_mode"
+                "obs_delay, config, horizon, render_mode, info"
             )
+        self.info_format = check_info_format(info)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         sections = dict(task=task, motor=motor, tendon=tendon, link=link, sensors=sensors,
@@ -189,7 +216,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         (extra,) = self._batch.reset_rows(self._rows, [self.np_random])
         if self.render_mode == "human":
             self.render()
-        info = build_info(self._aux[:, 0].tolist())
+        info = build_info(self._aux[:, 0].tolist(), self.info_format)
         info.update(extra)
         return self._obs[0].copy(), info
 
@@ -204,8 +231,8 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._action[0, 1] = a1
         self._batch.step()
         aux = self._aux[:, 0].tolist()
-        info = build_info(aux)
-        terminated = "termination_reason" in info
+        info = build_info(aux, self.info_format)
+        terminated = aux[A_TERM] != 0.0
         if self.render_mode == "human":
             self.render()
         return self._obs[0].copy(), aux[A_REWARD], terminated, False, info

@@ -37,7 +37,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from tendon_gym.batch import KernelBatch
-from tendon_gym.env import DEFAULT_HORIZON, TendonArmEnv, observation_bounds
+from tendon_gym.env import DEFAULT_HORIZON, FLAT_TERMS, TendonArmEnv, observation_bounds
 from tendon_gym.layout import (
     A_REWARD,
     F_SLACK,
@@ -132,8 +132,14 @@ class TendonArmVectorEnv(VectorEnv):
         self._n_done = 0
         self._all = np.arange(n, dtype=np.int64)
         self._mask = np.ones(n, dtype=bool)
-        keys = [*INFO_COLUMNS, "reward_terms", "slack", "termination_code"] + (
-            ["randomized"] if self.episode_values else [])
+        self.info_format = template.info_format
+        if self.info_format == "cost":
+            keys = ["cost"]
+        elif self.info_format == "flat":
+            keys = [*INFO_COLUMNS, *FLAT_TERMS, "slack", "termination_code"]
+        else:
+            keys = [*INFO_COLUMNS, "reward_terms", "slack", "termination_code"]
+        keys += ["randomized"] if self.episode_values and self.info_format != "cost" else []
         self._info_masks = {"_" + k: self._mask for k in keys}
         self._term_masks = {"_" + k: self._mask for k in REWARD_TERM_COLUMNS}
 
@@ -280,8 +286,19 @@ class TendonArmVectorEnv(VectorEnv):
         not copies)."""
         info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
         aux = batch.aux
+        if self.info_format == "cost":
+            info["cost"] = aux[INFO_COLUMNS["cost"]]
+            return info
         for k, c in INFO_COLUMNS.items():
             info[k] = aux[c]
+        if self.info_format == "flat":  # numbers only, at the top level
+            for k, c in FLAT_TERMS.items():
+                info[k] = aux[c]
+            info["slack"] = batch.flags[F_SLACK].astype(np.float64)
+            info["termination_code"] = batch.code
+            if self.episode_values:
+                info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
+            return info
         terms = dict(self._term_masks)  # Gymnasium's layout: nested dict with its masks
         for k, c in REWARD_TERM_COLUMNS.items():
             terms[k] = aux[c]

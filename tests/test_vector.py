@@ -267,3 +267,35 @@ def test_every_autoreset_mode_is_gymnasiums_own_bit_for_bit(mode):
             b_obs, _ = theirs.reset(options={"reset_mask": done})
             assert np.array_equal(a_obs, b_obs)
     assert seen["term"] > 0 and seen["trunc"] > 0
+
+
+@pytest.mark.parametrize("fmt", ["flat", "cost"])
+def test_the_flat_and_cost_infos_hold_numbers_only_and_match_the_single_env(fmt):
+    """``info="flat"``: every value a number at the top level (the reward terms as
+    ``reward_<term>``, the termination as its code), in the single env and, as arrays
+    with Gymnasium's ``_key`` masks, in the native vector env; ``info="cost"``: the cost
+    only. Both carry the same values as the full info."""
+    single = gym.make("TendonArmStep-v2", info=fmt)
+    full = gym.make("TendonArmStep-v2")
+    venv = TendonArmVectorEnv(num_envs=2, task="step", info=fmt)
+    single.reset(seed=0)
+    full.reset(seed=0)
+    venv.reset(seed=0)
+    a = np.array([0.3, 0.1], dtype=np.float32)
+    for _ in range(5):
+        _, _, _, _, s = single.step(a)
+        _, _, _, _, f = full.step(a)
+        _, _, _, _, v = venv.step(np.stack([a, a]))
+    assert all(isinstance(x, (int, float)) for x in s.values())
+    assert {k for k in v if not k.startswith("_")} == set(s)
+    assert all(v["_" + k].all() for k in s)
+    for k, x in s.items():
+        assert v[k][0] == x, k
+        want = (f["reward_terms"][k[len("reward_"):]] if k.startswith("reward_") else
+                float(f["slack"]) if k == "slack" else 0 if k == "termination_code"
+                else f[k])
+        assert x == want, k
+    if fmt == "cost":
+        assert set(s) == {"cost"}
+    with pytest.raises(ValueError, match="info must be one of"):
+        gym.make("TendonArm-v2", info="nested")

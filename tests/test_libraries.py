@@ -1,0 +1,51 @@
+"""Other RL libraries' documented ways of using a registered Gymnasium env, unchanged
+(their docs-page examples run in tests/test_docs_examples.py; here what a page cannot
+show in one block)."""
+
+from __future__ import annotations
+
+import pytest
+
+
+def test_torchrl_parallel_env_makes_the_env_in_its_worker_processes():
+    """Worker processes have not imported tendon_gym: with the package named in the id,
+    Gymnasium imports it there."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv, ParallelEnv
+
+    env = ParallelEnv(2, lambda: GymEnv("tendon_gym:TendonArmStep-v2"))
+    try:
+        td = env.rollout(520, break_when_any_done=False)  # through an episode's end
+    finally:
+        env.close()
+    assert tuple(td.batch_size) == (2, 520)
+    assert bool(td["next", "done"].any())
+
+
+def test_torchrl_gym_env_is_made_although_it_passes_frameskip():
+    """TorchRL's GymEnv passes ``frameskip`` and drops it when the env refuses it with
+    Python's TypeError for an unexpected keyword argument: the env's refusal is one."""
+    pytest.importorskip("torchrl")
+    import gymnasium as gym
+    from torchrl.envs import GymEnv
+
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make("TendonArm-v2", frameskip=1)
+    env = GymEnv("TendonArm-v2")
+    assert tuple(env.rollout(10).batch_size) == (10,)
+
+
+def test_torchrl_reads_every_key_of_the_flat_info_of_the_native_vector_env():
+    pytest.importorskip("torchrl")
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.libs.gym import default_info_dict_reader
+
+    env = GymWrapper(gym.make_vec("TendonArmStep-v2", num_envs=3, info="flat",
+                                  vectorization_mode="vector_entry_point",
+                                  autoreset_mode=AutoresetMode.DISABLED))
+    env.set_info_dict_reader(default_info_dict_reader())
+    td = env.rollout(520, break_when_any_done=False)  # through the episodes' ends
+    for key in ("cost", "reward_track", "termination_code", "slack"):
+        assert tuple(td["next", key].shape) == (3, 520), key
