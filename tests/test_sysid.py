@@ -136,3 +136,18 @@ def test_the_commands_have_help(capsys):
         assert e.value.code == 0
     text = capsys.readouterr().out
     assert "--fit" in text and "--overwrite" in text and "plan.csv" in text
+
+
+def test_the_excitation_command_writes_its_plan_and_never_deletes_a_planted_file(tmp_path):
+    from tendon_gym.sysid.cli import excite_main
+
+    out = tmp_path / "excite"
+    assert excite_main(["--seconds", "3", "--out", str(out)]) == 0
+    assert {p.name for p in out.iterdir()} >= {"plan.csv", "expected_log.csv",
+                                                "identifiability.md", "manifest.json"}
+    read_log(out / "expected_log.csv")  # the expected log is a log
+    (out / "thesis.tex").write_text("mine")
+    for flags in ([], ["--overwrite"]):
+        with pytest.raises(SystemExit):
+            excite_main(["--seconds", "3", "--out", str(out), *flags])
+    assert (out / "thesis.tex").read_text() == "mine"

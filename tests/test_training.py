@@ -545,3 +545,25 @@ def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
         assert torch.equal(x, y), k
     ca, cb = (read_curve(tmp_path / n / "learning_curve.csv") for n in ("whole", "parts"))
     assert np.array_equal(ca["eval_cost_mean"], cb["eval_cost_mean"])
+
+
+def test_a_model_with_a_preview_refuses_an_env_without_it_and_evaluates_with_it(tmp_path):
+    from tendon_gym.agents.compare import common_preview
+    from tendon_gym.agents.policies import load_policy
+    from tendon_gym.agents.training import merge, train
+
+    preview = {"preview_points": 3, "preview_spacing": 0.02}
+    cfg = merge(default_config("ppo"), {
+        "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 1, "task_mix": None,
+        "task_weights": None, "selection_mix": None, "selection_score": None,
+        "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+    spec = RunSpec(algo="ppo", decisions=128, n_envs=2, out=tmp_path / "run", config=cfg,
+                   env_kwargs={"task": {"kind": "moves", **preview}}, progress=False)
+    train(spec)
+    with pytest.raises(ValueError, match="preview_points = 3"):
+        load_policy(str(spec.out), gym.make("TendonArm-v2"))
+    env = gym.make("TendonArm-v2", task={"kind": "moves", **preview})
+    obs, _ = env.reset(seed=0)
+    action, _ = load_policy(str(spec.out), env).predict(obs)
+    assert np.asarray(action).shape == (2,)
+    assert common_preview([str(spec.out), "lqr"]) == preview  # the comparison's preview
