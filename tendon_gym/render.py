@@ -5,7 +5,9 @@ so no window is needed for ``rgb_array``; ``human`` opens a window if possible.
 
 The static parts (pulleys, colour bar) are drawn once; each frame restores them and draws
 only the moving artists over them (blitting): the same picture as a full redraw, pixel
-for pixel (tested), at video speed instead of ≈ 190 ms a frame."""
+for pixel (tested). The readings are drawn by the font rasteriser straight into the frame
+(matplotlib's Text artists lay out every new string anew). About 4 ms a frame, video
+speed, instead of ≈ 190 ms."""
 
 from __future__ import annotations
 
@@ -49,8 +51,12 @@ class Renderer:
         (self.flex,) = ax.plot([], [], lw=2.5)
         (self.ext,) = ax.plot([], [], lw=2.5)
         self.marks = [ax.plot([], [], "k-", lw=1)[0] for _ in range(2)]
-        self.text = ax.text(-0.11, -0.20, "", fontsize=8, family="monospace")
-        self.clock = ax.text(-0.11, 0.19, "", fontsize=9, family="monospace")
+        # the readings: drawn into the frame by the font rasteriser itself (matplotlib's
+        # Text artists lay out every new string anew, ~4 ms a line)
+        self._font = _Font(8, SIZE_PX / 4)
+        self._clock_font = _Font(9, SIZE_PX / 4)
+        self._text_at = self._pixel(-0.11, -0.20)
+        self._clock_at = self._pixel(-0.11, 0.19)
         self.cmap = matplotlib.colormaps["plasma"]
         cax = self.fig.add_axes((0.8, 0.15, 0.04, 0.7))
         sm = matplotlib.cm.ScalarMappable(
@@ -60,8 +66,7 @@ class Renderer:
         cb.ax.tick_params(labelsize=6)
         self._window = None
         #: the artists that change per frame, in the order a full redraw draws them
-        self.moving = [self.link, self.ref, self.flex, self.ext, *self.marks, self.text,
-                       self.clock]
+        self.moving = [self.link, self.ref, self.flex, self.ext, *self.marks]
         for a in self.moving:
             a.set_animated(True)
         self._background = None
@@ -96,11 +101,9 @@ class Renderer:
             a = float(ang) if math.isfinite(ang) else 0.0
             mark.set_data([self.motor_x, self.motor_x + self.ra * math.cos(a)],
                           [y, y + self.ra * math.sin(a)])
-        self.clock.set_text(f"t = {float(aux[A_STEP]) * self.cfg.sim.dt:6.3f} s")
-        self.text.set_text(
-            f"θ={math.degrees(th):6.1f}°  ref={math.degrees(r):6.1f}°\n"
-            f"F_f={aux[A_FF]:6.1f} N  F_e={aux[A_FE]:6.1f} N"
-        )
+        clock = f"t = {float(aux[A_STEP]) * self.cfg.sim.dt:6.3f} s"
+        lines = (f"θ={math.degrees(th):6.1f}°  ref={math.degrees(r):6.1f}°",
+                 f"F_f={aux[A_FF]:6.1f} N  F_e={aux[A_FE]:6.1f} N")
         if full:  # every artist redrawn (the reference the blitted frame equals)
             for m in self.moving:
                 m.set_animated(False)
@@ -110,9 +113,18 @@ class Renderer:
         else:
             self._blit()
         frame = np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+        self._clock_font.draw(frame, clock, *self._clock_at)
+        x, y = self._text_at
+        for k, line in enumerate(lines):  # the first line above the second, as Text does
+            self._font.draw(frame, line, x, y - (len(lines) - 1 - k) * self._font.line_px)
         if self.human:
             self._show(frame)
         return frame
+
+    def _pixel(self, x: float, y: float) -> tuple[int, int]:
+        """The frame's (column, row) of data point (x, y) of the axes."""
+        px, py = self.ax.transData.transform((x, y))
+        return int(round(px)), int(round(self.fig.bbox.height - py))
 
     def _show(self, frame: np.ndarray) -> None:
         """Show the frame in a pyplot window (the default, interactive backend when a
@@ -136,3 +148,31 @@ class Renderer:
 
             plt.close(self._window)
             self._window = None
+
+
+class _Font:
+    """A monospace font at ``points`` and ``dpi`` that draws a line of text into an RGB
+    frame (black, anti-aliased), its baseline at a pixel row."""
+
+    def __init__(self, points: float, dpi: float) -> None:
+        from matplotlib.font_manager import FontProperties, findfont, get_font
+
+        self.font = get_font(findfont(FontProperties(family="monospace")))
+        self.points, self.dpi = points, dpi
+        self.line_px = int(round(1.2 * points * dpi / 72))  # matplotlib's line spacing
+
+    def draw(self, frame: np.ndarray, text: str, x: int, baseline: int) -> None:
+        f = self.font
+        f.set_size(self.points, self.dpi)
+        f.set_text(text, 0.0)
+        f.draw_glyphs_to_bitmap(antialiased=True)
+        cover = np.asarray(f.get_image(), dtype=np.float32) / 255.0
+        h, w = cover.shape
+        top = baseline - h + int(round(f.get_descent() / 64))
+        y0, x0 = max(top, 0), max(x, 0)
+        y1, x1 = min(top + h, frame.shape[0]), min(x + w, frame.shape[1])
+        if y1 <= y0 or x1 <= x0:
+            return
+        a = cover[y0 - top:y1 - top, x0 - x:x1 - x, None]
+        region = frame[y0:y1, x0:x1]
+        region[...] = (region * (1.0 - a) + 0.5).astype(np.uint8)  # black ink
