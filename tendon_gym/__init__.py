@@ -38,3 +38,7 @@ __all__ = [
 __version__ = "0.2.0"
 
 register_envs()
+
+from tendon_gym import ray_registry as _ray_registry  # noqa: E402
+
+_ray_registry.install()  # RLlib's env runners find the ids by name (no import of Ray)
