@@ -41,8 +41,15 @@ docs: $(STAMP)
 # agents/models/NAME_sSEED (model, normalisation, run.json, learning curve). SHIPPED: the
 # shipped families (the ppo and sac recipes are the algorithms' base configs, not shipped:
 # they do not meet the targets, docs/results.md).
+# RAY=local (a Ray started here), RAY=auto or RAY=ADDRESS (a cluster): every training as
+# a Ray task (tendon_gym.agents.scaleout), and make results' comparisons too.
 SHIPPED ?= ppo_residual
+RAY    ?=
 models: $(STAMP)
+ifneq ($(RAY),)
+	$(PY) -m tendon_gym.agents.scaleout --address $(RAY) $(foreach r,$(SHIPPED),--recipe $(r)) \
+	  $(foreach s,$(SEEDS),--seed $(s)) --out runs/models --overwrite --no-progress
+else
 	for r in $(SHIPPED); do \
 	  for s in $(SEEDS); do \
 	    $(PY) train.py --config $$r --seed $$s --out runs/models/$${r}_s$$s --no-progress \
@@ -50,6 +57,7 @@ models: $(STAMP)
 	    if [ $$(jobs -r | wc -l) -ge 2 ]; then wait -n; fi; \
 	  done; \
 	done; wait
+endif
 	for r in $(SHIPPED); do for s in $(SEEDS); do \
 	  $(PY) -m tendon_gym.agents.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
@@ -63,12 +71,12 @@ results: $(STAMP)
 	  --policy baseline-tracking-colocated --policy baseline-tracking-noncolocated \
 	  --policy zero --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
 	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
-	  --no-progress
+	  --no-progress $(if $(RAY),--ray $(RAY))
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-tracking-colocated \
 	  --policy baseline-tracking-noncolocated --policy lqr \
 	  --task moves --task step --task sine --task chirp --seconds 4 --out docs/results-4s \
-	  --overwrite --no-progress
+	  --overwrite --no-progress $(if $(RAY),--ray $(RAY))
 	$(PY) -m tendon_gym.doc_tables --block results docs/results/results.md docs/results.md
 	$(PY) -m tendon_gym.doc_tables --block results-targets docs/results/targets.md docs/results.md
 	$(PY) -m tendon_gym.doc_tables --block results-4s docs/results-4s/targets.md docs/results.md

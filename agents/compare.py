@@ -163,35 +163,65 @@ def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
     return eps, seeds, (time.perf_counter() - t0) / len(seeds)
 
 
+def _rows(spec: str, venv: Any, task: str, seeds: list[int], best: bool, mpc: Any,
+          mpc_episodes: int | None, preview: dict[str, Any] | None, steps: int | None
+          ) -> tuple[list[dict[str, Any]], Episode]:
+    """The per-episode rows of one policy on one task, and its first episode."""
+    cfg = venv.configs[0]
+    name = policy_name(spec)
+    eps, seeds, wall = _run_policy(spec, venv, task, seeds, best, mpc, mpc_episodes, preview,
+                                   steps)
+    rows = [{"task": task, "policy": name, "family": family_of(name), "seed": s,
+             **episode_metrics(ep, cfg.reward, venv.horizon, cfg.motor.voltage_max,
+                               cfg.sim.dt),
+             "seconds_per_episode": wall} for s, ep in zip(seeds, eps, strict=True)]
+    return rows, eps[0]
+
+
+def run_unit(spec: str, task: str, episodes: int, seed: int, best: bool, mpc: Any,
+             mpc_episodes: int | None, preview: dict[str, Any] | None, steps: int | None
+             ) -> tuple[list[dict[str, Any]], Episode]:
+    """:func:`_rows` of one policy on one task in an env of its own (a Ray task's body)."""
+    venv = vector_env(task, episodes, preview=preview, steps=steps)
+    try:
+        return _rows(spec, venv, task, [seed + i for i in range(episodes)], best, mpc,
+                     mpc_episodes, preview, steps)
+    finally:
+        venv.close()
+
+
 def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
             best: bool = False, progress: bool = True, mpc: Any = None,
             mpc_episodes: int | None = None, preview: dict[str, Any] | None = None,
-            steps: int | None = None) -> tuple[pd.DataFrame, dict[str, dict[str, Episode]]]:
+            steps: int | None = None, mapper: Any = None
+            ) -> tuple[pd.DataFrame, dict[str, dict[str, Episode]]]:
     """Per-episode metrics of every policy on every task (a DataFrame), and the first
     episode of each (for the plots). ``mpc``: the MPC oracle's settings; it runs on the
     first ``mpc_episodes`` seeds only (None: all), being slow. ``preview``: the reference
     preview every policy's observation carries (:func:`common_preview`); ``steps``: every
-    task's episodes this many control periods long (default each task's own)."""
+    task's episodes this many control periods long (default each task's own).
+    ``mapper``: runs every policy × task as a task of its own
+    (:func:`tendon_gym.agents.scaleout.ray_mapper`); the results are the same."""
     rows: list[dict[str, Any]] = []
-    first: dict[str, dict[str, Episode]] = {}
-    bar = _bar(len(policies) * len(tasks), progress)
+    first: dict[str, dict[str, Episode]] = {task: {} for task in tasks}
+    units = [(spec, task) for task in tasks for spec in policies]
+    if mapper is not None:
+        done = mapper(run_unit, [(spec, task, episodes, seed, best, mpc, mpc_episodes,
+                                  preview, steps) for spec, task in units],
+                      lambda i: f"{policy_name(units[i][0])} on {units[i][1]}")
+        for (spec, task), (r, ep) in zip(units, done, strict=True):
+            rows += r
+            first[task][policy_name(spec)] = ep
+        return pd.DataFrame(rows), first
+    bar = _bar(len(units), progress)
     all_seeds = [seed + i for i in range(episodes)]
     for task in tasks:
         venv = vector_env(task, episodes, preview=preview, steps=steps)
-        cfg = venv.configs[0]
-        first[task] = {}
         for spec in policies:
-            name = policy_name(spec)
-            eps, seeds, wall = _run_policy(spec, venv, task, all_seeds, best, mpc,
-                                           mpc_episodes, preview, steps)
-            first[task][name] = eps[0]
-            for s, ep in zip(seeds, eps, strict=True):
-                rows.append({"task": task, "policy": name, "family": family_of(name),
-                             "seed": s, **episode_metrics(ep, cfg.reward, venv.horizon,
-                                                          cfg.motor.voltage_max,
-                                                          cfg.sim.dt),
-                             "seconds_per_episode": wall})
-            bar.update(1, f"{name} on {task}")
+            r, first[task][policy_name(spec)] = _rows(spec, venv, task, all_seeds, best, mpc,
+                                                      mpc_episodes, preview, steps)
+            rows += r
+            bar.update(1, f"{policy_name(spec)} on {task}")
         venv.close()
     bar.close()
     return pd.DataFrame(rows), first
@@ -349,7 +379,7 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
 def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             out: Path, best: bool = False, progress: bool = True, mpc: Any = None,
             mpc_episodes: int | None = None, overwrite: bool = False,
-            steps: int | None = None) -> dict[str, Any]:
+            steps: int | None = None, mapper: Any = None) -> dict[str, Any]:
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
     (every episode), results.md, targets.md (the pooled families against the targets,
@@ -363,7 +393,7 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     check(out, "evaluate.py", overwrite=overwrite)
     preview = common_preview(policies, best)
     df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes,
-                        preview, steps)
+                        preview, steps, mapper)
     with writing(out, "evaluate.py", overwrite=overwrite):
         return _write(df, first, policies, tasks, episodes, seed, out, best, preview)
 

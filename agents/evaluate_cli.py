@@ -63,6 +63,10 @@ def compare_parser() -> argparse.ArgumentParser:
                         "(best_model.zip, the one model selection chose; a shipped model "
                         "is its run's best either way)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run every policy x task as a Ray task: on a Ray started here (no "
+                        "ADDRESS), the one running here ('auto') or a cluster's address "
+                        "(the results are the same)")
     g = p.add_argument_group("mpc", "settings of --policy mpc (tendon_gym.agents.mpc)")
     g.add_argument("--mpc-episodes", type=int, default=10,
                    help="episodes per task for mpc: the first N seeds (default 10)")
@@ -176,11 +180,19 @@ def _main(argv: list[str]) -> int:
         if spec not in NAMED:
             src = getattr(load_source(spec, best), "source", None)
             print(f"{spec}: scoring {src}")
+    mapper = None
+    if args.ray is not None:
+        from tendon_gym.agents.scaleout import ray_mapper
+
+        mapper = ray_mapper(args.ray, progress=not args.no_progress)
+        # the workers' working directory need not be this one: run folders by full path
+        args.policy = [str(Path(s).resolve()) if Path(s).exists() else s
+                       for s in args.policy]
     results = compare(args.policy, args.task or DEFAULT_TASKS,
                       args.episodes, args.seed, args.out, best=best,
                       progress=not args.no_progress, mpc=mpc,
                       mpc_episodes=min(args.mpc_episodes, args.episodes),
-                      overwrite=args.overwrite, steps=steps)
+                      overwrite=args.overwrite, steps=steps, mapper=mapper)
     import pandas as pd
 
     summary = pd.DataFrame(results["summary"])

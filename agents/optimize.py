@@ -118,8 +118,22 @@ def to_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
 
 
 def _storage(spec: RunSpec, storage: str | None, folder: Any) -> Any:
+    """The study's storage: the journal file in its folder by default; a database URL
+    with a heartbeat, so that a trial whose worker died is marked failed and run again
+    (by the next worker to ask) rather than left running forever."""
+    import optuna
+
     if storage is not None:
-        return storage
+        if "://" not in storage:
+            return storage
+        import warnings
+
+        with warnings.catch_warnings():  # (the heartbeat is "experimental" in Optuna)
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(
+                storage, heartbeat_interval=HEARTBEAT_S, grace_period=3 * HEARTBEAT_S,
+                heartbeat_stale_trial_callback=optuna.storages.RetryFailedTrialCallback(
+                    max_retry=2))
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
@@ -127,25 +141,37 @@ def _storage(spec: RunSpec, storage: str | None, folder: Any) -> Any:
     return JournalStorage(JournalFileBackend(str(spec.out / "study.journal")))
 
 
+#: seconds between a running trial's heartbeats in a database storage
+HEARTBEAT_S = 30
+
+
+def study_name_of(spec: RunSpec) -> str:
+    """The default study name of a run spec: ``tendon-ALGO[-residual]``."""
+    return f"tendon-{spec.algo}{'-residual' if spec.residual else ''}"
+
+
 def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None = None,
              study_name: str | None = None, sampler: str = "tpe",
-             pruner: str = "median") -> dict[str, Any]:
+             pruner: str = "median", write_best: bool = True) -> dict[str, Any]:
     """Run ``n_trials`` trials (``n_jobs`` at a time) of the study; write the best
-    trial's config to ``OUT/best_config.yaml``; return its cost and that path. ``OUT``
-    is the study's folder (:mod:`tendon_gym.agents.outdir`): a new or empty one, or the
-    folder of a study run before, which goes on."""
+    trial's config to ``OUT/best_config.yaml`` (``write_best``); return its cost and that
+    path. ``OUT`` is the study's folder (:mod:`tendon_gym.agents.outdir`): a new or empty
+    one, or the folder of a study run before, which goes on; several processes (the
+    workers of :func:`tendon_gym.agents.scaleout.optimize_on_ray`) may share it."""
     from tendon_gym.agents.outdir import read_manifest, writing
 
     with writing(spec.out, "optimize", resume=read_manifest(spec.out) is not None) as folder:
-        return _optimize(spec, n_trials, n_jobs, storage, study_name, sampler, pruner, folder)
+        return _optimize(spec, n_trials, n_jobs, storage, study_name, sampler, pruner, folder,
+                         write_best)
 
 
 def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
-              study_name: str | None, sampler: str, pruner: str, folder: Any) -> dict[str, Any]:
+              study_name: str | None, sampler: str, pruner: str, folder: Any,
+              write_best: bool) -> dict[str, Any]:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    name = study_name or f"tendon-{spec.algo}{'-residual' if spec.residual else ''}"
+    name = study_name or study_name_of(spec)
     samplers = {"tpe": optuna.samplers.TPESampler(seed=spec.seed, n_startup_trials=5),
                 "random": optuna.samplers.RandomSampler(seed=spec.seed)}
     evals = max(spec.decisions // spec.config.get("eval_freq", spec.decisions), 1)
@@ -180,17 +206,22 @@ def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
     if not study.trials:  # a new study starts from the recipe it searches around
         study.enqueue_trial(base_params(spec.config, spec.algo))
     done = sum(t.state.is_finished() for t in study.trials)
-    print(f"study {name!r}: {done} finished trials so far; running {n_trials} more "
-          f"({evals} evaluations each)", flush=True)
-    study.optimize(objective, n_trials=n_trials, n_jobs=n_jobs, gc_after_trial=True,
-                   catch=(ValueError,), show_progress_bar=spec.progress)
+    if n_trials > 0:
+        print(f"study {name!r}: {done} finished trials so far; running {n_trials} more "
+              f"({evals} evaluations each)", flush=True)
+        study.optimize(objective, n_trials=n_trials, n_jobs=n_jobs, gc_after_trial=True,
+                       catch=(ValueError,), show_progress_bar=spec.progress)
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if not complete:
+        return {"cost": math.inf, "path": None, "params": {}}
     best = study.best_trial
-    cfg = to_config(spec.config, best.params)
-    if spec.residual:
-        cfg.update({"residual": True, "residual_scale": spec.residual_scale,
-                    "sensing": spec.sensing})
-    head = (f"# best of study {name!r} (trial {best.number}, cost {best.value:.1f} on the "
-            f"model-selection seeds, {spec.decisions} decisions per trial)\n")
     path = Path(spec.out) / "best_config.yaml"
-    atomic_write_bytes(path, (head + yaml.safe_dump(cfg, sort_keys=False)).encode())
+    if write_best:
+        cfg = to_config(spec.config, best.params)
+        if spec.residual:
+            cfg.update({"residual": True, "residual_scale": spec.residual_scale,
+                        "sensing": spec.sensing})
+        head = (f"# best of study {name!r} (trial {best.number}, cost {best.value:.1f} on "
+                f"the model-selection seeds, {spec.decisions} decisions per trial)\n")
+        atomic_write_bytes(path, (head + yaml.safe_dump(cfg, sort_keys=False)).encode())
     return {"cost": float(best.value), "path": path, "params": best.params}

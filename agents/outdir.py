@@ -22,6 +22,7 @@ innermost folder being written in this process (:func:`note`).
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 from collections.abc import Iterator
@@ -230,10 +231,21 @@ class OutputFolder:
             self.save()
 
     def save(self) -> None:
-        data = {"tool": self.tool, "files": sorted(self.files), "dirs": sorted(self.dirs)}
-        tmp = self.path / f".{MANIFEST}.tmp"
-        tmp.write_text(json.dumps(data, indent=1) + "\n")
-        os.replace(tmp, self.path / MANIFEST)
+        """Write the manifest, merged with what other processes writing the same folder
+        (an Optuna study's workers) recorded there meanwhile, under a lock on the folder."""
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            on_disk = read_manifest(self.path)
+            if on_disk is not None and on_disk.get("tool") == self.tool:
+                self.files.update(on_disk["files"])
+                self.dirs.update(on_disk["dirs"])
+            data = {"tool": self.tool, "files": sorted(self.files), "dirs": sorted(self.dirs)}
+            tmp = self.path / f".{MANIFEST}.{os.getpid()}.tmp"
+            tmp.write_text(json.dumps(data, indent=1) + "\n")
+            os.replace(tmp, self.path / MANIFEST)
+        finally:
+            os.close(fd)  # (releases the lock)
 
     def discard(self) -> None:
         """Remove what the tool wrote here, and the folder itself if it made it and it is
@@ -285,6 +297,58 @@ def writing(folder: Path, tool: str, overwrite: bool = False,
         yield out
     finally:
         _open.remove(out)
+
+
+def record(folder: Path, paths: list[Path]) -> None:
+    """Add ``paths`` (files moved into ``folder`` rather than written by
+    :mod:`tendon_gym.agents.io`) to ``folder``'s manifest, if it has one."""
+    m = read_manifest(folder)
+    if m is None or not paths:
+        return
+    out = OutputFolder(Path(os.path.abspath(folder)), m["tool"], False, set(m["files"]),
+                       set(m["dirs"]))
+    for p in paths:
+        out._record(p)
+    out.save()
+
+
+def settle_staged(folder: Path, stage: Path, target: Path, marker: str) -> None:
+    """Move the files staged in ``stage`` into ``target`` (both below ``folder``, whose
+    manifest gets their new names) if the ``marker`` file says all of them were written;
+    else drop them. Either way ``stage`` is left empty."""
+    if not stage.is_dir():
+        return
+    if (stage / marker).exists():
+        moved = [target / f.name for f in sorted(stage.iterdir()) if f.name != marker]
+        record(folder, moved)
+        for f in moved:
+            os.replace(stage / f.name, f)
+    for f in stage.iterdir():
+        f.unlink()
+
+
+def pack(folder: Path) -> bytes:
+    """``folder``'s files (its manifest among them) as a tar.gz in memory."""
+    import io
+    import tarfile
+
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        tar.add(folder, arcname=".")
+    return buf.getvalue()
+
+
+def unpack(data: bytes, folder: Path, tool: str) -> None:
+    """A :func:`pack`-ed folder of ``tool``'s into ``folder``: a new or empty one, or one
+    that holds only what ``tool`` wrote, which is replaced (:func:`check`)."""
+    import io
+    import tarfile
+
+    check(folder, tool, overwrite=True)
+    remove_written(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+        tar.extractall(folder, filter="data")
 
 
 def note(path: Path) -> None:

@@ -95,7 +95,12 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--optimize", "--optimize-hyperparameters", dest="optimize",
                    action="store_true", help="run an Optuna study instead of one training")
     o.add_argument("--n-trials", type=int, default=10, help="trials to run in this call")
-    o.add_argument("--n-jobs", type=int, default=1, help="trials run in parallel (threads)")
+    o.add_argument("--n-jobs", type=int, default=1,
+                   help="trials run in parallel (threads; with --ray, Ray workers)")
+    o.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run the --n-jobs workers as Ray tasks: on a Ray started here "
+                        "(no ADDRESS), the one running here ('auto') or a cluster's "
+                        "address; give a --storage every worker reaches")
     o.add_argument("--storage", default=None,
                    help="Optuna storage URL (sqlite:///f.db, postgresql://...); default a "
                         "journal file in --out (no server)")
@@ -228,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.ray is not None and not args.optimize:
+        parser.error("--ray runs the workers of --optimize (trainings: python -m "
+                     "tendon_gym.agents.scaleout)")
     if args.optimize and args.resume is not None:
         parser.error("--optimize and --resume do not go together (a study resumes by "
                      "--storage and --study-name)")
@@ -237,9 +245,17 @@ def _main(argv: list[str] | None) -> int:
     if args.optimize:
         from tendon_gym.agents.optimize import optimize
 
-        best = optimize(spec, n_trials=args.n_trials, n_jobs=args.n_jobs,
-                        storage=args.storage, study_name=args.study_name,
-                        sampler=args.sampler, pruner=args.pruner)
+        if args.ray is not None:
+            from tendon_gym.agents.scaleout import optimize_on_ray
+
+            best = optimize_on_ray(spec, n_trials=args.n_trials, workers=args.n_jobs,
+                                   storage=args.storage, study_name=args.study_name,
+                                   sampler=args.sampler, pruner=args.pruner,
+                                   address=args.ray, progress=spec.progress)
+        else:
+            best = optimize(spec, n_trials=args.n_trials, n_jobs=args.n_jobs,
+                            storage=args.storage, study_name=args.study_name,
+                            sampler=args.sampler, pruner=args.pruner)
         print(f"best trial so far: cost {best['cost']:.1f}; its config: {best['path']}")
         return 0
     from tendon_gym.agents.training import Interrupted, checkpoint_decisions, train

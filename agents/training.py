@@ -7,6 +7,7 @@ import csv
 import difflib
 import inspect
 import json
+import os
 import pickle
 import signal
 import sys
@@ -616,11 +617,14 @@ class EvalCheckpointCallback(BaseCallback):
         from tendon_gym.agents.resume import capture
 
         ckpt = self.spec.out / "checkpoints"
-        save_run(self.model, self.training_env, ckpt / "latest.zip")
+        stage = ckpt / STAGING  # all files first, then moved in: a killed process leaves
+        save_run(self.model, self.training_env, stage / "latest.zip")  # the old or the new
         if getattr(self.model, "replay_buffer", None) is not None:  # SAC: resume needs it
-            atomic_save_pickle(self.model.replay_buffer, ckpt / REPLAY_BUFFER)
-        atomic_save_pickle(capture(self.model, self.training_env), ckpt / RUN_STATE)
-        atomic_write_json(ckpt / "latest.json", {"decisions": int(self.num_timesteps)})
+            atomic_save_pickle(self.model.replay_buffer, stage / REPLAY_BUFFER)
+        atomic_save_pickle(capture(self.model, self.training_env), stage / RUN_STATE)
+        atomic_write_json(stage / "latest.json", {"decisions": int(self.num_timesteps)})
+        atomic_write_text(stage / COMMITTED, "")
+        settle_checkpoint(self.spec.out)
         self._last_ckpt_time = time.time()
         self._ckpt_due = False
         self.last_checkpoint_at = int(self.num_timesteps)
@@ -659,8 +663,24 @@ def set_threads(n: int) -> None:
     torch.set_num_threads(int(n))
 
 
+#: where a checkpoint's files are written before they replace the last one's; the marker
+#: written once they all are
+STAGING, COMMITTED = ".staging", "COMMITTED"
+
+
+def settle_checkpoint(out: Path) -> None:
+    """Finish or undo a checkpoint that a killed process left half written: the staged
+    files replace the last checkpoint's if all of them were written (the marker is
+    there), else they are dropped. The last checkpoint is then whole, old or new."""
+    from tendon_gym.agents.outdir import settle_staged
+
+    ckpt = Path(out) / "checkpoints"
+    settle_staged(out, ckpt / STAGING, ckpt, COMMITTED)
+
+
 def checkpoint_decisions(out: Path) -> int | None:
     """Decisions of the run's last checkpoint, or None if it has none."""
+    settle_checkpoint(out)
     p = Path(out) / "checkpoints" / "latest.json"
     if not p.exists():
         return None
@@ -694,6 +714,7 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
                     tensorboard_log=str(spec.out / "tb"), **extra,
                     **schedules(spec.config["hyperparameters"]))
         return model, 0, True
+    settle_checkpoint(spec.out)  # a checkpoint half written when a process was killed
     if not ckpt.exists():
         raise FileNotFoundError(f"--resume: no checkpoint at {ckpt}")
     # the config's hyperparameters (a resumed run may change them, e.g. the learning
@@ -729,6 +750,17 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
 RUN_STATE = "latest_state.pkl"
 
 
+def run_folder(out: Path) -> Path:
+    """``out`` as the user meant it: inside a Ray Tune trial, which runs in a folder of
+    Ray's own, a relative path is relative to the working directory the trial started in
+    (Ray's ``TUNE_ORIG_WORKING_DIR``), not to the trial's folder."""
+    out = Path(out).expanduser()
+    start = os.environ.get("TUNE_ORIG_WORKING_DIR")
+    if start and not out.is_absolute() and Path.cwd() != Path(start):
+        return Path(start) / out
+    return out
+
+
 def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
           overwrite: bool = False, tool: str = "train.py") -> Path:
     """Train (or resume) the run into ``spec.out``; returns the final model path.
@@ -742,6 +774,7 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
     from tendon_gym.agents.outdir import writing
 
     set_threads(spec.threads)
+    spec.out = run_folder(spec.out)
     with writing(spec.out, tool, overwrite=overwrite, resume=resume) as folder:
         cb: EvalCheckpointCallback | None = None
         venv: Any = None

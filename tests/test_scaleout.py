@@ -1,0 +1,179 @@
+"""Scale-out on Ray (tendon_gym.agents.scaleout): trainings as Ray tasks that survive a
+killed worker bit for bit, Optuna workers on one study over a PostgreSQL server,
+comparisons whose results do not depend on where they ran, and Ray Tune's trial folders."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+
+TINY = ("eval_freq: 256\ncheckpoint_freq: 128\neval_episodes: 2\n"
+        "hyperparameters:\n  n_steps: 32\n  batch_size: 64\n  n_epochs: 1\n")
+ARGS = ["--algo", "ppo", "--env", "TendonArmStep-v2", "--n-envs", "2"]
+
+
+@pytest.fixture
+def local_ray():
+    from tendon_gym.agents.scaleout import connect
+
+    r = connect("local", cpus=2)
+    yield r
+    r.shutdown()
+
+
+def _weights(run: Path) -> list[np.ndarray]:
+    from tendon_gym.agents.policies import _algo_class
+
+    m = _algo_class("ppo").load(run / "model.zip", device="cpu")
+    return [v.numpy() for v in m.policy.state_dict().values()]
+
+
+def _kill_when_checkpointed(run: Path, name: str, found: dict) -> None:
+    """SIGKILL the Ray worker training ``name`` once its run has a checkpoint."""
+    import psutil
+    from tendon_gym.agents.training import checkpoint_decisions
+
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        if (run / "checkpoints" / "latest.json").exists():
+            for p in psutil.process_iter(["cmdline"]):
+                if (p.info["cmdline"] or [""])[0] == f"ray::train {name}":
+                    found["at"] = checkpoint_decisions(run)
+                    os.kill(p.pid, signal.SIGKILL)
+                    found["pid"] = p.pid
+                    return
+        time.sleep(0.02)
+
+
+def test_a_training_whose_worker_is_killed_resumes_and_ends_as_if_never_killed(
+        tmp_path, local_ray):
+    """Killed after a checkpoint, the training's Ray task is retried in a new worker; it
+    resumes from that checkpoint and ends with the weights of the same run untouched
+    (trained here in this process with the same arguments)."""
+    from tendon_gym.agents.scaleout import train_runs
+    from tendon_gym.agents.train_cli import main
+
+    recipe = tmp_path / "tiny.yaml"
+    recipe.write_text(TINY)
+    extra = [*ARGS, "--decisions", "4096"]
+    found: dict = {}
+    killer = threading.Thread(target=_kill_when_checkpointed,
+                              args=(tmp_path / "runs" / "tiny_s3", "tiny_s3", found))
+    killer.start()
+    [res] = train_runs([str(recipe)], [3], tmp_path / "runs", extra=extra, progress=False)
+    killer.join()
+    assert "pid" in found, "the worker was not found to kill"
+    assert res["pid"] != found["pid"]  # a new worker finished it
+    assert found["at"] <= res["resumed_from"] < 4096  # from the last checkpoint at least
+    assert main([*extra, "--config", str(recipe), "--seed", "3", "--no-progress",
+                 "--threads", "1", "--out", str(tmp_path / "whole")]) == 0
+    for a, b in zip(_weights(tmp_path / "whole"), _weights(tmp_path / "runs" / "tiny_s3"),
+                    strict=True):
+        assert np.array_equal(a, b)
+    from tendon_gym.agents.outdir import foreign
+
+    assert foreign(tmp_path / "runs" / "tiny_s3") == []  # every file is in its manifest
+
+
+def test_a_checkpoint_half_written_when_killed_is_finished_or_dropped(tmp_path):
+    from tendon_gym.agents.outdir import claim, foreign
+    from tendon_gym.agents.training import COMMITTED, STAGING, checkpoint_decisions
+
+    run = tmp_path / "run"
+    claim(run, "train.py")
+    ckpt = run / "checkpoints"
+    (ckpt / STAGING).mkdir(parents=True)
+    (ckpt / "latest.json").write_text('{"decisions": 128}')
+    (ckpt / STAGING / "latest.json").write_text('{"decisions": 256}')
+    assert checkpoint_decisions(run) == 128  # no marker: the new one is dropped
+    assert not any((ckpt / STAGING).iterdir())
+    (ckpt / STAGING / "latest.json").write_text('{"decisions": 256}')
+    (ckpt / STAGING / COMMITTED).write_text("")
+    assert checkpoint_decisions(run) == 256  # all written: moved in
+    assert "checkpoints/latest.json" not in foreign(run)
+
+
+def test_optuna_workers_on_ray_share_one_postgresql_study_without_losing_a_trial(
+        tmp_path, local_ray):
+    pgserver = pytest.importorskip("pgserver")
+    pytest.importorskip("psycopg")
+    import optuna
+    from tendon_gym.agents.scaleout import optimize_on_ray
+    from tendon_gym.agents.training import RunSpec, default_config, merge
+
+    server = pgserver.get_server(tmp_path / "pg", cleanup_mode="stop")
+    try:
+        url = server.get_uri()
+        cfg = merge(default_config("ppo"), {
+            "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 2,
+            "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+        spec = RunSpec(algo="ppo", env_id="TendonArmStep-v2", decisions=256, n_envs=2,
+                       out=tmp_path / "study", config=cfg, progress=False)
+        best = optimize_on_ray(spec, n_trials=5, workers=2, storage=url,
+                               study_name="s", pruner="none", progress=False)
+        study = optuna.load_study(study_name="s", storage=url)
+        trials = study.get_trials(deepcopy=False)
+        assert [t.number for t in trials] == list(range(5))  # 5, none twice, none lost
+        assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+        assert len({tuple(sorted(t.params.items())) for t in trials}) == 5
+        assert sorted(p.name for p in (tmp_path / "study" / "trials").iterdir()) == \
+            [f"trial_{i:03d}" for i in range(5)]
+        assert best["cost"] == min(t.value for t in trials)
+        assert (tmp_path / "study" / "best_config.yaml").exists()
+        from tendon_gym.agents.outdir import foreign
+
+        assert foreign(tmp_path / "study") == []  # both workers' files in one manifest
+    finally:
+        server.cleanup()
+
+
+def test_a_comparison_on_ray_gives_the_results_it_gives_here(local_ray):
+    from tendon_gym.agents.compare import run_all
+    from tendon_gym.agents.scaleout import ray_mapper
+
+    args = (["baseline-colocated", "lqr"], ["step", "sine"], 3, 1000)
+    here, first = run_all(*args, progress=False)
+    there, first_ray = run_all(*args, progress=False, mapper=ray_mapper(progress=False))
+    cols = [c for c in here.columns if c != "seconds_per_episode"]
+    assert here[cols].equals(there[cols])
+    assert np.array_equal(first["sine"]["lqr"].theta, first_ray["sine"]["lqr"].theta)
+
+
+def test_ray_tune_trials_write_a_relative_run_folder_where_the_driver_runs(
+        tmp_path, monkeypatch):
+    """Ray Tune runs each trial in a folder of its own: a relative ``out`` still lands
+    relative to the working directory the tuning started in."""
+    from ray import tune
+    from tendon_gym.agents.scaleout import connect
+
+    monkeypatch.chdir(tmp_path)
+    connect("local", cpus=2)  # (Ray's workers start where Ray was started)
+
+    def trainable(config: dict) -> dict:
+        from tendon_gym.agents.training import RunSpec, default_config, merge, train
+
+        cfg = merge(default_config("ppo"), {
+            "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 1,
+            "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+        spec = RunSpec(algo="ppo", env_id="TendonArmStep-v2", decisions=128, n_envs=2,
+                       out=Path("runs") / f"lr{config['lr']}", config=cfg, progress=False)
+        train(spec)
+        return {"done": 1}
+
+    tuner = tune.Tuner(trainable, param_space={"lr": tune.grid_search([1, 2])},
+                       run_config=tune.RunConfig(storage_path=str(tmp_path / "ray"),
+                                                 verbose=0))
+    try:
+        assert not tuner.fit().errors
+    finally:
+        ray.shutdown()
+    for lr in (1, 2):
+        assert (tmp_path / "runs" / f"lr{lr}" / "model.zip").exists()
