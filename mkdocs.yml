@@ -50,6 +50,7 @@ nav:
   - Results: results.md
   - System identification: sysid.md
   - Using other libraries: libraries.md
+  - Scaling out on Ray: scaleout.md
   - Speed: speed.md
   - Architecture: architecture.md
   - API reference: api.md

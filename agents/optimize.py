@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -117,7 +118,8 @@ def to_config(base: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
     return cfg
 
 
-def _storage(spec: RunSpec, storage: str | None, folder: Any) -> Any:
+def _storage(spec: RunSpec, storage: str | None, folder: Any,
+             heartbeat_s: float = 30.0) -> Any:
     """The study's storage: the journal file in its folder by default; a database URL
     with a heartbeat, so that a trial whose worker died is marked failed and run again
     (by the next worker to ask) rather than left running forever."""
@@ -126,12 +128,10 @@ def _storage(spec: RunSpec, storage: str | None, folder: Any) -> Any:
     if storage is not None:
         if "://" not in storage:
             return storage
-        import warnings
-
         with warnings.catch_warnings():  # (the heartbeat is "experimental" in Optuna)
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             return optuna.storages.RDBStorage(
-                storage, heartbeat_interval=HEARTBEAT_S, grace_period=3 * HEARTBEAT_S,
+                storage, heartbeat_interval=heartbeat_s, grace_period=3 * heartbeat_s,
                 heartbeat_stale_trial_callback=optuna.storages.RetryFailedTrialCallback(
                     max_retry=2))
     from optuna.storages import JournalStorage
@@ -141,8 +141,8 @@ def _storage(spec: RunSpec, storage: str | None, folder: Any) -> Any:
     return JournalStorage(JournalFileBackend(str(spec.out / "study.journal")))
 
 
-#: seconds between a running trial's heartbeats in a database storage
-HEARTBEAT_S = 30
+#: trial states that count as done (a pruned trial spent its budget too)
+FINISHED = ("COMPLETE", "PRUNED")
 
 
 def study_name_of(spec: RunSpec) -> str:
@@ -152,22 +152,28 @@ def study_name_of(spec: RunSpec) -> str:
 
 def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None = None,
              study_name: str | None = None, sampler: str = "tpe",
-             pruner: str = "median", write_best: bool = True) -> dict[str, Any]:
+             pruner: str = "median", write_best: bool = True, worker: int | None = None,
+             heartbeat_s: float = 30.0) -> dict[str, Any]:
     """Run ``n_trials`` trials (``n_jobs`` at a time) of the study; write the best
     trial's config to ``OUT/best_config.yaml`` (``write_best``); return its cost and that
     path. ``OUT`` is the study's folder (:mod:`tendon_gym.agents.outdir`): a new or empty
     one, or the folder of a study run before, which goes on; several processes (the
-    workers of :func:`tendon_gym.agents.scaleout.optimize_on_ray`) may share it."""
+    workers of :func:`tendon_gym.agents.scaleout.optimize_on_ray`) may share it.
+
+    ``worker``: this process is that worker of several, and ``n_trials`` its share in
+    all: the trials it finished before (it was killed and runs again) count. With a
+    database storage a running trial sends a heartbeat every ``heartbeat_s``; one silent
+    for 3 heartbeats (its process died) is marked failed and queued again."""
     from tendon_gym.agents.outdir import read_manifest, writing
 
     with writing(spec.out, "optimize", resume=read_manifest(spec.out) is not None) as folder:
         return _optimize(spec, n_trials, n_jobs, storage, study_name, sampler, pruner, folder,
-                         write_best)
+                         write_best, worker, heartbeat_s)
 
 
 def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
               study_name: str | None, sampler: str, pruner: str, folder: Any,
-              write_best: bool) -> dict[str, Any]:
+              write_best: bool, worker: int | None, heartbeat_s: float) -> dict[str, Any]:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -179,12 +185,15 @@ def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
                                                      n_warmup_steps=spec.decisions // 3,
                                                      interval_steps=1),
                "none": optuna.pruners.NopPruner()}
-    study = optuna.create_study(storage=_storage(spec, storage, folder), study_name=name,
+    study = optuna.create_study(storage=_storage(spec, storage, folder, heartbeat_s),
+                                study_name=name,
                                 direction="minimize", sampler=samplers[sampler],
                                 pruner=pruners[pruner], load_if_exists=True)
 
     def objective(trial: optuna.Trial) -> float:
         params = sample(trial, spec.algo)
+        if worker is not None:
+            trial.set_user_attr("worker", worker)
         trial_spec = copy.copy(spec)
         trial_spec.config = to_config(spec.config, params)
         trial_spec.out = spec.out / "trials" / f"trial_{trial.number:03d}"
@@ -206,11 +215,17 @@ def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
     if not study.trials:  # a new study starts from the recipe it searches around
         study.enqueue_trial(base_params(spec.config, spec.algo))
     done = sum(t.state.is_finished() for t in study.trials)
+    if worker is not None:  # a worker run again goes on with what is left of its share
+        n_trials -= sum(t.user_attrs.get("worker") == worker and t.state.name in FINISHED
+                        for t in study.get_trials(deepcopy=False))
     if n_trials > 0:
         print(f"study {name!r}: {done} finished trials so far; running {n_trials} more "
               f"({evals} evaluations each)", flush=True)
         study.optimize(objective, n_trials=n_trials, n_jobs=n_jobs, gc_after_trial=True,
                        catch=(ValueError,), show_progress_bar=spec.progress)
+    with warnings.catch_warnings():  # a dead worker's trial is not left running
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
     complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     if not complete:
         return {"cost": math.inf, "path": None, "params": {}}

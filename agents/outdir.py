@@ -36,7 +36,8 @@ MANIFEST = "manifest.json"
 KINDS = {"train.py": "a training run", "evaluate.py": "evaluation results",
          "demo.py": "a demo report", "reproduce-paper": "the paper's figures",
          "ship": "a shipped model", "optimize": "an Optuna study",
-         "time_to_quality": "time-to-quality runs"}
+         "time_to_quality": "time-to-quality runs",
+         "bench_scaleout": "the scale-out benchmark's runs"}
 
 
 class OutputError(ValueError):

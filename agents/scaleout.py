@@ -168,26 +168,32 @@ def train_runs(recipes: Sequence[str], seeds: Sequence[int], out: Path,
 # -- Optuna ------------------------------------------------------------------------------
 
 def optimize_worker(spec: Any, n_trials: int, storage: str | None, study_name: str,
-                    sampler: str, pruner: str) -> dict[str, Any]:
-    """One Optuna worker of the study (a Ray task's body): ``n_trials`` trials."""
+                    sampler: str, pruner: str, worker: int, heartbeat_s: float
+                    ) -> dict[str, Any]:
+    """Optuna worker ``worker`` of the study (a Ray task's body): its share of
+    ``n_trials``, less what it finished before it was killed, if it was."""
     from tendon_gym.agents.optimize import optimize
 
     spec.progress = False
     best = optimize(spec, n_trials=n_trials, storage=storage, study_name=study_name,
-                    sampler=sampler, pruner=pruner, write_best=False)
+                    sampler=sampler, pruner=pruner, write_best=False, worker=worker,
+                    heartbeat_s=heartbeat_s)
     return {"pid": os.getpid(), "n_trials": n_trials, "best": best["cost"]}
 
 
 def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
                     study_name: str | None = None, sampler: str = "tpe",
                     pruner: str = "median", address: str | None = None, cpus: int = 1,
+                    retries: int = 3, heartbeat_s: float = 30.0,
                     progress: bool = True) -> dict[str, Any]:
     """The Optuna search of ``spec`` as ``workers`` Ray tasks on one study in ``storage``
     (a database URL every worker reaches, e.g. ``postgresql://user@host/db``; None: the
     journal file in the study's folder, on storage every worker sees), ``n_trials`` in
-    all split between them. Each
-    worker's sampler is seeded apart. Returns :func:`~tendon_gym.agents.optimize.optimize`'s
-    result for the whole study (its best config written to ``OUT/best_config.yaml``)."""
+    all split between them; each worker's sampler is seeded apart. A worker killed is
+    run again (``retries``) for what is left of its share; with a database its trial
+    that was running is marked failed after 3 silent heartbeats (``heartbeat_s``) and
+    run again. Returns :func:`~tendon_gym.agents.optimize.optimize`'s result for the
+    whole study (its best config written to ``OUT/best_config.yaml``)."""
     import copy
 
     from tendon_gym.agents.optimize import optimize, study_name_of
@@ -197,10 +203,11 @@ def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
     spec = copy.copy(spec)
     spec.out = Path(os.path.abspath(Path(spec.out).expanduser()))
     name = study_name or study_name_of(spec)
-    optimize(spec, n_trials=0, storage=storage, study_name=name, sampler=sampler,
-             pruner=pruner, write_best=False)  # the study, its folder, the first trial
+    common = {"storage": storage, "study_name": name, "sampler": sampler, "pruner": pruner,
+              "heartbeat_s": heartbeat_s}
+    optimize(spec, n_trials=0, write_best=False, **common)  # the study, its first trial
     ray = connect(address)
-    task = ray.remote(num_cpus=cpus, max_retries=0)(optimize_worker)
+    task = ray.remote(num_cpus=cpus, max_retries=retries)(optimize_worker)
     shares = [n_trials // workers + (i < n_trials % workers) for i in range(workers)]
     refs = []
     for i, share in enumerate(s for s in shares if s):
@@ -208,10 +215,9 @@ def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
         w.seed = spec.seed + 1000 * i  # each worker's sampler draws its own points
         w.threads = cpus
         refs.append(task.options(name=f"optuna worker {i}").remote(
-            w, share, storage, name, sampler, pruner))
+            w, share, storage, name, sampler, pruner, i, heartbeat_s))
     _wait_all(ray, refs, lambda i: f"worker {i} done", progress)
-    return optimize(spec, n_trials=0, storage=storage, study_name=name, sampler=sampler,
-                    pruner=pruner)
+    return optimize(spec, n_trials=0, **common)
 
 
 # -- evaluations -------------------------------------------------------------------------
@@ -271,7 +277,8 @@ search on Ray: train.py --optimize --ray; comparisons: evaluate.py --ray.""")
                         "finished runs to OUT")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("train_args", nargs=argparse.REMAINDER,
-                   help="after --: more train.py arguments for every run")
+                   help="after --: more train.py arguments for every run (a --config "
+                        "here is merged on the recipe)")
     return p
 
 
@@ -283,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     extra = [a for a in args.train_args if a != "--"]
     if args.cpus <= 0 or args.retries < 0:
         parser.error("--cpus must be positive and --retries at least 0")
-    for flag in ("--out", "--resume", "--seed", "--config", "--optimize"):
+    for flag in ("--out", "--resume", "--seed", "--optimize"):
         if flag in extra:
             parser.error(f"{flag} is this command's to set, not train.py's")
     t0 = time.perf_counter()

@@ -83,6 +83,24 @@ def test_a_training_whose_worker_is_killed_resumes_and_ends_as_if_never_killed(
     assert foreign(tmp_path / "runs" / "tiny_s3") == []  # every file is in its manifest
 
 
+def test_without_shared_storage_a_run_trains_on_its_node_and_comes_back_whole(
+        tmp_path, local_ray):
+    from tendon_gym.agents.outdir import foreign
+    from tendon_gym.agents.scaleout import train_runs
+
+    recipe = tmp_path / "tiny.yaml"
+    recipe.write_text(TINY)
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "runs" / "thesis.tex").write_text("mine")
+    [res] = train_runs([str(recipe)], [1], tmp_path / "runs", sync=True, progress=False,
+                       extra=[*ARGS, "--decisions", "256"])
+    run = tmp_path / "runs" / "tiny_s1"
+    assert res["out"] == str(run) and "files" not in res
+    assert (run / "model.zip").exists() and (run / "learning_curve.csv").exists()
+    assert foreign(run) == []
+    assert (tmp_path / "runs" / "thesis.tex").read_text() == "mine"
+
+
 def test_a_checkpoint_half_written_when_killed_is_finished_or_dropped(tmp_path):
     from tendon_gym.agents.outdir import claim, foreign
     from tendon_gym.agents.training import COMMITTED, STAGING, checkpoint_decisions
@@ -101,38 +119,81 @@ def test_a_checkpoint_half_written_when_killed_is_finished_or_dropped(tmp_path):
     assert "checkpoints/latest.json" not in foreign(run)
 
 
-def test_optuna_workers_on_ray_share_one_postgresql_study_without_losing_a_trial(
-        tmp_path, local_ray):
+@pytest.fixture
+def postgres(tmp_path):
     pgserver = pytest.importorskip("pgserver")
     pytest.importorskip("psycopg")
-    import optuna
-    from tendon_gym.agents.scaleout import optimize_on_ray
+    server = pgserver.get_server(tmp_path / "pg", cleanup_mode="stop")
+    yield server.get_uri()
+    server.cleanup()
+
+
+def _study_spec(out: Path):
     from tendon_gym.agents.training import RunSpec, default_config, merge
 
-    server = pgserver.get_server(tmp_path / "pg", cleanup_mode="stop")
-    try:
-        url = server.get_uri()
-        cfg = merge(default_config("ppo"), {
-            "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 2,
-            "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
-        spec = RunSpec(algo="ppo", env_id="TendonArmStep-v2", decisions=256, n_envs=2,
-                       out=tmp_path / "study", config=cfg, progress=False)
-        best = optimize_on_ray(spec, n_trials=5, workers=2, storage=url,
-                               study_name="s", pruner="none", progress=False)
-        study = optuna.load_study(study_name="s", storage=url)
-        trials = study.get_trials(deepcopy=False)
-        assert [t.number for t in trials] == list(range(5))  # 5, none twice, none lost
-        assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
-        assert len({tuple(sorted(t.params.items())) for t in trials}) == 5
-        assert sorted(p.name for p in (tmp_path / "study" / "trials").iterdir()) == \
-            [f"trial_{i:03d}" for i in range(5)]
-        assert best["cost"] == min(t.value for t in trials)
-        assert (tmp_path / "study" / "best_config.yaml").exists()
-        from tendon_gym.agents.outdir import foreign
+    cfg = merge(default_config("ppo"), {
+        "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 2,
+        "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+    return RunSpec(algo="ppo", env_id="TendonArmStep-v2", decisions=256, n_envs=2, out=out,
+                   config=cfg, progress=False)
 
-        assert foreign(tmp_path / "study") == []  # both workers' files in one manifest
-    finally:
-        server.cleanup()
+
+def test_optuna_workers_on_ray_share_one_postgresql_study_without_losing_a_trial(
+        tmp_path, local_ray, postgres):
+    import optuna
+    from tendon_gym.agents.outdir import foreign
+    from tendon_gym.agents.scaleout import optimize_on_ray
+
+    best = optimize_on_ray(_study_spec(tmp_path / "study"), n_trials=5, workers=2,
+                           storage=postgres, study_name="s", pruner="none", progress=False)
+    trials = optuna.load_study(study_name="s", storage=postgres).get_trials(deepcopy=False)
+    assert [t.number for t in trials] == list(range(5))  # 5, none twice, none lost
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    assert len({tuple(sorted(t.params.items())) for t in trials}) == 5
+    assert sorted(t.user_attrs["worker"] for t in trials) == [0, 0, 0, 1, 1]
+    assert sorted(p.name for p in (tmp_path / "study" / "trials").iterdir()) == \
+        [f"trial_{i:03d}" for i in range(5)]
+    assert best["cost"] == min(t.value for t in trials)
+    assert (tmp_path / "study" / "best_config.yaml").exists()
+    assert foreign(tmp_path / "study") == []  # both workers' files in one manifest
+
+
+def test_an_optuna_worker_killed_mid_trial_is_run_again_for_what_is_left_of_its_share(
+        tmp_path, local_ray, postgres):
+    import optuna
+    import psutil
+    from tendon_gym.agents.scaleout import optimize_on_ray
+
+    killed: list[int] = []
+
+    def kill_worker_1_in_a_trial() -> None:
+        deadline = time.time() + 240
+        while time.time() < deadline and not killed:
+            try:
+                running = optuna.load_study(study_name="k", storage=postgres).get_trials(
+                    deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+            except KeyError:  # (the study is not created yet)
+                running = []
+            if any(t.user_attrs.get("worker") == 1 for t in running):
+                for p in psutil.process_iter(["cmdline"]):
+                    if (p.info["cmdline"] or [""])[0] == "ray::optuna worker 1":
+                        os.kill(p.pid, signal.SIGKILL)
+                        killed.append(p.pid)
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_worker_1_in_a_trial)
+    killer.start()
+    optimize_on_ray(_study_spec(tmp_path / "study"), n_trials=4, workers=2,
+                    storage=postgres, study_name="k", pruner="none", heartbeat_s=1.0,
+                    progress=False)
+    killer.join()
+    assert killed
+    trials = optuna.load_study(study_name="k", storage=postgres).get_trials(deepcopy=False)
+    done = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == 4  # the budget, whole
+    assert sorted(t.user_attrs["worker"] for t in done) == [0, 0, 1, 1]  # the share, redone
+    lost = [t for t in trials if t.state != optuna.trial.TrialState.COMPLETE]
+    assert len(lost) == 1 and lost[0].state != optuna.trial.TrialState.RUNNING  # failed
 
 
 def test_a_comparison_on_ray_gives_the_results_it_gives_here(local_ray):
