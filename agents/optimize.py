@@ -132,8 +132,9 @@ def _storage(spec: RunSpec, storage: str | None, folder: Any,
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             return optuna.storages.RDBStorage(
                 storage, heartbeat_interval=heartbeat_s, grace_period=3 * heartbeat_s,
-                heartbeat_stale_trial_callback=optuna.storages.RetryFailedTrialCallback(
-                    max_retry=2))
+                heartbeat_stale_trial_callback=getattr(
+                    optuna.storages, "RetryHeartbeatStaleTrialCallback",
+                    optuna.storages.RetryFailedTrialCallback)(max_retry=2))
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 

@@ -214,7 +214,7 @@ def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
         w = copy.copy(spec)
         w.seed = spec.seed + 1000 * i  # each worker's sampler draws its own points
         w.threads = cpus
-        refs.append(task.options(name=f"optuna worker {i}").remote(
+        refs.append(task.options(name=f"optuna {name} worker {i}").remote(
             w, share, storage, name, sampler, pruner, i, heartbeat_s))
     _wait_all(ray, refs, lambda i: f"worker {i} done", progress)
     return optimize(spec, n_trials=0, **common)

@@ -166,19 +166,23 @@ def test_an_optuna_worker_killed_mid_trial_is_run_again_for_what_is_left_of_its_
 
     killed: list[int] = []
 
+    def worker_1() -> int | None:
+        for p in psutil.process_iter(["cmdline"]):
+            if (p.info["cmdline"] or [""])[0] == "ray::optuna k worker 1":
+                return p.pid
+        return None
+
     def kill_worker_1_in_a_trial() -> None:
         deadline = time.time() + 240
+        while time.time() < deadline and worker_1() is None:  # the study exists then
+            time.sleep(0.05)
         while time.time() < deadline and not killed:
-            try:
-                running = optuna.load_study(study_name="k", storage=postgres).get_trials(
-                    deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
-            except KeyError:  # (the study is not created yet)
-                running = []
-            if any(t.user_attrs.get("worker") == 1 for t in running):
-                for p in psutil.process_iter(["cmdline"]):
-                    if (p.info["cmdline"] or [""])[0] == "ray::optuna worker 1":
-                        os.kill(p.pid, signal.SIGKILL)
-                        killed.append(p.pid)
+            running = optuna.load_study(study_name="k", storage=postgres).get_trials(
+                deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+            pid = worker_1()
+            if pid is not None and any(t.user_attrs.get("worker") == 1 for t in running):
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
             time.sleep(0.05)
 
     killer = threading.Thread(target=kill_worker_1_in_a_trial)
