@@ -37,13 +37,26 @@ def make(env_id: str, env_config: Any) -> Any:
 
 
 def register() -> None:
-    """Register every id of :data:`tendon_gym.registration.VARIANTS` with Ray Tune."""
+    """Register every id of :data:`tendon_gym.registration.VARIANTS` with Ray Tune, now
+    and again at every later ``ray.init`` of this process (Ray Tune's registry keeps
+    its entries in the running Ray's store, which goes with ``ray.shutdown``)."""
     from ray.tune.registry import register_env
 
     from tendon_gym.registration import VARIANTS
 
     for env_id in VARIANTS:
         register_env(env_id, functools.partial(make, env_id))
+    try:  # the hook Ray Tune's registry itself uses to flush on init
+        from ray._private import worker
+
+        if _register_again not in worker._post_init_hooks:
+            worker._post_init_hooks.insert(0, _register_again)
+    except (ImportError, AttributeError):  # another Ray: registered for this session
+        pass
+
+
+def _register_again() -> None:
+    register()
 
 
 class _AfterImport(importlib.abc.MetaPathFinder):

@@ -28,7 +28,11 @@ def test_the_libraries_page_has_its_examples():
 @pytest.mark.parametrize("i", range(len(LIBRARIES)))
 def test_a_libraries_page_example_runs(i, capsys):
     namespace: dict = {"__name__": f"docs_example_{i}"}
-    exec(compile(LIBRARIES[i], f"docs/libraries.md block {i}", "exec"), namespace)
+    try:
+        exec(compile(LIBRARIES[i], f"docs/libraries.md block {i}", "exec"), namespace)
+    finally:  # an example that failed halfway leaves no Ray running for the next test
+        if "ray" in sys.modules and sys.modules["ray"].is_initialized():
+            sys.modules["ray"].shutdown()
     out = capsys.readouterr().out
     assert out.strip() or "model" in namespace, "an example prints what it shows"
     if "returns" in namespace:  # the CleanRL-style script

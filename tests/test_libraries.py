@@ -53,18 +53,24 @@ def test_torchrl_reads_every_key_of_the_flat_info_of_the_native_vector_env():
 
 def test_rllib_makes_the_plain_id_in_env_runners_that_never_imported_the_package():
     """What the libraries page shows runs there; here the registration itself: Ray Tune's
-    registry knows every id whichever of tendon_gym and Ray was imported first, and its
+    registry knows every id whichever of tendon_gym and Ray was imported first, in every
+    Ray this process starts (the registry lives in the running Ray's store), and its
     creator makes the single or the native vector env from an EnvContext-like dict."""
-    pytest.importorskip("ray.tune")
+    ray = pytest.importorskip("ray")
     from ray.tune.registry import ENV_CREATOR, _global_registry
 
     import tendon_gym  # noqa: F401
     from tendon_gym.registration import VARIANTS
     from tendon_gym.vector import TendonArmVectorEnv
 
-    for env_id in VARIANTS:
-        assert _global_registry.contains(ENV_CREATOR, env_id), env_id
-    make = _global_registry.get(ENV_CREATOR, "TendonArmStep-v2")
+    for _ in range(2):  # a second session after a shutdown
+        ray.init(num_cpus=1, include_dashboard=False, configure_logging=False)
+        try:
+            for env_id in VARIANTS:
+                assert _global_registry.contains(ENV_CREATOR, env_id), env_id
+            make = _global_registry.get(ENV_CREATOR, "TendonArmStep-v2")
+        finally:
+            ray.shutdown()
     single = make({"tendon": {"stiffness": 4e4}})
     assert single.unwrapped.config.tendon.stiffness == 4e4
     vec = make({"num_envs": 3})

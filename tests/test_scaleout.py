@@ -242,3 +242,26 @@ def test_ray_tune_trials_write_a_relative_run_folder_where_the_driver_runs(
         ray.shutdown()
     for lr in (1, 2):
         assert (tmp_path / "runs" / f"lr{lr}" / "model.zip").exists()
+
+
+def test_the_scaleout_command_refuses_what_it_must_not_touch_before_starting_ray(
+        tmp_path, capsys):
+    from tendon_gym.agents.scaleout import main
+
+    run = tmp_path / "runs" / "ppo_residual_s0"
+    run.mkdir(parents=True)
+    (run / "thesis.tex").write_text("mine")
+    for argv, message in [
+        (["--recipe", "ppo_residual", "--seed", "0", "--out", str(tmp_path / "runs")],
+         "thesis.tex"),
+        (["--recipe", "ppo_residual", "--seed", "0", "--out", str(tmp_path / "runs"),
+          "--overwrite"], "thesis.tex"),
+        (["--recipe", "ppo_residual", "--seed", "0", "--out", str(tmp_path / "x"), "--",
+          "--out", "y"], "--out is this command's"),
+    ]:
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2
+        assert message in capsys.readouterr().err
+    assert (run / "thesis.tex").read_text() == "mine"
+    assert not ray.is_initialized()
