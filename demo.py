@@ -195,8 +195,11 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--models: not every one of {args.models} is a shipped model "
                 f"({', '.join(m.name for m in shipped_models_dir().glob('*_s[0-9]*'))})")
     stage = ["starting"]
+    from tendon_gym.agents.io import interrupts
+
     try:
-        return run(args, models, stage)
+        with interrupts():
+            return run(args, models, stage)
     except KeyboardInterrupt:
         print(f"\ninterrupted while {stage[0]}: {kept(args.out)}", file=sys.stderr)
         return 130

@@ -114,8 +114,11 @@ def paper_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from tendon_gym.agents.io import interrupts
+
     try:
-        return _main(sys.argv[1:] if argv is None else argv)
+        with interrupts():
+            return _main(sys.argv[1:] if argv is None else argv)
     except KeyboardInterrupt:  # results are written only at the end
         print("\ninterrupted: nothing was written (--out is as it was)", file=sys.stderr)
         return 130

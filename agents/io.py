@@ -15,8 +15,11 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import signal
+import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -26,14 +29,50 @@ _writing = 0  # atomic writes under way (nested: a model save inside a checkpoin
 _pending_stop = False  # a stop signal came during one
 
 
+def _compiling() -> bool:
+    """Whether numba or llvmlite code is on the stack (a kernel being compiled: a
+    ``KeyboardInterrupt`` raised in llvmlite's callbacks is printed and dropped)."""
+    f = sys._getframe(1)
+    while f is not None:
+        name = f.f_code.co_filename
+        if f"{os.sep}numba{os.sep}" in name or f"{os.sep}llvmlite{os.sep}" in name:
+            return True
+        f = f.f_back
+    return False
+
+
+def _retry(signum: int, frame: Any) -> None:
+    interrupt_now_or_later()
+
+
 def interrupt_now_or_later() -> None:
     """For a signal handler: raise ``KeyboardInterrupt`` now, or, if an atomic write is
-    under way, when it has finished."""
+    under way, when it has finished; if a kernel is being compiled, once it is (checked
+    again every 50 ms)."""
     global _pending_stop
     if _writing:
         _pending_stop = True
+    elif _compiling() and hasattr(signal, "setitimer"):
+        signal.signal(signal.SIGALRM, _retry)
+        signal.setitimer(signal.ITIMER_REAL, 0.05)
     else:
         raise KeyboardInterrupt
+
+
+@contextmanager
+def interrupts() -> Iterator[None]:
+    """Ctrl-C as ``KeyboardInterrupt``, but never lost in a compile or half through an
+    atomic write (:func:`interrupt_now_or_later`), while the block runs (in the main
+    thread; elsewhere the block runs as it is)."""
+    try:
+        old = signal.signal(signal.SIGINT, lambda signum, frame: interrupt_now_or_later())
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _atomic(path: Path, suffix: str, write: Callable[[str], None]) -> None:

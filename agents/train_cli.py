@@ -223,8 +223,11 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
 
 
 def main(argv: list[str] | None = None) -> int:
+    from tendon_gym.agents.io import interrupts
+
     try:
-        return _main(argv)
+        with interrupts():
+            return _main(argv)
     except KeyboardInterrupt:  # before the run started: nothing was written
         print("\ninterrupted before training started: nothing was written", file=sys.stderr)
         return 130

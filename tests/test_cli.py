@@ -491,3 +491,20 @@ def test_evaluate_help_lists_every_named_policy_and_shipped_model():
     text = re.sub(r"-\s+", "-", " ".join(call("evaluate.py", "--help").stdout.split()))
     for name in (*NAMED, *shipped_models()):
         assert name in text, name
+
+
+def test_an_interrupt_during_a_compile_waits_for_it_instead_of_being_lost():
+    """llvmlite drops an exception raised in its callbacks (it prints "Exception
+    ignored"): a Ctrl-C while a kernel compiles takes effect once the compile is done."""
+    import os
+    import time
+
+    from tendon_gym.agents.io import interrupt_now_or_later
+
+    space: dict = {"stop": interrupt_now_or_later}
+    fake = os.sep.join(["", "site-packages", "numba", "core", "compiler.py"])
+    exec(compile("def compile_step():\n    stop()\n    return 'compiled'\n", fake, "exec"),
+         space)
+    assert space["compile_step"]() == "compiled"  # not raised inside the "compiler"
+    with pytest.raises(KeyboardInterrupt):
+        time.sleep(1.0)  # raised here, 50 ms later
