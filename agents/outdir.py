@@ -306,26 +306,30 @@ def record(folder: Path, paths: list[Path]) -> None:
     m = read_manifest(folder)
     if m is None or not paths:
         return
-    out = OutputFolder(Path(os.path.abspath(folder)), m["tool"], False, set(m["files"]),
-                       set(m["dirs"]))
+    out = OutputFolder(Path(os.path.abspath(folder)), m["tool"], False)
     for p in paths:
         out._record(p)
-    out.save()
+    out.save()  # (merged with what the manifest lists)
 
 
 def settle_staged(folder: Path, stage: Path, target: Path, marker: str) -> None:
     """Move the files staged in ``stage`` into ``target`` (both below ``folder``, whose
     manifest gets their new names) if the ``marker`` file says all of them were written;
-    else drop them. Either way ``stage`` is left empty."""
-    if not stage.is_dir():
+    else drop them. Either way ``stage`` is left without the files the tool wrote there
+    (only those the manifest lists are moved or dropped)."""
+    m = read_manifest(folder)
+    if not stage.is_dir() or m is None:
         return
-    if (stage / marker).exists():
-        moved = [target / f.name for f in sorted(stage.iterdir()) if f.name != marker]
+    root = Path(os.path.abspath(folder))
+    ours = [f for f in sorted(stage.iterdir())
+            if Path(os.path.abspath(f)).relative_to(root).as_posix() in m["files"]]
+    if any(f.name == marker for f in ours):
+        moved = [target / f.name for f in ours if f.name != marker]
         record(folder, moved)
         for f in moved:
             os.replace(stage / f.name, f)
-    for f in stage.iterdir():
-        f.unlink()
+    for f in ours:
+        f.unlink(missing_ok=True)
 
 
 def pack(folder: Path) -> bytes:

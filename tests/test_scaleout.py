@@ -102,21 +102,24 @@ def test_without_shared_storage_a_run_trains_on_its_node_and_comes_back_whole(
 
 
 def test_a_checkpoint_half_written_when_killed_is_finished_or_dropped(tmp_path):
-    from tendon_gym.agents.outdir import claim, foreign
+    from tendon_gym.agents.io import atomic_write_text
+    from tendon_gym.agents.outdir import foreign, writing
     from tendon_gym.agents.training import COMMITTED, STAGING, checkpoint_decisions
 
     run = tmp_path / "run"
-    claim(run, "train.py")
     ckpt = run / "checkpoints"
-    (ckpt / STAGING).mkdir(parents=True)
-    (ckpt / "latest.json").write_text('{"decisions": 128}')
-    (ckpt / STAGING / "latest.json").write_text('{"decisions": 256}')
+    with writing(run, "train.py"):  # as the run writes them: into its manifest
+        atomic_write_text(ckpt / "latest.json", '{"decisions": 128}')
+        atomic_write_text(ckpt / STAGING / "latest.json", '{"decisions": 256}')
     assert checkpoint_decisions(run) == 128  # no marker: the new one is dropped
     assert not any((ckpt / STAGING).iterdir())
-    (ckpt / STAGING / "latest.json").write_text('{"decisions": 256}')
-    (ckpt / STAGING / COMMITTED).write_text("")
+    with writing(run, "train.py", resume=True):
+        atomic_write_text(ckpt / STAGING / "latest.json", '{"decisions": 256}')
+        atomic_write_text(ckpt / STAGING / COMMITTED, "")
+    (ckpt / STAGING / "notes.txt").write_text("mine")  # not the run's: left alone
     assert checkpoint_decisions(run) == 256  # all written: moved in
     assert "checkpoints/latest.json" not in foreign(run)
+    assert (ckpt / STAGING / "notes.txt").read_text() == "mine"
 
 
 @pytest.fixture
