@@ -99,21 +99,12 @@ def train_run(args: list[str], out: str, node_local: bool = False) -> dict[str, 
     if code != 0:
         raise RuntimeError(f"train.py {' '.join(argv)} exited with {code}")
     result = {"out": out, "resumed_from": have, "seconds": time.perf_counter() - t0,
-              "pid": os.getpid(), "node": _node()}
+              "pid": os.getpid()}
     if node_local:
         from tendon_gym.agents.outdir import pack
 
         result["files"] = pack(folder)
     return result
-
-
-def _node() -> str:
-    try:
-        import ray
-
-        return str(ray.get_runtime_context().get_node_id())
-    except Exception:  # noqa: BLE001 - outside Ray
-        return ""
 
 
 def _node_local(out: Path) -> str:
