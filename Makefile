@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --upgrade pip
 	$(PY) -m pip install "torch==2.13.0"
 	$(PY) -m pip install -e ".[train,dev,docs]"
-	$(PY) -m tendon_gym.compile
+	$(PY) -m tendon_gym.core.compile
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -59,7 +59,7 @@ else
 	done; wait
 endif
 	for r in $(SHIPPED); do for s in $(SEEDS); do \
-	  $(PY) -m tendon_gym.agents.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
+	  $(PY) -m tendon_gym.agents.learning.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
 # The README's results: every shipped model, the paper's controller in both forms and
 # sensings, the LQR, the privileged lqr-true and MPC oracle (its first 3 seeds per task)

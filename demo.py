@@ -102,8 +102,8 @@ def summary_lines(s: Any, run: str, families: list[str], minutes: float, decisio
 
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
            minutes: float) -> str:
-    from tendon_gym.agents.compare import markdown_table, verdicts
-    from tendon_gym.agents.paper import format_table
+    from tendon_gym.agents.evaluation.compare import markdown_table, verdicts
+    from tendon_gym.agents.evaluation.paper import format_table
 
     s = summary
     families = [p for p in dict.fromkeys(s[s.pooled_seeds > 0].policy)]
@@ -180,13 +180,13 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.decisions <= 0 or args.episodes <= 0:
         p.error("--decisions and --episodes must be positive")
-    from tendon_gym.agents.outdir import OutputError, check
+    from tendon_gym.agents.common.outdir import OutputError, check
 
     try:
         check(args.out, "demo.py", overwrite=True)
     except OutputError as e:
         p.error(f"--out: {e}")
-    from tendon_gym.agents.policies import shipped_models_dir
+    from tendon_gym.agents.learning.policies import shipped_models_dir
 
     models = sorted(str(m) for m in shipped_models_dir().glob("*_s[0-9]*")
                     if (m / "model.zip").exists()
@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--models: not every one of {args.models} is a shipped model "
                 f"({', '.join(m.name for m in shipped_models_dir().glob('*_s[0-9]*'))})")
     stage = ["starting"]
-    from tendon_gym.agents.io import interrupts
+    from tendon_gym.agents.common.io import interrupts
 
     try:
         with interrupts():
@@ -222,11 +222,11 @@ def kept(out: Path) -> str:
 def run(args: argparse.Namespace, models: list[str], stage: list[str]) -> int:
     """The demo's three stages (``stage[0]`` says which one is running)."""
     import pandas as pd
-    from tendon_gym.agents.compare import compare
-    from tendon_gym.agents.io import atomic_write_text
-    from tendon_gym.agents.outdir import writing
-    from tendon_gym.agents.paper import reproduce_paper
-    from tendon_gym.agents.training import RunSpec, plot_learning_curves, recipe_config, train
+    from tendon_gym.agents.evaluation.compare import compare
+    from tendon_gym.agents.common.io import atomic_write_text
+    from tendon_gym.agents.common.outdir import writing
+    from tendon_gym.agents.evaluation.paper import reproduce_paper
+    from tendon_gym.agents.learning.training import RunSpec, plot_learning_curves, recipe_config, train
 
     t0 = time.time()
     out = args.out

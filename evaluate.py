@@ -1,11 +1,11 @@
 #!/usr/bin/env python
 """Compare policies against the paper's controller: ``python evaluate.py --help`` (also
 installed as the ``tendon-gym-evaluate`` command; the code is
-:mod:`tendon_gym.agents.evaluate_cli`)."""
+:mod:`tendon_gym.agents.evaluation.cli`)."""
 
 import sys
 
-from tendon_gym.agents.evaluate_cli import main
+from tendon_gym.agents.evaluation.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -10,6 +10,6 @@ from setuptools import setup
 here = Path(__file__).resolve().parent
 data = sorted(p.relative_to(here / "agents") for p in (here / "agents").rglob("*")
               if p.is_dir() and p.name != "__pycache__")
-setup(packages=["tendon_gym", "tendon_gym.sysid", "tendon_gym.agents",
+setup(packages=["tendon_gym", "tendon_gym.core", "tendon_gym.sysid", "tendon_gym.agents",
                 *(".".join(("tendon_gym.agents", *p.parts)) for p in data)],
       package_dir={"tendon_gym.agents": "agents"})

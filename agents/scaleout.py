@@ -55,7 +55,7 @@ def connect(address: str | None = None, cpus: int | None = None) -> Any:
 def _wait_all(ray: Any, refs: list[Any], what: Callable[[int], str], progress: bool
               ) -> list[Any]:
     """``ray.get`` of every ref, in order, with a bar (or a line per result) as they end."""
-    from tendon_gym.agents.compare import _bar
+    from tendon_gym.agents.evaluation.compare import _bar
 
     bar = _bar(len(refs), progress)
     index = {r: i for i, r in enumerate(refs)}
@@ -82,9 +82,9 @@ def train_run(args: list[str], out: str, node_local: bool = False) -> dict[str, 
     ``out`` if a checkpoint is there (a retry after its worker was killed), starts afresh
     over what an earlier attempt wrote if none is, else starts. Returns what happened;
     with ``node_local`` the run folder's files too (``files``, a tar.gz)."""
-    from tendon_gym.agents.outdir import read_manifest
-    from tendon_gym.agents.train_cli import main
-    from tendon_gym.agents.training import checkpoint_decisions
+    from tendon_gym.agents.common.outdir import read_manifest
+    from tendon_gym.agents.learning.cli import main
+    from tendon_gym.agents.learning.training import checkpoint_decisions
 
     folder = Path(out)
     have = checkpoint_decisions(folder) if folder.is_dir() else None
@@ -101,7 +101,7 @@ def train_run(args: list[str], out: str, node_local: bool = False) -> dict[str, 
     result = {"out": out, "resumed_from": have, "seconds": time.perf_counter() - t0,
               "pid": os.getpid()}
     if node_local:
-        from tendon_gym.agents.outdir import pack
+        from tendon_gym.agents.common.outdir import pack
 
         result["files"] = pack(folder)
     return result
@@ -123,10 +123,10 @@ def train_runs(recipes: Sequence[str], seeds: Sequence[int], out: Path,
     """Every recipe × seed trained as a Ray task into ``out/NAME_sSEED``
     (:func:`run_name`), ``cpus`` CPUs each; ``extra``: more ``train.py`` arguments for
     every run (``--decisions 200000``). Folders are checked first (the rules of
-    :mod:`tendon_gym.agents.outdir`): a folder that exists is refused unless
+    :mod:`tendon_gym.agents.common.outdir`): a folder that exists is refused unless
     ``overwrite`` (what train.py wrote there is removed first) or ``resume`` (a run with
     a checkpoint goes on from it). Returns each run's :func:`train_run` result."""
-    from tendon_gym.agents.outdir import OutputError, check, read_manifest, remove_written
+    from tendon_gym.agents.common.outdir import OutputError, check, read_manifest, remove_written
 
     out = Path(os.path.abspath(Path(out).expanduser()))
     jobs = [(r, s, out / run_name(r, s)) for r in recipes for s in seeds]
@@ -148,7 +148,7 @@ def train_runs(recipes: Sequence[str], seeds: Sequence[int], out: Path,
         refs.append(task.options(name=f"train {folder.name}").remote(args, where, sync))
     results = _wait_all(ray, refs, lambda i: f"trained {jobs[i][2].name}", progress)
     if sync:
-        from tendon_gym.agents.outdir import unpack
+        from tendon_gym.agents.common.outdir import unpack
 
         for (_, _, folder), res in zip(jobs, results, strict=True):
             unpack(res.pop("files"), folder, "train.py")
@@ -163,7 +163,7 @@ def optimize_worker(spec: Any, n_trials: int, storage: str | None, study_name: s
                     ) -> dict[str, Any]:
     """Optuna worker ``worker`` of the study (a Ray task's body): its share of
     ``n_trials``, less what it finished before it was killed, if it was."""
-    from tendon_gym.agents.optimize import optimize
+    from tendon_gym.agents.learning.optimize import optimize
 
     spec.progress = False
     best = optimize(spec, n_trials=n_trials, storage=storage, study_name=study_name,
@@ -183,11 +183,11 @@ def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
     all split between them; each worker's sampler is seeded apart. A worker killed is
     run again (``retries``) for what is left of its share; with a database its trial
     that was running is marked failed after 3 silent heartbeats (``heartbeat_s``) and
-    run again. Returns :func:`~tendon_gym.agents.optimize.optimize`'s result for the
+    run again. Returns :func:`~tendon_gym.agents.learning.optimize.optimize`'s result for the
     whole study (its best config written to ``OUT/best_config.yaml``)."""
     import copy
 
-    from tendon_gym.agents.optimize import optimize, study_name_of
+    from tendon_gym.agents.learning.optimize import optimize, study_name_of
 
     if workers <= 0 or n_trials <= 0:
         raise ValueError("workers and n_trials must be positive")
@@ -216,7 +216,7 @@ def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
 def ray_mapper(address: str | None = None, progress: bool = True) -> Callable[..., list[Any]]:
     """A ``map(fn, items)`` that runs ``fn(*item)`` as one Ray task per item (one CPU
     each) and returns the results in order: what ``evaluate.py --ray`` hands
-    :func:`tendon_gym.agents.compare.run_all`."""
+    :func:`tendon_gym.agents.evaluation.compare.run_all`."""
     ray = connect(address)
 
     def run(fn: Callable[..., Any], items: list[tuple[Any, ...]],
@@ -274,7 +274,7 @@ search on Ray: train.py --optimize --ray; comparisons: evaluate.py --ray.""")
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tendon_gym.agents.outdir import OutputError
+    from tendon_gym.agents.common.outdir import OutputError
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -17,10 +17,10 @@ import sys
 import gymnasium as gym
 import numpy as np
 from tendon_gym.agents import BaselineController
-from tendon_gym.agents.rollout import run_episode
+from tendon_gym.agents.common.rollout import run_episode
 
 import tendon_gym  # noqa: F401
-from tendon_gym.params import SensorParams
+from tendon_gym.core.params import SensorParams
 
 SUBSTEPS = (1, 2, 4, 8, 32)
 REFERENCE = 256

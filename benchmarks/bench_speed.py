@@ -130,7 +130,7 @@ def ppo_pair(timesteps: int, blocks: int) -> tuple[float, float, float]:
 
 def native_ppo_rate(timesteps: int, n_envs: int) -> float:
     from stable_baselines3 import PPO
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
 
     venv = TendonArmSB3VecEnv(n_envs, max_episode_steps=2000)
     model = PPO("MlpPolicy", venv, n_steps=1024 // n_envs * 4, batch_size=64, seed=0,
@@ -163,7 +163,7 @@ def peak_rss_mb(num_envs: int) -> tuple[float, float]:
 
 
 def state_bytes_per_env() -> int:
-    from tendon_gym.layout import N_AUX_STEP, N_OBS, N_WORK, W_LANES, W_STRIDE
+    from tendon_gym.core.layout import N_AUX_STEP, N_OBS, N_WORK, W_LANES, W_STRIDE
 
     # the lane block rows (parameters, state, per-step scratch; float64, rows padded to
     # W_STRIDE), obs (float32),

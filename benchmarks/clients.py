@@ -55,7 +55,7 @@ def sb3(env_id: str, native: bool = False) -> Callable[[], int]:
     from stable_baselines3.common.env_util import make_vec_env
 
     if native:
-        from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+        from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
 
         venv = TendonArmSB3VecEnv(N)  # (TendonArm-v2's defaults)
     else:
@@ -200,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {r['client']} {r['version']} | {r['path']} | {r['tendon_steps_per_s']:,.0f} "
               f"| {r['pendulum_steps_per_s']:,.0f} | {r['ratio']:.2f}x |")
     if args.json:
-        from tendon_gym.agents.io import atomic_write_json
+        from tendon_gym.agents.common.io import atomic_write_json
 
         atomic_write_json(args.json, {"rows": rows, "seconds": args.seconds,
                                       "repeats": args.repeats})

@@ -7,8 +7,8 @@ by an instantaneous jump no controller can follow) that paid, and learned polici
 trained there came to rest at 0.8-0.93 of each target. TendonArm-v2's default task,
 ``moves`` (smooth moves a controller can follow), is designed so that it does not pay.
 This script measures it, by feeding the paper's controller ``k`` × the reference
-(agents/baseline.py, ``ScaledReference``) and by letting the MPC oracle plan for, and
-track, ``k`` × the reference (agents/mpc.py, ``hold_gain``), and prints each policy's
+(agents/controllers/baseline.py, ``ScaledReference``) and by letting the MPC oracle plan for, and
+track, ``k`` × the reference (agents/controllers/mpc.py, ``hold_gain``), and prints each policy's
 ``hold_gain`` (held angle / target, tendon_gym/metrics.py) for comparison:
 
     python benchmarks/hedging.py                        # the paper's controller, k = 1 … 0.8
@@ -32,11 +32,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tendon_gym.agents.baseline import BaselineController, ScaledReference  # noqa: E402
-from tendon_gym.agents.compare import paired_ratio, paired_ratio_text, vector_env  # noqa: E402
-from tendon_gym.agents.mpc import MPCPolicy, MPCSettings  # noqa: E402
-from tendon_gym.agents.policies import load_policy  # noqa: E402
-from tendon_gym.agents.rollout import run_episodes  # noqa: E402
+from tendon_gym.agents.controllers.baseline import BaselineController, ScaledReference  # noqa: E402
+from tendon_gym.agents.evaluation.compare import paired_ratio, paired_ratio_text, vector_env  # noqa: E402
+from tendon_gym.agents.controllers.mpc import MPCPolicy, MPCSettings  # noqa: E402
+from tendon_gym.agents.learning.policies import load_policy  # noqa: E402
+from tendon_gym.agents.common.rollout import run_episodes  # noqa: E402
 
 from tendon_gym.metrics import hold_metrics  # noqa: E402
 

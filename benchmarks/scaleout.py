@@ -32,7 +32,7 @@ SHORT = "eval_freq: 5000\neval_episodes: 16\ncheckpoint_freq: 2500\ncheckpoint_m
 
 def _kill_after_checkpoint(run: Path, name: str, found: dict[str, Any]) -> None:
     import psutil
-    from tendon_gym.agents.training import checkpoint_decisions
+    from tendon_gym.agents.learning.training import checkpoint_decisions
 
     deadline = time.time() + 1800
     while time.time() < deadline:
@@ -51,7 +51,7 @@ def _kill_after_checkpoint(run: Path, name: str, found: dict[str, Any]) -> None:
 
 def _same_weights(a: Path, b: Path) -> bool:
     import numpy as np
-    from tendon_gym.agents.policies import _algo_class
+    from tendon_gym.agents.learning.policies import _algo_class
 
     ma, mb = (_algo_class("ppo").load(p / "model.zip", device="cpu") for p in (a, b))
     return all(np.array_equal(x.numpy(), y.numpy()) for x, y in
@@ -67,8 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recipe", default="ppo_residual")
     p.add_argument("--out", type=Path, default=Path("runs/bench_scaleout"))
     args = p.parse_args(argv)
-    from tendon_gym.agents.io import atomic_write_json, atomic_write_text
-    from tendon_gym.agents.outdir import writing
+    from tendon_gym.agents.common.io import atomic_write_json, atomic_write_text
+    from tendon_gym.agents.common.outdir import writing
     from tendon_gym.agents.scaleout import connect, run_name, train_runs
 
     results: dict[str, Any] = {"runs": args.runs, "decisions": args.decisions,

@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import tendon_gym  # noqa: F401
-from tendon_gym.params import TASK_KINDS
+from tendon_gym.core.params import TASK_KINDS
 
 
 def main() -> int:

@@ -36,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tendon_gym.agents.training import read_curve  # noqa: E402
+from tendon_gym.agents.learning.training import read_curve  # noqa: E402
 
 
 def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     runs = list(args.runs)
     if args.train:
-        from tendon_gym.agents.outdir import read_manifest, writing
+        from tendon_gym.agents.common.outdir import read_manifest, writing
 
         todo = [args.out / f"{args.train}_s{s}" for s in (args.seed or [0])]
         width = 2 if args.side_by_side else 1

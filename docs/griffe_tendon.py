@@ -1,6 +1,6 @@
 """A griffe extension for the API page (mkdocs.yml loads it):
 
-- Sphinx-style roles in the docstrings (``:class:`~tendon_gym.params.EnvConfig```,
+- Sphinx-style roles in the docstrings (``:class:`~tendon_gym.core.params.EnvConfig```,
   ``:mod:``, ``:func:``, ``:meth:``, ``:data:``, ``:attr:``) become mkdocstrings
   cross-references (optional ones: a target not on the API page renders as code);
 - the fields of the parameter dataclasses get their unit and source (their declared
@@ -33,7 +33,7 @@ class TendonDocs(griffe.Extension):
             obj.docstring.value = _ROLE.sub(_link, obj.docstring.value)
 
     def on_class_members(self, *, cls: griffe.Class, **kwargs: Any) -> None:
-        if not cls.path.startswith(("tendon_gym.params.", "agents.")):
+        if not cls.path.startswith(("tendon_gym.core.params.", "agents.")):
             return
         module = cls.module.path.replace("agents.", "tendon_gym.agents.", 1) \
             if cls.module.path.startswith("agents.") else cls.module.path

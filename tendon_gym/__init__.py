@@ -7,12 +7,12 @@ Importing the package registers the environments::
     env = gym.make("TendonArm-v1")
 """
 
-from tendon_gym._jit_cache import configure_compiler, invalidate_if_sources_changed
+from tendon_gym.core.jit import configure_compiler, invalidate_if_sources_changed
 
 configure_compiler()
 invalidate_if_sources_changed()
 
-from tendon_gym.params import (  # noqa: E402
+from tendon_gym.core.params import (  # noqa: E402
     EnvConfig,
     LinkParams,
     MotorParams,

@@ -1,5 +1,5 @@
 """The docs' tables of every declared quantity, generated from the declarations
-(:mod:`tendon_gym.params` for the config fields, :mod:`tendon_gym.layout` for the
+(:mod:`tendon_gym.core.params` for the config fields, :mod:`tendon_gym.core.layout` for the
 observation, ``info``, kernel parameter rows and state rows), so the docs cannot drift
 from the code: ``python -m tendon_gym.doc_tables docs/*.md`` rewrites every block
 between ``<!-- NAME:start -->`` and ``<!-- NAME:end -->`` in the files given, and the code
@@ -15,8 +15,8 @@ import inspect
 from collections.abc import Callable
 from pathlib import Path
 
-from tendon_gym import layout
-from tendon_gym.params import EnvConfig, parameter_table
+from tendon_gym.core import layout
+from tendon_gym.core.params import EnvConfig, parameter_table
 
 
 def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
@@ -83,12 +83,12 @@ TABLES: dict[str, Callable[[], str]] = {
 
 
 #: the code generated from the declarations: (file of the package, block name)
-CODE = {"switch-dispatch": "dynamics.py"}
+CODE = {"switch-dispatch": "core/dynamics.py"}
 
 
 def switch_dispatch() -> str:
     """``dynamics._advance_switched``: a call of ``_advance`` with the switched-term mask a
-    constant, one per combination of :data:`tendon_gym.layout.SWITCHES` (so the compiler
+    constant, one per combination of :data:`tendon_gym.core.layout.SWITCHES` (so the compiler
     makes a copy of the loops per combination, each without the terms that are off)."""
     n = 1 << len(layout.SWITCHES)
     names = ", ".join(layout.SWITCHES)
@@ -118,7 +118,7 @@ def update_code() -> None:
     """Rewrite the generated code blocks of the package's sources (:data:`CODE`)."""
     makers = {"switch-dispatch": switch_dispatch}
     for name, fname in CODE.items():
-        path = Path(__file__).with_name(fname)
+        path = Path(__file__).parent / fname
         text = path.read_text()
         a, b = f"# <generated: {name}>", f"# </generated: {name}>"
         head, rest = text.split(a, 1)

@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from tendon_gym.batch import KernelBatch
-from tendon_gym.layout import (
+from tendon_gym.core.batch import KernelBatch
+from tendon_gym.core.layout import (
     A_REWARD,
     A_SLACK,
     A_TERM,
@@ -20,9 +20,9 @@ from tendon_gym.layout import (
     observation_high,
     observation_names,
 )
-from tendon_gym.params import EnvConfig
-from tendon_gym.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
-from tendon_gym.snapshot import Snapshot
+from tendon_gym.core.params import EnvConfig
+from tendon_gym.core.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
+from tendon_gym.core.snapshot import Snapshot
 
 #: Default episode length (control steps of 2 ms) per task, used for the registered
 #: variants' ``max_episode_steps`` and the terminal cost's horizon.
@@ -32,7 +32,7 @@ DEFAULT_HORIZON = {"step": 500, "sine": 1000, "random_steps": 2000, "chirp": 250
 
 def observation_bounds(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) float32 bounds of the observation (declared with each entry in
-    :data:`tendon_gym.layout.OBS`); every sensor saturates inside them."""
+    :data:`tendon_gym.core.layout.OBS`); every sensor saturates inside them."""
     high = observation_high(cfg)
     return -high, high
 
@@ -77,7 +77,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Two DC servo motors with 50:1 harmonic drives and PWM torque amplifiers pull a flexor
     and an extensor tendon that turn one joint. The plant is the paper's model with the
-    corrections described in docs and :mod:`tendon_gym.dynamics`, stepped at 500 Hz.
+    corrections described in docs and :mod:`tendon_gym.core.dynamics`, stepped at 500 Hz.
 
     ## Action space
     ``Box(-1, 1, (2,), float32)``: normalised amplifier command voltages
@@ -96,7 +96,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     | 9 | reference rate | rad/s | ±velocity_limit |
     | 10, 11 | last applied action (clipped) | - | ±1 |
 
-    ## Reward (all weights in :class:`~tendon_gym.params.RewardParams`)
+    ## Reward (all weights in :class:`~tendon_gym.core.params.RewardParams`)
     Per-step cost from the true state, ``c = w_track·(θ−θ_ref)² [10 /rad²]
     + w_fluct·ΣΔF² [0.01 /N², tension change per step] + w_slack·Σ slack_k [10; 1 per fully
     slack tendon, rising below slack_band = 2 N] + w_effort·Σa² [1e-3] + w_rate·ΣΔa² [0.5,
@@ -119,7 +119,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     section of ``config``, and ``config`` (task included) replaces the registered id's
     default task (``default_task``, set by the registration); ``randomize`` (per-reset parameter
     ranges), ``action_delay``, ``obs_delay`` (control periods, int or (low, high); see
-    :mod:`tendon_gym.randomization`); ``horizon`` (steps the terminal cost assumes,
+    :mod:`tendon_gym.core.randomization`); ``horizon`` (steps the terminal cost assumes,
     default per task); ``render_mode`` ("rgb_array" or "human"); ``info`` ("full", the
     default, "flat" or "cost": :data:`INFO_FORMATS`). An unknown argument is
     a ``TypeError`` (as Python's for an unexpected keyword); a bad value a ``ValueError``
@@ -257,7 +257,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def get_state(self) -> Snapshot:
         """A snapshot of everything that determines the future given the actions (plant,
         filters, sensors, delays, task schedule, generators, step count, episode plant):
-        see :mod:`tendon_gym.snapshot`. Needs a reset first."""
+        see :mod:`tendon_gym.core.snapshot`. Needs a reset first."""
         if self._np_random is None:
             raise RuntimeError("get_state() before the first reset()")
         return self._batch.snapshot([self.np_random], np.zeros(1, dtype=bool))
@@ -266,7 +266,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         """Restore a one-row snapshot (of this env, another single env or a vector env's
         row ``snapshot[i]``); returns the observation to act on. The continuation with
         the same actions is bit-identical. On a ``gym.make`` env use
-        :func:`tendon_gym.snapshot.restore`, which also sets the TimeLimit counter."""
+        :func:`tendon_gym.core.snapshot.restore`, which also sets the TimeLimit counter."""
         if not isinstance(snapshot, Snapshot) or len(snapshot) != 1:
             raise ValueError("set_state needs a one-row Snapshot (vector snapshots: "
                              "snapshot[i])")
@@ -284,12 +284,12 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def elapsed_steps(self) -> int:
         """Steps into the current episode (0 right after ``reset``): how a policy bound to
-        this env knows that an episode began (:class:`tendon_gym.agents.rollout.EpisodeWatch`)."""
+        this env knows that an episode began (:class:`tendon_gym.agents.common.rollout.EpisodeWatch`)."""
         return int(self._batch.elapsed_steps[0])
 
     @property
     def state(self) -> np.ndarray:
-        """A copy of the full simulator state row (see :mod:`tendon_gym.layout`)."""
+        """A copy of the full simulator state row (see :mod:`tendon_gym.core.layout`)."""
         return self._batch.state[0]
 
     def __getstate__(self) -> dict[str, Any]:

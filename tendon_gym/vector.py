@@ -2,7 +2,7 @@
 
 ``gym.make_vec("TendonArm-v1", num_envs=N, vectorization_mode="vector_entry_point")``
 returns one of these. Every env is a row of the same arrays the single env uses, stepped
-by the same compiled :func:`tendon_gym.kernel.step_batch`, so env ``i`` seeded with
+by the same compiled :func:`tendon_gym.core.kernel.step_batch`, so env ``i`` seeded with
 ``seed + i`` reproduces a single ``TendonArmEnv`` reset with ``seed + i`` bit for bit.
 
 Every Gymnasium 1.x autoreset mode is honoured, with the observations, rewards and flags
@@ -20,7 +20,7 @@ each of its resets (``info["randomized"]`` holds every env's current values).
 
 ``num_threads``: from 65 envs on (two lane blocks) the kernel can spread its blocks over
 cores. None (default) times both and uses whichever is faster at the moment, serial or
-every core (:class:`~tendon_gym.batch.ThreadChooser`: alone on 2 cores the parallel
+every core (:class:`~tendon_gym.core.batch.ThreadChooser`: alone on 2 cores the parallel
 kernel is ≈ 2x faster, next to another busy process it collapses); 1 always runs
 serially, k on k threads. Results are bit-identical whatever the setting. Also
 ``gym.make_vec(..., vectorization_mode="vector_entry_point", num_threads=1)``.
@@ -36,17 +36,17 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from tendon_gym.batch import KernelBatch
+from tendon_gym.core.batch import KernelBatch
 from tendon_gym.env import DEFAULT_HORIZON, FLAT_TERMS, TendonArmEnv, observation_bounds
-from tendon_gym.layout import (
+from tendon_gym.core.layout import (
     A_REWARD,
     F_SLACK,
     INFO_COLUMNS,
     N_AUX_STEP,
     REWARD_TERM_COLUMNS,
 )
-from tendon_gym.params import EnvConfig
-from tendon_gym.snapshot import Snapshot
+from tendon_gym.core.params import EnvConfig
+from tendon_gym.core.snapshot import Snapshot
 
 
 #: termination code -> reason (None for 0), as an object array to index with the codes
@@ -238,7 +238,7 @@ class TendonArmVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ snapshots
     def get_state(self) -> Snapshot:
-        """A snapshot of every env (one row each; :mod:`tendon_gym.snapshot`)."""
+        """A snapshot of every env (one row each; :mod:`tendon_gym.core.snapshot`)."""
         pending = self._batch.pending if self._fused else (
             self._done if self._next_step else np.zeros(self.num_envs, dtype=bool))
         return self._batch.snapshot(self._np_randoms, pending)

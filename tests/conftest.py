@@ -10,7 +10,7 @@ import pytest
 
 import tendon_gym  # noqa: F401  (registers the envs)
 from tendon_gym.env import TendonArmEnv
-from tendon_gym.layout import P_AHOLD
+from tendon_gym.core.layout import P_AHOLD
 
 
 def make_env(**kwargs) -> TendonArmEnv:
@@ -41,9 +41,9 @@ def reference_rhs(cfg, i_cmd: np.ndarray, f_dist: float = 0.0):
     but Coulomb friction: unilateral tendons with damping and path friction, the lagged
     winding current (the command itself for an ideal amplifier) delivered within the
     supply's headroom, the tip load F_ext + ``f_dist``; the joint pulley's take-up and
-    moment arm from the geometry's declaration (tendon_gym.geometry). ``i_cmd`` (2,)
+    moment arm from the geometry's declaration (tendon_gym.core.geometry). ``i_cmd`` (2,)
     current commands (A). State: [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j, i_f, i_e]."""
-    from tendon_gym.geometry import moment_arm, take_up
+    from tendon_gym.core.geometry import moment_arm, take_up
 
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     d0 = t.pretension / t.stiffness
@@ -85,7 +85,7 @@ def assert_vector_matches_singles(venv, singles, actions: np.ndarray) -> int:
     and flags, the same ``info`` values and the same full simulator state (filters and
     all, which the quantised observations may hide). Returns the number of episode ends
     seen."""
-    from tendon_gym.layout import INFO_COLUMNS, TERMINATION_REASONS
+    from tendon_gym.core.layout import INFO_COLUMNS, TERMINATION_REASONS
 
     codes = {reason: code for code, reason in TERMINATION_REASONS.items()}
     done = np.zeros(len(singles), dtype=bool)

@@ -10,11 +10,11 @@ import pytest
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from tendon_gym.agents import BaselineController, BaselineGains
-from tendon_gym.agents.paper import experiment_metrics, run_experiment
-from tendon_gym.agents.rollout import run_episode
+from tendon_gym.agents.evaluation.paper import experiment_metrics, run_experiment
+from tendon_gym.agents.common.rollout import run_episode
 
-from tendon_gym.dynamics import colocated_joint_estimate
-from tendon_gym.layout import O_ENCE, O_ENCF, O_FE, O_FF
+from tendon_gym.core.dynamics import colocated_joint_estimate
+from tendon_gym.core.layout import O_ENCE, O_ENCF, O_FE, O_FF
 
 MODES = ("colocated", "noncolocated")
 

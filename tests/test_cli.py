@@ -11,10 +11,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
-from tendon_gym.agents.io import atomic_save_model
-from tendon_gym.agents.policies import load_policy
-from tendon_gym.agents.rollout import run_episode
-from tendon_gym.agents.training import RunSpec, default_config, merge, train
+from tendon_gym.agents.common.io import atomic_save_model
+from tendon_gym.agents.learning.policies import load_policy
+from tendon_gym.agents.common.rollout import run_episode
+from tendon_gym.agents.learning.training import RunSpec, default_config, merge, train
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_PPO = ("eval_freq: 256\ncheckpoint_freq: 256\neval_episodes: 1\n"
@@ -35,7 +35,7 @@ def call(script: str, *args: str) -> subprocess.CompletedProcess:
     import contextlib
     import io
 
-    from tendon_gym.agents import evaluate_cli, train_cli
+    from tendon_gym.agents.evaluation import evaluate_cli, train_cli
 
     main = {"train.py": train_cli.main, "evaluate.py": evaluate_cli.main}[script]
     out, err = io.StringIO(), io.StringIO()
@@ -129,7 +129,7 @@ def test_sac_and_residual_train(tiny):
     assert meta["residual"] is True and meta["residual_scale"] == 0.3
     # the evaluated policy corrects the tension set-points and decides every 5 periods,
     # as it was trained
-    from tendon_gym.agents.repeat import RepeatPolicy
+    from tendon_gym.agents.learning.repeat import RepeatPolicy
 
     policy = load_policy(str(res), gym.make("TendonArmStep-v2"))
     assert policy.residual.at == "tension"
@@ -194,7 +194,7 @@ def test_a_stop_signal_during_a_save_waits_for_the_file(tmp_path):
     failed the interrupt test once), and stops at once otherwise."""
     import signal
 
-    from tendon_gym.agents.io import _atomic, interrupt_now_or_later
+    from tendon_gym.agents.common.io import _atomic, interrupt_now_or_later
 
     def handler(signum, frame):
         interrupt_now_or_later()
@@ -346,7 +346,7 @@ def test_optuna_search_writes_a_config_train_accepts_and_resumes(tmp_path):
 
 
 def test_ship_copies_the_best_model_into_a_loadable_folder(ppo_run, tmp_path):
-    from tendon_gym.agents.ship import ship
+    from tendon_gym.agents.learning.ship import ship
 
     dest = tmp_path / "models" / "ppo_s0"
     ship(ppo_run, dest)
@@ -415,7 +415,7 @@ def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):
     assert meta["env_kwargs"]["horizon"] == 500
     assert meta["env_kwargs"]["randomize"] == {
         "task.step_time": {"low": 0.05, "high": 0.5, "relative": False}}
-    from tendon_gym.agents.training import RunSpec, make_eval_env
+    from tendon_gym.agents.learning.training import RunSpec, make_eval_env
 
     spec = RunSpec(algo="ppo", env_id=meta["env_id"], env_kwargs=meta["env_kwargs"],
                    config=meta["config"])
@@ -486,7 +486,7 @@ def test_evaluate_and_demo_stop_cleanly_on_an_interrupt(tmp_path):
 def test_evaluate_help_lists_every_named_policy_and_shipped_model():
     import re
 
-    from tendon_gym.agents.policies import NAMED, shipped_models
+    from tendon_gym.agents.learning.policies import NAMED, shipped_models
 
     text = re.sub(r"-\s+", "-", " ".join(call("evaluate.py", "--help").stdout.split()))
     for name in (*NAMED, *shipped_models()):
@@ -499,7 +499,7 @@ def test_an_interrupt_during_a_compile_waits_for_it_instead_of_being_lost():
     import os
     import time
 
-    from tendon_gym.agents.io import interrupt_now_or_later
+    from tendon_gym.agents.common.io import interrupt_now_or_later
 
     space: dict = {"stop": interrupt_now_or_later}
     fake = os.sep.join(["", "site-packages", "numba", "core", "compiler.py"])

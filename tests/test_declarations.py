@@ -2,7 +2,7 @@
 
 Each numeric field of the plant, sensor and task sections is drawn from its validated
 range (a factor 1/2-2 on a positive default, [0, 2 × default] or a unit range around a
-zero default), so a new field in ``tendon_gym.params`` is checked as soon as it is
+zero default), so a new field in ``tendon_gym.core.params`` is checked as soon as it is
 declared: the right-hand side balances power against the stored energy of the geometry's
 declaration, the single env equals rows of the second and third lane blocks of a vector
 env bit for bit, states stay finite wherever the stability guard lets a plant through.
@@ -20,11 +20,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from tendon_gym import geometry
-from tendon_gym.dynamics import mech_derivative, mechanical_energy
+from tendon_gym.core import geometry
+from tendon_gym.core.dynamics import mech_derivative, mechanical_energy
 from tendon_gym.env import TendonArmEnv
-from tendon_gym.layout import N_MECH, pack_params
-from tendon_gym.params import (
+from tendon_gym.core.layout import N_MECH, pack_params
+from tendon_gym.core.params import (
     ANY,
     INT_NONNEG,
     INT_POS,
@@ -75,7 +75,7 @@ def configs(draw, guarded: bool = True) -> EnvConfig:
     too (for checks of the right-hand side that do not integrate it)."""
     from unittest import mock
 
-    from tendon_gym import params
+    from tendon_gym.core import params
 
     sections = {}
     for name in DRAWN:
@@ -102,7 +102,7 @@ def test_every_numeric_field_is_drawn():
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(cfg=configs())
 def test_the_moment_arm_is_the_take_ups_derivative_and_eq_11_inverts_it(cfg):
-    from tendon_gym.dynamics import colocated_joint_estimate
+    from tendon_gym.core.dynamics import colocated_joint_estimate
 
     theta = np.linspace(-cfg.link.joint_limit, cfg.link.joint_limit, 41)
     eps = 1e-6
@@ -176,7 +176,7 @@ def test_the_right_hand_side_balances_power_for_every_parameter_drawn(cfg, seed)
     still show here)."""
     from unittest import mock
 
-    from tendon_gym import params
+    from tendon_gym.core import params
 
     with mock.patch.object(params, "check_stability", lambda cfg: None):
         _balance(cfg, np.random.default_rng(seed))
@@ -215,7 +215,7 @@ def test_parameters_reach_the_kernels_only_through_an_env_config():
     """At construction, at randomised resets, on restoring snapshots (a planner's held
     reference included) and with set_config, every env's parameter row is its episode
     config's packed row."""
-    from tendon_gym.snapshot import Snapshot
+    from tendon_gym.core.snapshot import Snapshot
 
     def consistent(batch) -> bool:
         return all(np.array_equal(batch.params[i], pack_params(c, batch.horizons[i]))
@@ -246,7 +246,7 @@ def test_the_stability_guard_looks_over_the_operating_range():
     """The guard linearises at the joint limits and at the safe tension, not only at rest,
     with the motors over every angle they reach with both tendons taut and moving either
     way, and names the point of the stiffest mode when it rejects a plant."""
-    from tendon_gym.params import guard_points
+    from tendon_gym.core.params import guard_points
 
     cfg = EnvConfig()
     xs, currents = guard_points(cfg)
@@ -288,8 +288,8 @@ def test_every_plant_the_guard_accepts_is_stable_anywhere_in_its_range(cfg, seed
     """Whatever the guard's own points, a plant it lets through (every drawn config here
     was constructed, so accepted) has |λ| h inside RK4's stability region at states drawn
     at random over the declared range: a stiffness the guard's points miss fails this."""
-    from tendon_gym.dynamics import jacobians
-    from tendon_gym.layout import P_FMJ, P_HFMJ
+    from tendon_gym.core.dynamics import jacobians
+    from tendon_gym.core.layout import P_FMJ, P_HFMJ
 
     xs, currents = _random_taut_states(cfg, np.random.default_rng(seed), 200)
     p = pack_params(cfg, 1)
@@ -306,8 +306,8 @@ def test_the_integrator_integrates_the_one_right_hand_side(cfg, seed):
     (their friction's sign fixed) equals RK4 over ``mech_derivative`` with the same
     substeps: a force written where the integrator sees it but the right-hand side (so
     the linearisation, the guard and the LQR) does not, or the other way, fails this."""
-    from tendon_gym.dynamics import advance_batch
-    from tendon_gym.layout import N_STATE, S_IE, S_IF, S_TMF
+    from tendon_gym.core.dynamics import advance_batch
+    from tendon_gym.core.layout import N_STATE, S_IE, S_IF, S_TMF
 
     cfg = dataclasses.replace(cfg, motor=cfg.motor.replace(current_lag=0.0))
     rng = np.random.default_rng(seed)

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tendon_gym.dynamics import (
+from tendon_gym.core.dynamics import (
     advance_batch,
     colocated_joint_estimate,
     linear_matrices,
     mech_derivative,
     mechanical_energy,
 )
-from tendon_gym.layout import (
+from tendon_gym.core.layout import (
     N_STATE,
     S_IE,
     S_IF,
@@ -27,7 +27,7 @@ from tendon_gym.layout import (
     S_WMF,
     pack_params,
 )
-from tendon_gym.params import EnvConfig, SensorParams, TendonParams
+from tendon_gym.core.params import EnvConfig, SensorParams, TendonParams
 
 from .conftest import hold, make_env, reference_rhs
 
@@ -239,7 +239,7 @@ def test_current_lag_follows_its_exponential():
 
 
 def test_linearize_at_an_operating_point_matches_the_analytic_jacobian():
-    from tendon_gym.dynamics import linearize
+    from tendon_gym.core.dynamics import linearize
 
     cfg = EnvConfig()
     x = np.array([0.2, 0.1, -0.1, -0.1, 0.12, 0.1])  # moving, both tendons still taut
@@ -256,7 +256,7 @@ def test_the_stability_guard_differentiates_the_plant_itself():
     Jacobian), which at rest with path friction equals the hand-derived oracle with the
     friction's slope K_fs / v_fs added to the tendon damping; and it rejects a plant
     whose path friction alone makes the RK4 substep unstable."""
-    from tendon_gym.dynamics import linearize
+    from tendon_gym.core.dynamics import linearize
 
     cfg = EnvConfig(tendon=TendonParams(path_friction=0.5, friction_velocity=0.02))
     a_num, _ = linearize(cfg)
@@ -272,8 +272,8 @@ def test_every_parameter_the_lane_physics_reads_is_copied_into_the_lanes():
     import re
     from pathlib import Path
 
-    import tendon_gym.dynamics as dyn
-    from tendon_gym import layout
+    import tendon_gym.core.dynamics as dyn
+    from tendon_gym.core import layout
 
     src = Path(dyn.__file__).read_text()
     read = {layout.P[m] for m in re.findall(r"w\[P_([A-Z0-9_]+) \* L \+ e\]", src)}
@@ -286,8 +286,8 @@ def test_step_metrics_match_python_control_step_info():
     package does not depend on python-control; this test keeps them equal)."""
     control = pytest.importorskip("control")
     import gymnasium as gym
-    from tendon_gym.agents.baseline import BaselineController
-    from tendon_gym.agents.rollout import run_episode
+    from tendon_gym.agents.controllers.baseline import BaselineController
+    from tendon_gym.agents.common.rollout import run_episode
 
     from tendon_gym.metrics import step_metrics
 

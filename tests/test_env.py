@@ -15,7 +15,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from tendon_gym.env import DEFAULT_HORIZON
-from tendon_gym.params import TASK_KINDS, SensorParams
+from tendon_gym.core.params import TASK_KINDS, SensorParams
 
 from .conftest import hold, make_env, rollout
 
@@ -151,7 +151,7 @@ def test_reward_is_bounded_and_a_step_cost_is_capped():
 
 
 def test_v0_lump_form_is_available():
-    from tendon_gym.params import RewardParams
+    from tendon_gym.core.params import RewardParams
 
     env = make_env(reward=RewardParams.v0())
     env.reset(seed=0)
@@ -253,7 +253,7 @@ def test_pickle_and_deepcopy_continue_identically(rng):
 
 
 def test_non_finite_state_terminates_with_a_flag_and_finite_obs():
-    from tendon_gym.layout import S_WJ
+    from tendon_gym.core.layout import S_WJ
 
     env = make_env()
     env.reset(seed=0)
@@ -267,7 +267,7 @@ def test_non_finite_state_terminates_with_a_flag_and_finite_obs():
 @pytest.mark.parametrize("env_id", ["TendonArm-v1", "TendonArmStep-v1", "TendonArmSine-v1",
                                     "TendonArmChirp-v1"])
 def test_config_works_on_every_id_with_a_stated_precedence(env_id):
-    from tendon_gym.params import EnvConfig, TaskParams, TendonParams
+    from tendon_gym.core.params import EnvConfig, TaskParams, TendonParams
 
     cfg = EnvConfig(task=TaskParams(kind="sine"), tendon=TendonParams(stiffness=4e4))
     env = gym.make(env_id, config=cfg)

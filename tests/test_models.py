@@ -6,8 +6,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from tendon_gym.agents.policies import load_policy, shipped_models
-from tendon_gym.agents.rollout import run_episodes
+from tendon_gym.agents.learning.policies import load_policy, shipped_models
+from tendon_gym.agents.common.rollout import run_episodes
 
 MODELS = shipped_models()
 
@@ -34,7 +34,7 @@ def test_shipped_models_beat_the_tracking_form_on_a_few_episodes(name, task):
     """Every shipped model against the paper's controller in tracking form (on the step
     the paper's form, the rate being 0) on a few held-out episodes: cheaper, no slack, no
     termination."""
-    from tendon_gym.agents.compare import vector_env
+    from tendon_gym.agents.evaluation.compare import vector_env
 
     seeds = [2024 + i for i in range(3)]
     venv = vector_env(task, 3)

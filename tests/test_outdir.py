@@ -9,9 +9,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from tendon_gym.agents import outdir
-from tendon_gym.agents.io import atomic_write_text
-from tendon_gym.agents.outdir import MANIFEST, OutputError, check, foreign, writing
+from tendon_gym.agents.common import outdir
+from tendon_gym.agents.common.io import atomic_write_text
+from tendon_gym.agents.common.outdir import MANIFEST, OutputError, check, foreign, writing
 
 from tests.test_cli import ROOT, call
 
@@ -161,7 +161,7 @@ def test_demo_never_deletes_a_planted_file(tmp_path):
 
 
 def test_ship_and_optimize_never_delete_a_planted_file(tmp_path):
-    from tendon_gym.agents.ship import ship
+    from tendon_gym.agents.learning.ship import ship
 
     run = tmp_path / "run"
     with writing(run, "train.py"):

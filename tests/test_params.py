@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from tendon_gym.params import (
+from tendon_gym.core.params import (
     SECTIONS,
     EnvConfig,
     LinkParams,
@@ -87,7 +87,7 @@ def test_every_packed_parameter_row_is_read_by_some_kernel():
     import re
     from pathlib import Path
 
-    from tendon_gym import layout
+    from tendon_gym.core import layout
 
     root = Path(layout.__file__).parent
     src = "\n".join(p.read_text() for p in root.glob("*.py") if p.name != "layout.py")
@@ -101,8 +101,8 @@ def test_every_numeric_config_field_reaches_the_packed_row():
     """Changing any numeric field of any section changes the kernels' parameter row: no
     constant is declared in the config and then silently ignored (a field the kernels
     never see, or a derived row whose formula forgot it)."""
-    from tendon_gym.layout import pack_params
-    from tendon_gym.params import SECTIONS
+    from tendon_gym.core.layout import pack_params
+    from tendon_gym.core.params import SECTIONS
 
     base = EnvConfig()
     p0 = pack_params(base, 2000)

@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tendon_gym.layout import N_MECH
+from tendon_gym.core.layout import N_MECH
 
 from .conftest import make_env
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from tendon_gym.layout import O_FF, O_POT, S_FDIST, S_TJ
-from tendon_gym.params import SensorParams
+from tendon_gym.core.layout import O_FF, O_POT, S_FDIST, S_TJ
+from tendon_gym.core.params import SensorParams
 
 from .conftest import assert_vector_matches_singles, hold, make_env
 
@@ -93,7 +93,7 @@ def test_randomised_parameters_are_drawn_per_reset_and_reported():
 
 
 def test_a_randomised_step_time_moves_the_step_of_each_episode():
-    from tendon_gym.layout import O_REF
+    from tendon_gym.core.layout import O_REF
     from tendon_gym.vector import TendonArmVectorEnv
 
     spec = {"task.step_time": {"low": 0.05, "high": 0.5, "relative": False}}
@@ -195,9 +195,9 @@ def test_worst_case_corner_stays_finite_for_1e5_steps():
 
 
 def test_fig12_tendon_curve_is_linear_without_and_a_loop_with_path_friction():
-    from tendon_gym.agents.paper import static_tendon_curve
+    from tendon_gym.agents.evaluation.paper import static_tendon_curve
 
-    from tendon_gym.params import TendonParams
+    from tendon_gym.core.params import TendonParams
 
     plain = TendonParams()
     d, f = static_tendon_curve(plain, n=50)

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 from scipy import stats
 
-from tendon_gym.rng import normal, uniform
+from tendon_gym.core.rng import normal, uniform
 
 
 @njit(cache=False)
@@ -43,7 +43,7 @@ def test_uniforms_are_uniform_and_seeded():
 def test_seed_from_is_numpys_integers_draw():
     """seed_from replicates Generator.integers(0, 2**63 - 1) (value and stream position),
     so every reset(seed=...) keeps its documented meaning."""
-    from tendon_gym.rng import seed_from
+    from tendon_gym.core.rng import seed_from
 
     for s in (0, 1, 12345):
         a, b = np.random.default_rng(s), np.random.default_rng(s)
@@ -56,7 +56,7 @@ def test_autoreset_seeds_are_drawn_ahead_in_order_from_each_envs_generator():
     """The in-kernel autoreset takes seeds drawn ahead in Python: env i's k-th episode
     seed is the k-th seed_from draw of its generator (so it matches a single env seeded
     the same), and a snapshot records the generator state before the draw ahead."""
-    from tendon_gym.rng import seed_from
+    from tendon_gym.core.rng import seed_from
     from tendon_gym.vector import TendonArmVectorEnv
 
     venv = TendonArmVectorEnv(num_envs=2, task="step", max_episode_steps=3)
@@ -89,8 +89,8 @@ def test_lane_normals_are_the_scalar_normals():
     """normal_lanes (SIMD fast path + one-by-one rejections) draws exactly the numbers
     and leaves exactly the generator states that normal() gives env by env, lanes with a
     zero scale drawing nothing."""
-    from tendon_gym.layout import N_WORK, W_NPOT, W_STRIDE, W_ZIG, P
-    from tendon_gym.rng import normal_lanes
+    from tendon_gym.core.layout import N_WORK, W_NPOT, W_STRIDE, W_ZIG, P
+    from tendon_gym.core.rng import normal_lanes
 
     m, lo, scale_row = 50, 7, P["POT_NOISE"]
     w = np.zeros(N_WORK * W_STRIDE)

@@ -30,7 +30,7 @@ def local_ray():
 
 
 def _weights(run: Path) -> list[np.ndarray]:
-    from tendon_gym.agents.policies import _algo_class
+    from tendon_gym.agents.learning.policies import _algo_class
 
     m = _algo_class("ppo").load(run / "model.zip", device="cpu")
     return [v.numpy() for v in m.policy.state_dict().values()]
@@ -39,7 +39,7 @@ def _weights(run: Path) -> list[np.ndarray]:
 def _kill_when_checkpointed(run: Path, name: str, found: dict) -> None:
     """SIGKILL the Ray worker training ``name`` once its run has a checkpoint."""
     import psutil
-    from tendon_gym.agents.training import checkpoint_decisions
+    from tendon_gym.agents.learning.training import checkpoint_decisions
 
     deadline = time.time() + 240
     while time.time() < deadline:
@@ -59,7 +59,7 @@ def test_a_training_whose_worker_is_killed_resumes_and_ends_as_if_never_killed(
     resumes from that checkpoint and ends with the weights of the same run untouched
     (trained here in this process with the same arguments)."""
     from tendon_gym.agents.scaleout import train_runs
-    from tendon_gym.agents.train_cli import main
+    from tendon_gym.agents.learning.cli import main
 
     recipe = tmp_path / "tiny.yaml"
     recipe.write_text(TINY)
@@ -78,14 +78,14 @@ def test_a_training_whose_worker_is_killed_resumes_and_ends_as_if_never_killed(
     for a, b in zip(_weights(tmp_path / "whole"), _weights(tmp_path / "runs" / "tiny_s3"),
                     strict=True):
         assert np.array_equal(a, b)
-    from tendon_gym.agents.outdir import foreign
+    from tendon_gym.agents.common.outdir import foreign
 
     assert foreign(tmp_path / "runs" / "tiny_s3") == []  # every file is in its manifest
 
 
 def test_without_shared_storage_a_run_trains_on_its_node_and_comes_back_whole(
         tmp_path, local_ray):
-    from tendon_gym.agents.outdir import foreign
+    from tendon_gym.agents.common.outdir import foreign
     from tendon_gym.agents.scaleout import train_runs
 
     recipe = tmp_path / "tiny.yaml"
@@ -102,9 +102,9 @@ def test_without_shared_storage_a_run_trains_on_its_node_and_comes_back_whole(
 
 
 def test_a_checkpoint_half_written_when_killed_is_finished_or_dropped(tmp_path):
-    from tendon_gym.agents.io import atomic_write_text
-    from tendon_gym.agents.outdir import foreign, writing
-    from tendon_gym.agents.training import COMMITTED, STAGING, checkpoint_decisions
+    from tendon_gym.agents.common.io import atomic_write_text
+    from tendon_gym.agents.common.outdir import foreign, writing
+    from tendon_gym.agents.learning.training import COMMITTED, STAGING, checkpoint_decisions
 
     run = tmp_path / "run"
     ckpt = run / "checkpoints"
@@ -132,7 +132,7 @@ def postgres(tmp_path):
 
 
 def _study_spec(out: Path):
-    from tendon_gym.agents.training import RunSpec, default_config, merge
+    from tendon_gym.agents.learning.training import RunSpec, default_config, merge
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 2,
@@ -144,7 +144,7 @@ def _study_spec(out: Path):
 def test_optuna_workers_on_ray_share_one_postgresql_study_without_losing_a_trial(
         tmp_path, local_ray, postgres):
     import optuna
-    from tendon_gym.agents.outdir import foreign
+    from tendon_gym.agents.common.outdir import foreign
     from tendon_gym.agents.scaleout import optimize_on_ray
 
     best = optimize_on_ray(_study_spec(tmp_path / "study"), n_trials=5, workers=2,
@@ -204,7 +204,7 @@ def test_an_optuna_worker_killed_mid_trial_is_run_again_for_what_is_left_of_its_
 
 
 def test_a_comparison_on_ray_gives_the_results_it_gives_here(local_ray):
-    from tendon_gym.agents.compare import run_all
+    from tendon_gym.agents.evaluation.compare import run_all
     from tendon_gym.agents.scaleout import ray_mapper
 
     args = (["baseline-colocated", "lqr"], ["step", "sine"], 3, 1000)
@@ -226,7 +226,7 @@ def test_ray_tune_trials_write_a_relative_run_folder_where_the_driver_runs(
     connect("local", cpus=2)  # (Ray's workers start where Ray was started)
 
     def trainable(config: dict) -> dict:
-        from tendon_gym.agents.training import RunSpec, default_config, merge, train
+        from tendon_gym.agents.learning.training import RunSpec, default_config, merge, train
 
         cfg = merge(default_config("ppo"), {
             "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 1,

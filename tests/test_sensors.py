@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tendon_gym.layout import (
+from tendon_gym.core.layout import (
     O_ENCF,
     O_FF,
     O_POT,
@@ -15,7 +15,7 @@ from tendon_gym.layout import (
     S_TJ,
     S_TMF,
 )
-from tendon_gym.params import SensorParams
+from tendon_gym.core.params import SensorParams
 
 from .conftest import hold, make_env
 

@@ -1,4 +1,4 @@
-"""The SIMD-safe functions (tendon_gym/simd_math.py) and a guard on the compiled physics:
+"""The SIMD-safe functions (tendon_gym/core/simd_math.py) and a guard on the compiled physics:
 it must not call libm and must stay vectorised."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import re
 import numpy as np
 from numba import njit
 
-from tendon_gym import dynamics
-from tendon_gym.kernel import lane_blocks
-from tendon_gym.simd_math import exp_, sin_cos, tanh_
+from tendon_gym.core import dynamics
+from tendon_gym.core.kernel import lane_blocks
+from tendon_gym.core.simd_math import exp_, sin_cos, tanh_
 
 #: libm functions a physics loop must not call (each a call per env, no SIMD)
 LIBM = ("sin", "cos", "tan", "exp", "exp2", "expm1", "log", "log1p", "log2", "log10",

@@ -1,4 +1,4 @@
-"""The CAPS-style smoothness term (agents/smoothness.py): its config, its pairs of
+"""The CAPS-style smoothness term (agents/learning/smoothness.py): its config, its pairs of
 consecutive observations, its value, and that it calms a policy's mean action."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from tendon_gym.agents.smoothness import Smoothness, SmoothPPO, SmoothRolloutBuffer, SmoothSAC
-from tendon_gym.agents.training import RunSpec, default_config, merge, validate_config
+from tendon_gym.agents.learning.smoothness import Smoothness, SmoothPPO, SmoothRolloutBuffer, SmoothSAC
+from tendon_gym.agents.learning.training import RunSpec, default_config, merge, validate_config
 
 
 @pytest.mark.parametrize(("value", "message"), [
@@ -126,8 +126,8 @@ def test_sac_successors_are_the_next_stored_step_of_the_same_env():
 
 def test_a_smooth_run_trains_resumes_and_loads_as_plain_ppo(tmp_path):
     from stable_baselines3 import PPO
-    from tendon_gym.agents.policies import load_policy
-    from tendon_gym.agents.training import build_model, make_train_env, train
+    from tendon_gym.agents.learning.policies import load_policy
+    from tendon_gym.agents.learning.training import build_model, make_train_env, train
 
     from tendon_gym.vector import TendonArmVectorEnv
 

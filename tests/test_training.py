@@ -8,10 +8,10 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from tendon_gym.agents.baseline import BaselineController
-from tendon_gym.agents.lowpass import LowPass, LowPassPolicy, lowpass_alpha
-from tendon_gym.agents.rollout import ConstantPolicy, run_episode, run_episodes
-from tendon_gym.agents.training import (
+from tendon_gym.agents.controllers.baseline import BaselineController
+from tendon_gym.agents.learning.lowpass import LowPass, LowPassPolicy, lowpass_alpha
+from tendon_gym.agents.common.rollout import ConstantPolicy, run_episode, run_episodes
+from tendon_gym.agents.learning.training import (
     RECIPES,
     RunSpec,
     default_config,
@@ -22,7 +22,7 @@ from tendon_gym.agents.training import (
     validate_config,
 )
 
-from tendon_gym.layout import holding_action
+from tendon_gym.core.layout import holding_action
 from tendon_gym.vector import TendonArmVectorEnv
 
 
@@ -149,7 +149,7 @@ def test_every_recipe_file_is_a_recipe_name():
 @pytest.mark.parametrize("name", RECIPES)
 def test_shipped_recipes_validate(name):
     import yaml
-    from tendon_gym.agents.training import config_path
+    from tendon_gym.agents.learning.training import config_path
 
     cfg = yaml.safe_load(config_path(name).read_text())
     validate_config(cfg, cfg["algo"])
@@ -159,11 +159,11 @@ def test_error_features_are_the_sensed_error_in_training_and_in_the_policy():
     """``obs_features: error``: the training wrapper appends θ_ref − θ_pot and its rate to
     every observation (terminal ones included), within the declared bounds, and the
     evaluation policy hands the model the same 14 numbers."""
-    from tendon_gym.agents.features import FeaturesVecEnv, error_features
-    from tendon_gym.agents.policies import SB3Policy
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.features import FeaturesVecEnv, error_features
+    from tendon_gym.agents.learning.policies import SB3Policy
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
 
-    from tendon_gym.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
+    from tendon_gym.core.layout import O_POT, O_POT_RATE, O_REF, O_REF_RATE
 
     venv = FeaturesVecEnv(TendonArmSB3VecEnv(4, max_episode_steps=30, task="step"))
     venv.seed(0)
@@ -190,9 +190,9 @@ def test_error_integral_is_the_same_leaky_sum_in_training_and_in_the_policy():
     observation, and the evaluation policy, told where episodes start, computes the same."""
     import math
 
-    from tendon_gym.agents.features import INTEGRAL_TAU, FeaturesVecEnv
-    from tendon_gym.agents.policies import SB3Policy
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.features import INTEGRAL_TAU, FeaturesVecEnv
+    from tendon_gym.agents.learning.policies import SB3Policy
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
 
     n = 80  # steps per episode: the 25° step comes at step 50
     venv = FeaturesVecEnv(TendonArmSB3VecEnv(3, max_episode_steps=n, task="step"),
@@ -227,8 +227,8 @@ def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
     """``rate_shaping: k``: the training reward is the env's minus k Σ|Δa| of the applied
     action, across an autoreset too (the final observation carries that step's action,
     and the new episode starts from the held action)."""
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
-    from tendon_gym.agents.shaping import ActionRateShaping
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.shaping import ActionRateShaping
 
     acts = np.array([[0.1, 0.2], [0.5, -0.3], [0.2, 0.2], [0.9, 0.0], [0.1, 0.1],
                      [0.4, 0.4]], dtype=np.float32)
@@ -252,8 +252,8 @@ def test_rate_shaping_charges_the_l1_change_of_the_applied_action():
 def test_termination_penalty_charges_terminations_not_truncations():
     """``termination_penalty: k``: a terminating step's training reward is the env's minus
     k; every other step's, and a time-limit truncation's, is the env's own."""
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
-    from tendon_gym.agents.shaping import TerminationPenalty
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.shaping import TerminationPenalty
 
     def run(k, steps, max_steps):
         venv = TendonArmSB3VecEnv(1, max_episode_steps=max_steps, task="step")
@@ -302,7 +302,7 @@ def test_task_weights_scale_the_rewards_of_their_tasks_envs():
 def test_sac_resumes_with_its_replay_buffer(tmp_path):
     """A SAC checkpoint carries the replay buffer, and ``resume`` loads it: without it the
     resumed run would take gradient steps on a nearly empty buffer."""
-    from tendon_gym.agents.training import REPLAY_BUFFER, build_model, make_train_env, merge, train
+    from tendon_gym.agents.learning.training import REPLAY_BUFFER, build_model, make_train_env, merge, train
 
     cfg = merge(default_config("sac"), {
         "eval_freq": 200, "checkpoint_freq": 200, "eval_episodes": 1,
@@ -318,7 +318,7 @@ def test_sac_resumes_with_its_replay_buffer(tmp_path):
 
 
 def test_selection_score_weights_each_task_by_its_share_of_the_episodes():
-    from tendon_gym.agents.training import selection_score
+    from tendon_gym.agents.learning.training import selection_score
 
     ref = np.array([1000.0, 3000.0, 2000.0, 50.0])
     cost = np.array([900.0, 2700.0, 1800.0, 100.0])  # random steps 0.9x, the step 2x
@@ -332,8 +332,8 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
     """With a ``selection_mix`` the model-selection episodes split over its tasks and the
     saved best model is the one with the lowest ratio score, recomputed here from the
     saved model on the same episodes."""
-    from tendon_gym.agents.policies import load_policy
-    from tendon_gym.agents.training import (
+    from tendon_gym.agents.learning.policies import load_policy
+    from tendon_gym.agents.learning.training import (
         EVAL_SEED,
         make_eval_env,
         merge,
@@ -365,7 +365,7 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
 def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
     import csv
 
-    from tendon_gym.agents.training import EvalCheckpointCallback, read_curve
+    from tendon_gym.agents.learning.training import EvalCheckpointCallback, read_curve
 
     out = tmp_path / "old"
     out.mkdir()
@@ -386,7 +386,7 @@ def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
 def test_resume_takes_the_configs_hyperparameters(tmp_path):
     """A resumed run trains with its (merged) config's hyperparameters, e.g. a fine-tune's
     lower learning rate, not the ones stored in the checkpoint."""
-    from tendon_gym.agents.training import build_model, make_train_env, merge, train
+    from tendon_gym.agents.learning.training import build_model, make_train_env, merge, train
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 256, "checkpoint_freq": 256, "eval_episodes": 1,
@@ -424,8 +424,8 @@ def test_validate_config_names_the_problem_of_the_v2_keys(change, message):
 def test_action_repeat_sums_the_rewards_of_the_held_action():
     """``action_repeat: k``: one agent step is k env steps of the same action; its
     reward is their sum, and an episode of k · m steps ends after m agent steps."""
-    from tendon_gym.agents.repeat import ActionRepeatVecEnv
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.repeat import ActionRepeatVecEnv
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
 
     acts = np.random.default_rng(1).uniform(0.0, 0.4, (8, 2, 2)).astype(np.float32)
     plain = TendonArmSB3VecEnv(2, max_episode_steps=12, task="step")
@@ -444,7 +444,7 @@ def test_action_repeat_sums_the_rewards_of_the_held_action():
 
 
 def test_repeat_policy_asks_every_k_steps_and_at_each_episode_start():
-    from tendon_gym.agents.repeat import RepeatPolicy
+    from tendon_gym.agents.learning.repeat import RepeatPolicy
 
     class Counter:
         def __init__(self):
@@ -467,7 +467,7 @@ def test_a_tension_residual_shifts_the_set_points_and_zero_is_the_base():
     """``residual_at: tension``: a zero correction is the paper's controller itself; a
     flexor correction raises the flexor's set-point, so its voltage, and the tension
     loops carry it out (the flexor's tension rises by about the correction)."""
-    from tendon_gym.agents.residual import Residual
+    from tendon_gym.agents.learning.residual import Residual
 
     env = gym.make("TendonArmStep-v2")
     obs, _ = env.reset(seed=0)
@@ -493,8 +493,8 @@ def test_a_tension_residual_shifts_the_set_points_and_zero_is_the_base():
 
 
 def test_cost_reward_removes_the_survival_constant():
-    from tendon_gym.agents.sb3_vec import TendonArmSB3VecEnv
-    from tendon_gym.agents.shaping import CostReward
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.shaping import CostReward
 
     a = np.full((2, 2), 0.2, dtype=np.float32)
     plain = TendonArmSB3VecEnv(2, task="step")
@@ -514,7 +514,7 @@ def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
     from its last checkpoint, a run ends with the same weights, normaliser and learning
     curve as the same run uninterrupted."""
     import torch
-    from tendon_gym.agents.training import Interrupted, merge, read_curve, recipe_config, train
+    from tendon_gym.agents.learning.training import Interrupted, merge, read_curve, recipe_config, train
 
     recipe = "ppo_residual" if algo == "ppo" else "sac"
     hp = ({"n_steps": 16, "batch_size": 64, "n_epochs": 2} if algo == "ppo" else
@@ -536,7 +536,7 @@ def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
         train(spec("parts"), on_eval=stop_at_half)
     assert 0 < stopped.value.decisions < 1024
     train(spec("parts"), resume=True)
-    from tendon_gym.agents.policies import _algo_class
+    from tendon_gym.agents.learning.policies import _algo_class
 
     a = _algo_class(algo).load(tmp_path / "whole" / "model.zip", device="cpu")
     b = _algo_class(algo).load(tmp_path / "parts" / "model.zip", device="cpu")
@@ -548,9 +548,9 @@ def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
 
 
 def test_a_model_with_a_preview_refuses_an_env_without_it_and_evaluates_with_it(tmp_path):
-    from tendon_gym.agents.compare import common_preview
-    from tendon_gym.agents.policies import load_policy
-    from tendon_gym.agents.training import merge, train
+    from tendon_gym.agents.evaluation.compare import common_preview
+    from tendon_gym.agents.learning.policies import load_policy
+    from tendon_gym.agents.learning.training import merge, train
 
     preview = {"preview_points": 3, "preview_spacing": 0.02}
     cfg = merge(default_config("ppo"), {

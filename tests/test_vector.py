@@ -8,7 +8,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from tendon_gym.env import TendonArmEnv
-from tendon_gym.layout import TERMINATION_REASONS
+from tendon_gym.core.layout import TERMINATION_REASONS
 from tendon_gym.vector import TendonArmVectorEnv
 
 from .conftest import assert_vector_matches_singles
@@ -104,7 +104,7 @@ def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     each env must match its own single env bit for bit."""
     from dataclasses import replace
 
-    from tendon_gym.params import DisturbanceParams, EnvConfig, SimParams, TendonParams
+    from tendon_gym.core.params import DisturbanceParams, EnvConfig, SimParams, TendonParams
 
     n, horizon = 70, 80
     base = EnvConfig.from_overrides(task="random_steps")
@@ -130,7 +130,7 @@ def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
 def test_partial_reset_after_an_autoreset_leaves_the_other_envs_running():
     """reset(options={"reset_mask": ...}) after envs were autoreset inside a step must not
     restart the envs it leaves out (the done flags of past steps are not kept)."""
-    from tendon_gym.layout import S_STEP
+    from tendon_gym.core.layout import S_STEP
 
     venv = TendonArmVectorEnv(num_envs=2, max_episode_steps=3, task="step")
     venv.reset(seed=0)
@@ -208,7 +208,7 @@ def test_num_threads_settings_give_identical_trajectories_and_are_validated():
 
 
 def test_thread_chooser_uses_the_faster_mode_and_notices_a_change():
-    from tendon_gym.batch import ThreadChooser
+    from tendon_gym.core.batch import ThreadChooser
 
     tc = ThreadChooser(period=8, probe=3, max_period=64)
     speed = {0: 1.0, 1: 0.5}  # seconds per call: parallel faster (alone)

@@ -16,7 +16,7 @@ def _config(items: list[str], parser: argparse.ArgumentParser) -> Any:
     """The starting plant from KEY=VALUE overrides (as ``train.py --env-kwargs``)."""
     import yaml
 
-    from tendon_gym.params import EnvConfig
+    from tendon_gym.core.params import EnvConfig
 
     kw: dict[str, Any] = {}
     for item in items:
@@ -63,7 +63,7 @@ def fit_parser() -> argparse.ArgumentParser:
 def fit_main(argv: list[str] | None = None) -> int:
     p = fit_parser()
     args = p.parse_args(argv)
-    from tendon_gym.agents.outdir import OutputError, check, writing
+    from tendon_gym.agents.common.outdir import OutputError, check, writing
 
     try:
         check(args.out, "tendon-gym-fit", overwrite=args.overwrite)
@@ -134,13 +134,13 @@ def excite_main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.seconds <= 2:
         p.error("--seconds must be above 2")
-    from tendon_gym.agents.outdir import OutputError, check, writing
+    from tendon_gym.agents.common.outdir import OutputError, check, writing
 
     try:
         check(args.out, "tendon-gym-excite", overwrite=args.overwrite)
     except OutputError as e:
         p.error(f"--out: {e}")
-    from tendon_gym.agents.io import atomic_write_text
+    from tendon_gym.agents.common.io import atomic_write_text
     from tendon_gym.sysid import read_log
     from tendon_gym.sysid.excite import plan
     from tendon_gym.sysid.fit import check_names, sensitivities

@@ -1,6 +1,6 @@
 """An excitation experiment: safe on the rig, informative for the fit.
 
-The paper's controller in tracking form (:class:`~tendon_gym.agents.baseline.
+The paper's controller in tracking form (:class:`~tendon_gym.agents.controllers.baseline.
 BaselineController` with ``form="tracking"``) follows the ``moves`` reference (minimum-
 jerk moves to random targets in ±60°, within the plant's speed and acceleration, each
 held 0.3-1 s): fast moves and reversals excite the inertias, the gain and the viscous
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.params import EnvConfig
+from tendon_gym.core.params import EnvConfig
 
 
 class BiasSteps:
@@ -34,7 +34,7 @@ class BiasSteps:
                  period: float = 2.0) -> None:
         import dataclasses
 
-        from tendon_gym.agents.baseline import BaselineController, BaselineGains
+        from tendon_gym.agents.controllers.baseline import BaselineController, BaselineGains
 
         gains = dataclasses.replace(BaselineGains(), bias_tension=bias_low)
         self.ctrl = BaselineController(env, gains=gains, form="tracking")
@@ -73,7 +73,7 @@ def plan(seconds: float = 60.0, seed: int = 0, config: EnvConfig | None = None,
     import gymnasium as gym
     import pandas as pd
 
-    from tendon_gym.layout import O_REF, O_REF_RATE
+    from tendon_gym.core.layout import O_REF, O_REF_RATE
     from tendon_gym.sysid.log import record
 
     cfg = config or EnvConfig()

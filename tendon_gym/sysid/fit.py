@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.params import SECTIONS, EnvConfig
+from tendon_gym.core.params import SECTIONS, EnvConfig
 from tendon_gym.sysid.log import SENSOR_COLUMNS, Log
 from tendon_gym.sysid.replay import Segments, cut, measured, simulate
 

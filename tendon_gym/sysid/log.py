@@ -158,7 +158,7 @@ def record(env: Any, policy: Any, steps: int, seed: int = 0) -> Any:
     :data:`LOG_COLUMNS`, ``u_*`` commands). An episode that ends early ends the log."""
     import pandas as pd
 
-    from tendon_gym.layout import O_ENCE, O_ENCF, O_FE, O_FF, O_POT
+    from tendon_gym.core.layout import O_ENCE, O_ENCF, O_FE, O_FF, O_POT
 
     obs, _ = env.reset(seed=seed)
     if hasattr(policy, "reset"):
@@ -180,6 +180,6 @@ def record(env: Any, policy: Any, steps: int, seed: int = 0) -> Any:
 
 def write_log(df: Any, path: Path) -> None:
     """Write a log DataFrame as CSV (atomically; full float precision)."""
-    from tendon_gym.agents.io import atomic_write_text
+    from tendon_gym.agents.common.io import atomic_write_text
 
     atomic_write_text(Path(path), df.to_csv(index=False, float_format="%.9g"))

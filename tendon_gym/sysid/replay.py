@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tendon_gym.layout import (
+from tendon_gym.core.layout import (
     O_ENCE,
     O_ENCF,
     O_FE,
@@ -40,7 +40,7 @@ from tendon_gym.layout import (
     S_WMF,
     S,
 )
-from tendon_gym.params import EnvConfig, SensorParams
+from tendon_gym.core.params import EnvConfig, SensorParams
 from tendon_gym.sysid.log import Log
 
 #: the observation entries compared with the log's sensor columns, in their order
@@ -102,7 +102,7 @@ def initial_states(logs: list[Log], seg: Segments, cfg: EnvConfig) -> np.ndarray
     tendon: the stretches then give the measured tensions; the pot's noise would ring the
     stiff tendon); the currents from the last command; the tension filters at the
     measured tensions."""
-    from tendon_gym.dynamics import colocated_joint_estimate
+    from tendon_gym.core.dynamics import colocated_joint_estimate
 
     out = np.zeros((len(seg), 10))
     for j, (i, k) in enumerate(zip(seg.log, seg.start, strict=True)):

@@ -20,7 +20,7 @@ _UNITS = {"pot": ("°", np.degrees), "enc_flexor": ("°", np.degrees),
 
 def write_report(result: FitResult, logs: list[Log], out: Path, command: str = "") -> None:
     """Every file of a fit into ``out`` (a folder being written: its manifest lists them)."""
-    from tendon_gym.agents.io import atomic_write_json, atomic_write_text
+    from tendon_gym.agents.common.io import atomic_write_json, atomic_write_text
 
     out = Path(out)
     atomic_write_json(out / "fit.json", result.to_json())
@@ -39,7 +39,7 @@ def plot_segment(result: FitResult, logs: list[Log], path: Path) -> dict[str, di
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from tendon_gym.agents.io import atomic_savefig
+    from tendon_gym.agents.common.io import atomic_savefig
 
     s = result.segments
     dt = result.base.sim.dt
