@@ -102,8 +102,8 @@ def summary_lines(s: Any, run: str, families: list[str], minutes: float, decisio
 
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
            minutes: float) -> str:
-    from tendon_gym.agents.evaluation.compare import markdown_table, verdicts
     from tendon_gym.agents.evaluation.paper import format_table
+    from tendon_gym.agents.evaluation.tables import markdown_table, verdicts
 
     s = summary
     families = [p for p in dict.fromkeys(s[s.pooled_seeds > 0].policy)]
@@ -222,11 +222,13 @@ def kept(out: Path) -> str:
 def run(args: argparse.Namespace, models: list[str], stage: list[str]) -> int:
     """The demo's three stages (``stage[0]`` says which one is running)."""
     import pandas as pd
-    from tendon_gym.agents.evaluation.compare import compare
     from tendon_gym.agents.common.io import atomic_write_text
     from tendon_gym.agents.common.outdir import writing
+    from tendon_gym.agents.evaluation.compare import compare
     from tendon_gym.agents.evaluation.paper import reproduce_paper
-    from tendon_gym.agents.learning.training import RunSpec, plot_learning_curves, recipe_config, train
+    from tendon_gym.agents.learning.plots import plot_learning_curves
+    from tendon_gym.agents.learning.recipes import RunSpec, recipe_config
+    from tendon_gym.agents.learning.training import train
 
     t0 = time.time()
     out = args.out

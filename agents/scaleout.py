@@ -55,7 +55,7 @@ def connect(address: str | None = None, cpus: int | None = None) -> Any:
 def _wait_all(ray: Any, refs: list[Any], what: Callable[[int], str], progress: bool
               ) -> list[Any]:
     """``ray.get`` of every ref, in order, with a bar (or a line per result) as they end."""
-    from tendon_gym.agents.evaluation.compare import _bar
+    from tendon_gym.agents.common.progress import _bar
 
     bar = _bar(len(refs), progress)
     index = {r: i for i, r in enumerate(refs)}
@@ -83,8 +83,8 @@ def train_run(args: list[str], out: str, node_local: bool = False) -> dict[str, 
     over what an earlier attempt wrote if none is, else starts. Returns what happened;
     with ``node_local`` the run folder's files too (``files``, a tar.gz)."""
     from tendon_gym.agents.common.outdir import read_manifest
+    from tendon_gym.agents.learning.checkpoints import checkpoint_decisions
     from tendon_gym.agents.learning.cli import main
-    from tendon_gym.agents.learning.training import checkpoint_decisions
 
     folder = Path(out)
     have = checkpoint_decisions(folder) if folder.is_dir() else None

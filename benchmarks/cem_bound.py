@@ -27,8 +27,8 @@ import argparse
 import time
 
 import numpy as np
-from tendon_gym.agents.controllers.baseline import BaselineController
 from tendon_gym.agents.common.rollout import run_episodes
+from tendon_gym.agents.controllers.baseline import BaselineController
 
 import tendon_gym  # noqa: F401
 from tendon_gym.env import DEFAULT_HORIZON

@@ -32,11 +32,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tendon_gym.agents.controllers.baseline import BaselineController, ScaledReference  # noqa: E402
-from tendon_gym.agents.evaluation.compare import paired_ratio, paired_ratio_text, vector_env  # noqa: E402
-from tendon_gym.agents.controllers.mpc import MPCPolicy, MPCSettings  # noqa: E402
-from tendon_gym.agents.learning.policies import load_policy  # noqa: E402
 from tendon_gym.agents.common.rollout import run_episodes  # noqa: E402
+from tendon_gym.agents.common.stats import paired_ratio  # noqa: E402
+from tendon_gym.agents.controllers.baseline import BaselineController, ScaledReference  # noqa: E402
+from tendon_gym.agents.controllers.mpc import MPCPolicy, MPCSettings  # noqa: E402
+from tendon_gym.agents.evaluation.compare import vector_env
+from tendon_gym.agents.evaluation.tables import paired_ratio_text
+from tendon_gym.agents.learning.policies import load_policy  # noqa: E402
 
 from tendon_gym.metrics import hold_metrics  # noqa: E402
 

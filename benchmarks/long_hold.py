@@ -20,9 +20,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from tendon_gym.agents.common.rollout import run_episodes  # noqa: E402
 from tendon_gym.agents.controllers.baseline import BaselineController  # noqa: E402
 from tendon_gym.agents.learning.policies import load_policy, shipped_models  # noqa: E402
-from tendon_gym.agents.common.rollout import run_episodes  # noqa: E402
 
 from tendon_gym.vector import TendonArmVectorEnv  # noqa: E402
 

@@ -32,7 +32,7 @@ SHORT = "eval_freq: 5000\neval_episodes: 16\ncheckpoint_freq: 2500\ncheckpoint_m
 
 def _kill_after_checkpoint(run: Path, name: str, found: dict[str, Any]) -> None:
     import psutil
-    from tendon_gym.agents.learning.training import checkpoint_decisions
+    from tendon_gym.agents.learning.checkpoints import checkpoint_decisions
 
     deadline = time.time() + 1800
     while time.time() < deadline:

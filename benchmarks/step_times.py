@@ -25,9 +25,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tendon_gym.agents.evaluation.compare import REFERENCE, paired_ratio_text, vector_env  # noqa: E402
-from tendon_gym.agents.learning.policies import load_policy  # noqa: E402
 from tendon_gym.agents.common.rollout import run_episodes  # noqa: E402
+from tendon_gym.agents.evaluation.compare import vector_env
+from tendon_gym.agents.evaluation.summary import REFERENCE  # noqa: E402
+from tendon_gym.agents.evaluation.tables import paired_ratio_text
+from tendon_gym.agents.learning.policies import load_policy  # noqa: E402
 
 
 def step_costs(spec: str, step_time: float, seeds: list[int]) -> np.ndarray:

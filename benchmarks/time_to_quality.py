@@ -36,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tendon_gym.agents.learning.training import read_curve  # noqa: E402
+from tendon_gym.agents.learning.curves import read_curve  # noqa: E402
 
 
 def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:

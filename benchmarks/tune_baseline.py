@@ -17,8 +17,8 @@ import itertools
 import sys
 
 import gymnasium as gym
-from tendon_gym.agents.controllers.baseline import SENSING, BaselineController, BaselineGains
 from tendon_gym.agents.common.rollout import run_episode
+from tendon_gym.agents.controllers.baseline import SENSING, BaselineController, BaselineGains
 
 import tendon_gym  # noqa: F401
 from tendon_gym.metrics import step_metrics

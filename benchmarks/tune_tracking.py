@@ -18,10 +18,10 @@ import argparse
 import dataclasses
 
 import numpy as np
+from tendon_gym.agents.common.rollout import run_episodes
 from tendon_gym.agents.controllers.baseline import BaselineController, BaselineGains
 from tendon_gym.agents.evaluation.compare import vector_env
-from tendon_gym.agents.common.rollout import run_episodes
-from tendon_gym.agents.learning.training import EVAL_SEED
+from tendon_gym.agents.learning.selection import EVAL_SEED
 
 GRID = [0.0, 0.0031, 0.005, 0.0055, 0.006, 0.0065, 0.007, 0.008]
 TASKS = ("moves", "sine", "chirp")

@@ -284,7 +284,8 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def elapsed_steps(self) -> int:
         """Steps into the current episode (0 right after ``reset``): how a policy bound to
-        this env knows that an episode began (:class:`tendon_gym.agents.common.rollout.EpisodeWatch`)."""
+        this env knows that an episode began
+        (:class:`tendon_gym.agents.common.rollout.EpisodeWatch`)."""
         return int(self._batch.elapsed_steps[0])
 
     @property

@@ -37,7 +37,6 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from tendon_gym.core.batch import KernelBatch
-from tendon_gym.env import DEFAULT_HORIZON, FLAT_TERMS, TendonArmEnv, observation_bounds
 from tendon_gym.core.layout import (
     A_REWARD,
     F_SLACK,
@@ -47,6 +46,7 @@ from tendon_gym.core.layout import (
 )
 from tendon_gym.core.params import EnvConfig
 from tendon_gym.core.snapshot import Snapshot
+from tendon_gym.env import DEFAULT_HORIZON, FLAT_TERMS, TendonArmEnv, observation_bounds
 
 
 #: termination code -> reason (None for 0), as an object array to index with the codes

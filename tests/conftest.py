@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import tendon_gym  # noqa: F401  (registers the envs)
-from tendon_gym.env import TendonArmEnv
 from tendon_gym.core.layout import P_AHOLD
+from tendon_gym.env import TendonArmEnv
 
 
 def make_env(**kwargs) -> TendonArmEnv:

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tendon_gym.env import TendonArmEnv
 from tendon_gym.core.layout import S_FDIST, S_IE, S_IF, S_TJ, S_TME, S_TMF, S_WJ, S_WME, S_WMF
 from tendon_gym.core.params import SensorParams
+from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
 from .conftest import assert_vector_matches_singles, reference_rhs

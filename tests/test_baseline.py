@@ -10,8 +10,8 @@ import pytest
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from tendon_gym.agents import BaselineController, BaselineGains
-from tendon_gym.agents.evaluation.paper import experiment_metrics, run_experiment
 from tendon_gym.agents.common.rollout import run_episode
+from tendon_gym.agents.evaluation.paper import experiment_metrics, run_experiment
 
 from tendon_gym.core.dynamics import colocated_joint_estimate
 from tendon_gym.core.layout import O_ENCE, O_ENCF, O_FE, O_FF

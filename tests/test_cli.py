@@ -12,9 +12,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from tendon_gym.agents.common.io import atomic_save_model
-from tendon_gym.agents.learning.policies import load_policy
 from tendon_gym.agents.common.rollout import run_episode
-from tendon_gym.agents.learning.training import RunSpec, default_config, merge, train
+from tendon_gym.agents.learning.policies import load_policy
+from tendon_gym.agents.learning.recipes import RunSpec, default_config, merge
+from tendon_gym.agents.learning.training import train
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_PPO = ("eval_freq: 256\ncheckpoint_freq: 256\neval_episodes: 1\n"
@@ -415,7 +416,8 @@ def test_config_env_kwargs_reach_the_training_envs(tiny, tmp_path):
     assert meta["env_kwargs"]["horizon"] == 500
     assert meta["env_kwargs"]["randomize"] == {
         "task.step_time": {"low": 0.05, "high": 0.5, "relative": False}}
-    from tendon_gym.agents.learning.training import RunSpec, make_eval_env
+    from tendon_gym.agents.learning.envs import make_eval_env
+    from tendon_gym.agents.learning.recipes import RunSpec
 
     spec = RunSpec(algo="ppo", env_id=meta["env_id"], env_kwargs=meta["env_kwargs"],
                    config=meta["config"])

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from tendon_gym.agents.evaluation.compare import METRICS, REFERENCE, family_of, markdown_table, summarize
+from tendon_gym.agents.evaluation.summary import METRICS, REFERENCE, family_of, summarize
+from tendon_gym.agents.evaluation.tables import markdown_table
 
 
 def _frame(costs: dict[str, list[float]]) -> pd.DataFrame:
@@ -54,7 +55,7 @@ def test_targets_table_needs_every_target_on_the_task():
     form at most 0.90 and its CI below 1, no slack step, no termination, at most 1.5x the
     paper's controller's action rate and (a task that holds targets) a hold gain of at
     least 0.97."""
-    from tendon_gym.agents.evaluation.compare import TARGET_YARDSTICK, targets_table
+    from tendon_gym.agents.evaluation.tables import TARGET_YARDSTICK, targets_table
 
     base = np.linspace(50, 150, 20)
     df = _frame({REFERENCE: list(2 * base), TARGET_YARDSTICK: list(base),
@@ -98,7 +99,7 @@ def test_a_familys_ci_spans_its_training_seeds_not_only_its_episodes():
     """Three seeds of one family that differ (0.5x, 0.7x, 0.9x on every episode): the
     two-level CI covers the spread of the seeds; a CI over the pooled episodes alone
     would be a point near their mean."""
-    from tendon_gym.agents.evaluation.compare import two_level_ratio
+    from tendon_gym.agents.common.stats import two_level_ratio
 
     base = np.linspace(50, 150, 30)
     df = _frame({REFERENCE: list(base), "ppo_s0": list(0.5 * base),
@@ -130,9 +131,9 @@ def test_hold_metrics_find_where_the_joint_rests_under_each_held_target():
 
 
 def test_hold_gain_tells_a_controller_that_stops_short_from_one_that_does_not():
+    from tendon_gym.agents.common.rollout import run_episodes
     from tendon_gym.agents.controllers.baseline import BaselineController, ScaledReference
     from tendon_gym.agents.evaluation.compare import vector_env
-    from tendon_gym.agents.common.rollout import run_episodes
 
     from tendon_gym.metrics import hold_metrics
 

@@ -22,7 +22,6 @@ from hypothesis import strategies as st
 
 from tendon_gym.core import geometry
 from tendon_gym.core.dynamics import mech_derivative, mechanical_energy
-from tendon_gym.env import TendonArmEnv
 from tendon_gym.core.layout import N_MECH, pack_params
 from tendon_gym.core.params import (
     ANY,
@@ -33,6 +32,7 @@ from tendon_gym.core.params import (
     SECTIONS,
     EnvConfig,
 )
+from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
 #: the sections whose numeric fields are drawn (sim sets the integrator; reward weighs)

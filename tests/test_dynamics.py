@@ -286,8 +286,8 @@ def test_step_metrics_match_python_control_step_info():
     package does not depend on python-control; this test keeps them equal)."""
     control = pytest.importorskip("control")
     import gymnasium as gym
-    from tendon_gym.agents.controllers.baseline import BaselineController
     from tendon_gym.agents.common.rollout import run_episode
+    from tendon_gym.agents.controllers.baseline import BaselineController
 
     from tendon_gym.metrics import step_metrics
 

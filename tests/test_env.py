@@ -14,8 +14,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from tendon_gym.env import DEFAULT_HORIZON
 from tendon_gym.core.params import TASK_KINDS, SensorParams
+from tendon_gym.env import DEFAULT_HORIZON
 
 from .conftest import hold, make_env, rollout
 

@@ -1,17 +1,18 @@
-"""The model-based baselines: LQR (agents/controllers/lqr.py) and the sampling-MPC oracle (agents/controllers/mpc.py)."""
+"""The model-based baselines: LQR (agents/controllers/lqr.py) and the sampling-MPC oracle
+(agents/controllers/mpc.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from tendon_gym.agents.common.rollout import run_episode, run_episodes
 from tendon_gym.agents.controllers.baseline import BaselineController
 from tendon_gym.agents.controllers.lqr import LQRController, LQRSettings, design_model, lqr_gain
 from tendon_gym.agents.controllers.mpc import MPCPolicy, MPCSettings
-from tendon_gym.agents.common.rollout import run_episode, run_episodes
 
-from tendon_gym.env import TendonArmEnv
 from tendon_gym.core.layout import S_REF
 from tendon_gym.core.params import EnvConfig, MotorParams, SimParams
+from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
 
@@ -129,8 +130,8 @@ def test_a_residual_on_the_lqr_with_zero_correction_is_the_lqr():
     """``sensing: lqr`` puts a residual policy on the sensor-based LQR; its Kalman
     filter predicts through the action actually applied (the observation's last action),
     so a zero correction reproduces the LQR's episode exactly."""
-    from tendon_gym.agents.learning.residual import ResidualPolicy, base_controller
     from tendon_gym.agents.common.rollout import ConstantPolicy
+    from tendon_gym.agents.learning.residual import ResidualPolicy, base_controller
 
     venv = TendonArmVectorEnv(num_envs=2, task="step", max_episode_steps=500)
     assert isinstance(base_controller(venv, "lqr"), LQRController)

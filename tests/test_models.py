@@ -6,8 +6,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from tendon_gym.agents.learning.policies import load_policy, shipped_models
 from tendon_gym.agents.common.rollout import run_episodes
+from tendon_gym.agents.learning.policies import load_policy, shipped_models
 
 MODELS = shipped_models()
 

@@ -39,7 +39,7 @@ def _weights(run: Path) -> list[np.ndarray]:
 def _kill_when_checkpointed(run: Path, name: str, found: dict) -> None:
     """SIGKILL the Ray worker training ``name`` once its run has a checkpoint."""
     import psutil
-    from tendon_gym.agents.learning.training import checkpoint_decisions
+    from tendon_gym.agents.learning.checkpoints import checkpoint_decisions
 
     deadline = time.time() + 240
     while time.time() < deadline:
@@ -58,8 +58,8 @@ def test_a_training_whose_worker_is_killed_resumes_and_ends_as_if_never_killed(
     """Killed after a checkpoint, the training's Ray task is retried in a new worker; it
     resumes from that checkpoint and ends with the weights of the same run untouched
     (trained here in this process with the same arguments)."""
-    from tendon_gym.agents.scaleout import train_runs
     from tendon_gym.agents.learning.cli import main
+    from tendon_gym.agents.scaleout import train_runs
 
     recipe = tmp_path / "tiny.yaml"
     recipe.write_text(TINY)
@@ -104,7 +104,7 @@ def test_without_shared_storage_a_run_trains_on_its_node_and_comes_back_whole(
 def test_a_checkpoint_half_written_when_killed_is_finished_or_dropped(tmp_path):
     from tendon_gym.agents.common.io import atomic_write_text
     from tendon_gym.agents.common.outdir import foreign, writing
-    from tendon_gym.agents.learning.training import COMMITTED, STAGING, checkpoint_decisions
+    from tendon_gym.agents.learning.checkpoints import COMMITTED, STAGING, checkpoint_decisions
 
     run = tmp_path / "run"
     ckpt = run / "checkpoints"
@@ -132,7 +132,7 @@ def postgres(tmp_path):
 
 
 def _study_spec(out: Path):
-    from tendon_gym.agents.learning.training import RunSpec, default_config, merge
+    from tendon_gym.agents.learning.recipes import RunSpec, default_config, merge
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 2,
@@ -226,7 +226,8 @@ def test_ray_tune_trials_write_a_relative_run_folder_where_the_driver_runs(
     connect("local", cpus=2)  # (Ray's workers start where Ray was started)
 
     def trainable(config: dict) -> dict:
-        from tendon_gym.agents.learning.training import RunSpec, default_config, merge, train
+        from tendon_gym.agents.learning.recipes import RunSpec, default_config, merge
+        from tendon_gym.agents.learning.training import train
 
         cfg = merge(default_config("ppo"), {
             "eval_freq": 128, "checkpoint_freq": 128, "eval_episodes": 1,

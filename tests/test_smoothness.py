@@ -7,8 +7,13 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from tendon_gym.agents.learning.smoothness import Smoothness, SmoothPPO, SmoothRolloutBuffer, SmoothSAC
-from tendon_gym.agents.learning.training import RunSpec, default_config, merge, validate_config
+from tendon_gym.agents.learning.recipes import RunSpec, default_config, merge, validate_config
+from tendon_gym.agents.learning.smoothness import (
+    Smoothness,
+    SmoothPPO,
+    SmoothRolloutBuffer,
+    SmoothSAC,
+)
 
 
 @pytest.mark.parametrize(("value", "message"), [
@@ -126,8 +131,10 @@ def test_sac_successors_are_the_next_stored_step_of_the_same_env():
 
 def test_a_smooth_run_trains_resumes_and_loads_as_plain_ppo(tmp_path):
     from stable_baselines3 import PPO
+    from tendon_gym.agents.learning.envs import make_train_env
+    from tendon_gym.agents.learning.models import build_model
     from tendon_gym.agents.learning.policies import load_policy
-    from tendon_gym.agents.learning.training import build_model, make_train_env, train
+    from tendon_gym.agents.learning.training import train
 
     from tendon_gym.vector import TendonArmVectorEnv
 

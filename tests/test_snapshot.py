@@ -8,8 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from tendon_gym.env import TendonArmEnv
 from tendon_gym.core.snapshot import Snapshot, restore
+from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
 #: every source of state at once: disturbances, sensor dropouts, path friction, a

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from tendon_gym.agents.common.rollout import run_episodes
 from tendon_gym.agents.controllers.baseline import BaselineController, ScaledReference
 from tendon_gym.agents.controllers.lqr import LQRController
-from tendon_gym.agents.common.rollout import run_episodes
 
-from tendon_gym.env import DEFAULT_HORIZON
 from tendon_gym.core.layout import N_OBS, O_REF, O_REF_RATE
 from tendon_gym.core.params import MOVE_PEAKS, EnvConfig, TaskParams, move_limits
+from tendon_gym.env import DEFAULT_HORIZON
 from tendon_gym.vector import TendonArmVectorEnv
 
 from .conftest import hold, make_env

@@ -8,19 +8,12 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from tendon_gym.agents.controllers.baseline import BaselineController
-from tendon_gym.agents.learning.lowpass import LowPass, LowPassPolicy, lowpass_alpha
 from tendon_gym.agents.common.rollout import ConstantPolicy, run_episode, run_episodes
-from tendon_gym.agents.learning.training import (
-    RECIPES,
-    RunSpec,
-    default_config,
-    env_kwargs_for,
-    make_train_env,
-    schedules,
-    split,
-    validate_config,
-)
+from tendon_gym.agents.controllers.baseline import BaselineController
+from tendon_gym.agents.learning.envs import env_kwargs_for, make_train_env, split
+from tendon_gym.agents.learning.lowpass import LowPass, LowPassPolicy, lowpass_alpha
+from tendon_gym.agents.learning.models import schedules
+from tendon_gym.agents.learning.recipes import RECIPES, RunSpec, default_config, validate_config
 
 from tendon_gym.core.layout import holding_action
 from tendon_gym.vector import TendonArmVectorEnv
@@ -149,7 +142,7 @@ def test_every_recipe_file_is_a_recipe_name():
 @pytest.mark.parametrize("name", RECIPES)
 def test_shipped_recipes_validate(name):
     import yaml
-    from tendon_gym.agents.learning.training import config_path
+    from tendon_gym.agents.learning.recipes import config_path
 
     cfg = yaml.safe_load(config_path(name).read_text())
     validate_config(cfg, cfg["algo"])
@@ -302,7 +295,11 @@ def test_task_weights_scale_the_rewards_of_their_tasks_envs():
 def test_sac_resumes_with_its_replay_buffer(tmp_path):
     """A SAC checkpoint carries the replay buffer, and ``resume`` loads it: without it the
     resumed run would take gradient steps on a nearly empty buffer."""
-    from tendon_gym.agents.learning.training import REPLAY_BUFFER, build_model, make_train_env, merge, train
+    from tendon_gym.agents.learning.checkpoints import REPLAY_BUFFER
+    from tendon_gym.agents.learning.envs import make_train_env
+    from tendon_gym.agents.learning.models import build_model
+    from tendon_gym.agents.learning.recipes import merge
+    from tendon_gym.agents.learning.training import train
 
     cfg = merge(default_config("sac"), {
         "eval_freq": 200, "checkpoint_freq": 200, "eval_episodes": 1,
@@ -318,7 +315,7 @@ def test_sac_resumes_with_its_replay_buffer(tmp_path):
 
 
 def test_selection_score_weights_each_task_by_its_share_of_the_episodes():
-    from tendon_gym.agents.learning.training import selection_score
+    from tendon_gym.agents.learning.selection import selection_score
 
     ref = np.array([1000.0, 3000.0, 2000.0, 50.0])
     cost = np.array([900.0, 2700.0, 1800.0, 100.0])  # random steps 0.9x, the step 2x
@@ -332,15 +329,12 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
     """With a ``selection_mix`` the model-selection episodes split over its tasks and the
     saved best model is the one with the lowest ratio score, recomputed here from the
     saved model on the same episodes."""
+    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.envs import make_eval_env
     from tendon_gym.agents.learning.policies import load_policy
-    from tendon_gym.agents.learning.training import (
-        EVAL_SEED,
-        make_eval_env,
-        merge,
-        read_curve,
-        selection_score,
-        train,
-    )
+    from tendon_gym.agents.learning.recipes import merge
+    from tendon_gym.agents.learning.selection import EVAL_SEED, selection_score
+    from tendon_gym.agents.learning.training import train
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 128, "checkpoint_freq": 512, "eval_episodes": 4,
@@ -365,7 +359,8 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
 def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
     import csv
 
-    from tendon_gym.agents.learning.training import EvalCheckpointCallback, read_curve
+    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.selection import EvalCheckpointCallback
 
     out = tmp_path / "old"
     out.mkdir()
@@ -386,7 +381,10 @@ def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
 def test_resume_takes_the_configs_hyperparameters(tmp_path):
     """A resumed run trains with its (merged) config's hyperparameters, e.g. a fine-tune's
     lower learning rate, not the ones stored in the checkpoint."""
-    from tendon_gym.agents.learning.training import build_model, make_train_env, merge, train
+    from tendon_gym.agents.learning.envs import make_train_env
+    from tendon_gym.agents.learning.models import build_model
+    from tendon_gym.agents.learning.recipes import merge
+    from tendon_gym.agents.learning.training import train
 
     cfg = merge(default_config("ppo"), {
         "eval_freq": 256, "checkpoint_freq": 256, "eval_episodes": 1,
@@ -514,7 +512,9 @@ def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
     from its last checkpoint, a run ends with the same weights, normaliser and learning
     curve as the same run uninterrupted."""
     import torch
-    from tendon_gym.agents.learning.training import Interrupted, merge, read_curve, recipe_config, train
+    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.recipes import merge, recipe_config
+    from tendon_gym.agents.learning.training import Interrupted, train
 
     recipe = "ppo_residual" if algo == "ppo" else "sac"
     hp = ({"n_steps": 16, "batch_size": 64, "n_epochs": 2} if algo == "ppo" else
@@ -550,7 +550,8 @@ def test_a_resumed_run_is_the_run_it_continues_bit_for_bit(algo, tmp_path):
 def test_a_model_with_a_preview_refuses_an_env_without_it_and_evaluates_with_it(tmp_path):
     from tendon_gym.agents.evaluation.compare import common_preview
     from tendon_gym.agents.learning.policies import load_policy
-    from tendon_gym.agents.learning.training import merge, train
+    from tendon_gym.agents.learning.recipes import merge
+    from tendon_gym.agents.learning.training import train
 
     preview = {"preview_points": 3, "preview_spacing": 0.02}
     cfg = merge(default_config("ppo"), {

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from tendon_gym.env import TendonArmEnv
 from tendon_gym.core.layout import TERMINATION_REASONS
+from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
 from .conftest import assert_vector_matches_singles

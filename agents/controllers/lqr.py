@@ -48,8 +48,8 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
-from tendon_gym.agents.controllers.baseline import _config_of
 from tendon_gym.agents.common.rollout import as_rows
+from tendon_gym.agents.controllers.baseline import _config_of
 
 from tendon_gym.core.dynamics import linearize
 from tendon_gym.core.geometry import moment_arm, take_up

@@ -4,14 +4,14 @@ Every control step (or every ``replan`` steps) the planner reads the true state 
 env it controls (:meth:`get_state`), copies it into ``samples`` rows of its own
 :class:`~tendon_gym.vector.TendonArmVectorEnv` and rolls candidate futures out for
 ``horizon`` steps, all rows at once. A candidate is a sequence of corrections added to
-the LQR's feedback (:mod:`tendon_gym.agents.controllers.lqr`, on the true state, without the integral
-state), piecewise linear between
-knots ``knot`` steps apart, so every rollout is closed loop and the zero correction is
-the LQR itself. Each rollout is scored by the env's own cost (``info["cost"]`` summed,
-the terminal charge of a termination included) plus the LQR's cost-to-go of the final
-state. The cross-entropy method refits a Gaussian over the knots to the ``elites`` best
-candidates for ``iterations`` rounds; the best candidate's first correction is applied,
-and the next plan starts from the rest of it (warm start).
+the LQR's feedback (:mod:`tendon_gym.agents.controllers.lqr`, on the true state, without
+the integral state), piecewise linear between knots ``knot`` steps apart, so every
+rollout is closed loop and the zero correction is the LQR itself. Each rollout is scored
+by the env's own cost (``info["cost"]`` summed, the terminal charge of a termination
+included) plus the LQR's cost-to-go of the final state. The cross-entropy method refits
+a Gaussian over the knots to the ``elites`` best candidates for ``iterations`` rounds;
+the best candidate's first correction is applied, and the next plan starts from the rest
+of it (warm start).
 
 What it knows: the plant and its state exactly (privileged, not available to a
 deployed controller) and the task's rule. Each plan's rollouts share one fresh random
@@ -42,9 +42,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from tendon_gym.agents.common.rollout import as_rows
 from tendon_gym.agents.controllers.baseline import _config_of
 from tendon_gym.agents.controllers.lqr import LQRController, LQRSettings, true_state
-from tendon_gym.agents.common.rollout import as_rows
 
 from tendon_gym.core.layout import N_OBS, O_REF, O_REF_RATE
 from tendon_gym.core.params import INT_NONNEG, INT_POS, NONNEG, _f, _Validated

@@ -171,7 +171,8 @@ def _main(argv: list[str]) -> int:
     except OutputError as e:
         parser.error(f"--out: {e}")
     import gymnasium as gym
-    from tendon_gym.agents.evaluation.compare import check_policies, compare, markdown_table, verdicts
+    from tendon_gym.agents.evaluation.compare import check_policies, compare
+    from tendon_gym.agents.evaluation.tables import markdown_table, verdicts
 
     import tendon_gym  # noqa: F401
 

@@ -14,16 +14,17 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from tendon_gym.agents.controllers.baseline import SENSING, BaselineController  # noqa: E402
 from tendon_gym.agents.common.io import (  # noqa: E402
     atomic_savefig,
     atomic_write_json,
     atomic_write_text,
 )
 from tendon_gym.agents.common.rollout import Episode, run_episode  # noqa: E402
+from tendon_gym.agents.controllers.baseline import SENSING, BaselineController  # noqa: E402
 
 from tendon_gym.core.dynamics import lane_params, tension  # noqa: E402
 from tendon_gym.core.layout import pack_params  # noqa: E402
+from tendon_gym.core.params import EnvConfig, TendonParams  # noqa: E402
 from tendon_gym.metrics import (  # noqa: E402
     amplitude_ratio,
     phase_lag_ms,
@@ -31,7 +32,6 @@ from tendon_gym.metrics import (  # noqa: E402
     tension_metrics,
     tracking_metrics,
 )
-from tendon_gym.core.params import EnvConfig, TendonParams  # noqa: E402
 
 LABEL = {"noncolocated": "non-colocated (joint pot)", "colocated": "colocated (encoders + eq 11)"}
 

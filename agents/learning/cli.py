@@ -113,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def load_config_file(value: str, parser: argparse.ArgumentParser) -> dict[str, Any]:
-    from tendon_gym.agents.learning.training import RECIPES, config_path
+    from tendon_gym.agents.learning.recipes import RECIPES, config_path
 
     path = config_path(value) if value in RECIPES else Path(value)
     if not path.exists():
@@ -130,13 +130,8 @@ def load_config_file(value: str, parser: argparse.ArgumentParser) -> dict[str, A
 def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[Any, bool]:
     """Validate every flag and build the RunSpec before any work starts."""
     import gymnasium as gym
-    from tendon_gym.agents.learning.training import (
-        RunSpec,
-        base_config,
-        checkpoint_decisions,
-        merge,
-        validate_config,
-    )
+    from tendon_gym.agents.learning.checkpoints import checkpoint_decisions
+    from tendon_gym.agents.learning.recipes import RunSpec, base_config, merge, validate_config
 
     import tendon_gym  # noqa: F401
 
@@ -261,7 +256,8 @@ def _main(argv: list[str] | None) -> int:
                             sampler=args.sampler, pruner=args.pruner)
         print(f"best trial so far: cost {best['cost']:.1f}; its config: {best['path']}")
         return 0
-    from tendon_gym.agents.learning.training import Interrupted, checkpoint_decisions, train
+    from tendon_gym.agents.learning.checkpoints import checkpoint_decisions
+    from tendon_gym.agents.learning.training import Interrupted, train
 
     if resume:
         have = checkpoint_decisions(spec.out) or 0
@@ -297,7 +293,8 @@ def command(tool: str) -> str:
 def verdict(run: Path) -> str:
     """The run's best model-selection result against the paper's controller on the same
     episodes, and the command that evaluates it on held-out episodes."""
-    from tendon_gym.agents.learning.training import baseline_selection_cost, read_curve
+    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.plots import baseline_selection_cost
 
     c = read_curve(run / "learning_curve.csv")
     if not c:
@@ -306,7 +303,7 @@ def verdict(run: Path) -> str:
     ratios = {k[len("ratio_"):]: float(v[i]) for k, v in c.items() if k.startswith("ratio_")}
     at = f"at {int(c['decisions'][i])} decisions ({c['wall_s'][i] / 60:.1f} min)"
     if ratios:
-        from tendon_gym.agents.learning.training import selection_reference
+        from tendon_gym.agents.learning.curves import selection_reference
 
         worst = max(ratios.values())
         parts = ", ".join(f"{t} {r:.2f}x" for t, r in ratios.items())

@@ -24,7 +24,8 @@ from typing import Any
 
 import yaml
 from tendon_gym.agents.common.io import atomic_write_bytes
-from tendon_gym.agents.learning.training import RunSpec, merge, train
+from tendon_gym.agents.learning.recipes import RunSpec, merge
+from tendon_gym.agents.learning.training import train
 
 #: the search spaces (what was searched; see the README for how the shipped configs
 #: were found). Each entry: name -> (kind, low, high) or (choice, options).

@@ -1,15 +1,15 @@
 """Policies by name or path, shared by ``train.py`` and ``evaluate.py``.
 
 A policy spec is one of ``baseline-colocated``, ``baseline-noncolocated``, ``zero``,
-``random``, the model-based ``lqr`` (Kalman estimate from the sensors), ``lqr-true``
-and ``mpc`` (privileged: the true state; :mod:`tendon_gym.agents.controllers.lqr`,
-:mod:`tendon_gym.agents.controllers.mpc`), the name of a shipped model (``ppo_residual_s0``: a folder
-of ``tendon_gym/agents/models``, installed with the package), or a path to a trained
-model: its run folder (its ``best_model.zip``, or ``model.zip`` with ``best=False``; a
-shipped model's ``model.zip`` is its run's best) or a ``.zip`` inside one. The run
-folder's ``run.json`` says the algorithm and how the model acts (residual, filters,
-features, action repeat); the ``*_vecnormalize.pkl`` next to the model supplies the
-observation normalisation.
+``random``, the model-based ``lqr`` (Kalman estimate from the sensors), ``lqr-true`` and
+``mpc`` (privileged: the true state; :mod:`tendon_gym.agents.controllers.lqr`,
+:mod:`tendon_gym.agents.controllers.mpc`), the name of a shipped model
+(``ppo_residual_s0``: a folder of ``tendon_gym/agents/models``, installed with the
+package), or a path to a trained model: its run folder (its ``best_model.zip``, or
+``model.zip`` with ``best=False``; a shipped model's ``model.zip`` is its run's best) or
+a ``.zip`` inside one. The run folder's ``run.json`` says the algorithm and how the
+model acts (residual, filters, features, action repeat); the ``*_vecnormalize.pkl`` next
+to the model supplies the observation normalisation.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tendon_gym.agents.controllers.baseline import BaselineController, _config_of
 from tendon_gym.agents.common.rollout import ConstantPolicy, EpisodeAware, RandomPolicy
+from tendon_gym.agents.controllers.baseline import BaselineController, _config_of
 
 NAMED = ("baseline-colocated", "baseline-noncolocated", "baseline-tracking-colocated",
          "baseline-tracking-noncolocated", "zero", "random", "lqr", "lqr-true", "mpc")
@@ -37,8 +37,9 @@ MODEL_BASED = ("lqr", "lqr-true", "mpc")
 
 
 class SB3Policy:
-    """An SB3 model plus its observation features (``tendon_gym.agents.learning.features``; ``dt``: the
-    control period, s) and frozen VecNormalize observation statistics."""
+    """An SB3 model plus its observation features
+    (``tendon_gym.agents.learning.features``; ``dt``: the control period, s) and frozen
+    VecNormalize observation statistics."""
 
     def __init__(self, model: Any, obs_norm: Any = None, features: str | None = None,
                  dt: float = 0.002) -> None:
@@ -219,9 +220,10 @@ def load_policy(spec: str, env: Any, seed: int = 0, best: bool = True,
     """A policy with ``predict`` for ``spec``: a name in NAMED, the name of a shipped model
     (:func:`shipped_models`) or a model path; ``best``: a run folder's best model (its
     ``best_model.zip``, the one model selection chose; False: its last, ``model.zip``);
-    ``mpc``: the :class:`~tendon_gym.agents.controllers.mpc.MPCSettings` of ``mpc`` (default settings if
-    None). A policy loaded for an env starts each of that env's episodes clean (its
-    filters and integrators reset) whether or not the caller passes ``episode_start``.
+    ``mpc``: the :class:`~tendon_gym.agents.controllers.mpc.MPCSettings` of ``mpc``
+    (default settings if None). A policy loaded for an env starts each of that env's
+    episodes clean (its filters and integrators reset) whether or not the caller passes
+    ``episode_start``.
     The file a trained policy was loaded from is its ``source``."""
     if spec in BASELINES:
         sensing, form = BASELINES[spec]

@@ -1,13 +1,13 @@
 """Action repeat: a learned policy that decides every ``k`` control periods.
 
 The env and everything below the policy keep running at 500 Hz: the paper's controller
-under a residual, the action low-pass (:mod:`tendon_gym.agents.learning.lowpass`), the amplifiers. Only the
-network is asked for a new output every ``k`` periods (config key ``action_repeat``), as
-legged-robot policies run at 50 Hz over a 1 kHz joint loop. Each of the network's
-decisions then stands for k periods of experience, so a training run needs k times fewer
-samples (and gradient steps) per second of simulated time; the low-pass turns the held
-output into a smooth voltage. The discount of a recipe with a repeat is per decision
-(γ = 0.98 at k = 5 is a 0.1 s half-life, as γ = 0.996 at k = 1).
+under a residual, the action low-pass (:mod:`tendon_gym.agents.learning.lowpass`), the
+amplifiers. Only the network is asked for a new output every ``k`` periods (config key
+``action_repeat``), as legged-robot policies run at 50 Hz over a 1 kHz joint loop. Each
+of the network's decisions then stands for k periods of experience, so a training run
+needs k times fewer samples (and gradient steps) per second of simulated time; the
+low-pass turns the held output into a smooth voltage. The discount of a recipe with a
+repeat is per decision (γ = 0.98 at k = 5 is a 0.1 s half-life, as γ = 0.996 at k = 1).
 
 :class:`ActionRepeatVecEnv` does this inside training (the agent sees the sum of the k
 rewards and the observation after them); :class:`RepeatPolicy` around a trained model.

@@ -8,7 +8,7 @@ restored too:
 - the global generators SB3 samples from (torch: actions; NumPy: minibatch order and
   SAC's replay sampling; Python's ``random``) and the action space's generator (SAC's
   random actions before ``learning_starts``);
-- every layer of the training env stack (:func:`tendon_gym.agents.learning.training.make_train_env`):
+- every layer of the training env stack (:func:`tendon_gym.agents.learning.envs.make_train_env`):
   each wrapper's own attributes (the residual's base controller and its integrators, the
   action low-pass, the features' integral, VecNormalize's statistics and running
   returns, VecMonitor's episode sums) and the native vector env's snapshot

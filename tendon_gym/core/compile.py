@@ -53,8 +53,8 @@ def warm_up() -> None:
     import numpy as np
     from gymnasium.vector import AutoresetMode
 
-    from tendon_gym.env import TendonArmEnv
     from tendon_gym.core.layout import W_LANES
+    from tendon_gym.env import TendonArmEnv
     from tendon_gym.vector import TendonArmVectorEnv
 
     env = TendonArmEnv()

@@ -42,8 +42,8 @@ import math
 import numpy as np
 from numba import njit
 
-from tendon_gym.core.jit import JIT
 from tendon_gym.core.geometry import joint_angle_of_take_up, joint_shape, moment_arm, stretches
+from tendon_gym.core.jit import JIT
 from tendon_gym.core.layout import (
     N_MECH,
     N_PARAMS,

@@ -22,9 +22,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from tendon_gym.core.jit import JIT
 from tendon_gym.core.disturbance import disturbance_lanes
 from tendon_gym.core.dynamics import advance_lanes
+from tendon_gym.core.jit import JIT
 from tendon_gym.core.layout import (
     A_COST,
     A_EFFORT,
