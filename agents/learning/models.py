@@ -3,7 +3,6 @@ run's whole state put back (resume); torch's threads and rl-zoo3's ``lin_`` sche
 
 from __future__ import annotations
 
-import pickle
 from typing import Any
 
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -16,6 +15,7 @@ from tendon_gym.agents.learning.checkpoints import (
 )
 from tendon_gym.agents.learning.policies import _algo_class
 from tendon_gym.agents.learning.recipes import RunSpec
+from tendon_gym.agents.learning.saved import Unpickler, load_model
 
 import tendon_gym  # noqa: F401  (registers the envs)
 
@@ -60,7 +60,7 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
     # rate of a fine-tune), not the checkpoint's; the network cannot change
     hp = {k: v for k, v in schedules(spec.config["hyperparameters"]).items()
           if k != "policy_kwargs"}
-    model = cls.load(ckpt, env=venv, device="cpu", force_reset=False, custom_objects={
+    model = load_model(cls, ckpt, env=venv, device="cpu", force_reset=False, custom_objects={
         **hp, **(smoothness.load_overrides(spec.algo) if extra else {})})
     if extra:  # the config's weights, also when a plain run is resumed with them
         model.smoothness = dict(extra["smoothness"])
@@ -75,7 +75,7 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
         from tendon_gym.agents.learning.resume import restore
 
         with open(state, "rb") as fh:
-            restore(model, venv, pickle.load(fh))
+            restore(model, venv, Unpickler(fh).load())
     else:  # an older checkpoint: the normalisation only, the envs start afresh
         norm = ckpt.with_name("latest_vecnormalize.pkl")
         if isinstance(venv, VecNormalize) and norm.exists():

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from tendon_gym.agents.common.rollout import ConstantPolicy, EpisodeAware, RandomPolicy
 from tendon_gym.agents.controllers.baseline import BaselineController, _config_of
+from tendon_gym.agents.learning.saved import load_model
 
 NAMED = ("baseline-colocated", "baseline-noncolocated", "baseline-tracking-colocated",
          "baseline-tracking-noncolocated", "zero", "random", "lqr", "lqr-true", "mpc")
@@ -125,14 +126,14 @@ def load_trained(path: Path, env: Any, best: bool = False) -> Any:
     if algo is None:  # no metadata: try both
         for name in ("ppo", "sac"):
             try:
-                model = _algo_class(name).load(zip_path, device="cpu")
+                model = load_model(_algo_class(name), zip_path, device="cpu")
                 break
             except Exception:  # noqa: BLE001 - a wrong class fails in many ways
                 continue
         else:
             raise ValueError(f"{zip_path} is neither a PPO nor a SAC model")
     else:
-        model = _algo_class(algo).load(zip_path, device="cpu")
+        model = load_model(_algo_class(algo), zip_path, device="cpu")
     config = meta.get("config") or {}
     check_preview(meta, env, zip_path)
     residual = ((meta["sensing"], meta["residual_scale"], config.get("residual_at") or "voltage")

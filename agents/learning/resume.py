@@ -28,6 +28,7 @@ import random
 from typing import Any
 
 import numpy as np
+from tendon_gym.agents.learning.saved import Unpickler, loads
 
 #: wrapper attributes that are rebuilt, not restored: the wrapped env, and SB3's table of
 #: the wrapper class's members
@@ -62,7 +63,7 @@ class _Pickler(pickle.Pickler):
         return self.refs.get(id(obj))
 
 
-class _Unpickler(pickle.Unpickler):
+class _Unpickler(Unpickler):
     def __init__(self, fh: Any, objs: dict[str, Any]) -> None:
         super().__init__(fh)
         self.objs = objs
@@ -118,7 +119,7 @@ def restore(model: Any, venv: Any, state: dict[str, Any]) -> None:
         vars(layer).update(attrs)
     native.set_state(state["snapshot"])
     for k in _NATIVE:
-        setattr(native, k, pickle.loads(state["native"][k]))
+        setattr(native, k, loads(state["native"][k]))
     if state["native_generator"] is not None:
         native._np_random = np.random.Generator(np.random.PCG64())
         native._np_random.bit_generator.state = state["native_generator"]
