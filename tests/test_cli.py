@@ -36,7 +36,8 @@ def call(script: str, *args: str) -> subprocess.CompletedProcess:
     import contextlib
     import io
 
-    from tendon_gym.agents.evaluation import evaluate_cli, train_cli
+    from tendon_gym.agents.evaluation import cli as evaluate_cli
+    from tendon_gym.agents.learning import cli as train_cli
 
     main = {"train.py": train_cli.main, "evaluate.py": evaluate_cli.main}[script]
     out, err = io.StringIO(), io.StringIO()
