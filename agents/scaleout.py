@@ -26,49 +26,11 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-#: what ``address=None`` means
-LOCAL = "local"
-
-
-def connect(address: str | None = None, cpus: int | None = None) -> Any:
-    """``ray.init`` as :mod:`this module <tendon_gym.agents.scaleout>` says (once: an
-    initialised Ray is used as it is); returns the ``ray`` module."""
-    try:
-        import ray
-    except ImportError:  # pragma: no cover - the message is the point
-        raise ImportError("scale-out needs Ray: pip install 'tendon-gym[ray]'") from None
-    if not ray.is_initialized():
-        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": True,
-                                  "configure_logging": False}
-        if address in (None, LOCAL):
-            kwargs["num_cpus"] = cpus or os.cpu_count() or 1
-        else:
-            kwargs["address"] = address
-        ray.init(**kwargs)
-    return ray
-
-
-def _wait_all(ray: Any, refs: list[Any], what: Callable[[int], str], progress: bool
-              ) -> list[Any]:
-    """``ray.get`` of every ref, in order, with a bar (or a line per result) as they end."""
-    from tendon_gym.agents.common.progress import _bar
-
-    bar = _bar(len(refs), progress)
-    index = {r: i for i, r in enumerate(refs)}
-    results: list[Any] = [None] * len(refs)
-    pending = list(refs)
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        for r in done:
-            results[index[r]] = ray.get(r)
-            bar.update(1, what(index[r]))
-    bar.close()
-    return results
-
+from tendon_gym.agents.common.cluster import connect, wait_all
 
 # -- trainings -------------------------------------------------------------------------
 
@@ -146,7 +108,7 @@ def train_runs(recipes: Sequence[str], seeds: Sequence[int], out: Path,
                 "--threads", str(cpus), *extra]
         where = _node_local(folder) if sync else str(folder)
         refs.append(task.options(name=f"train {folder.name}").remote(args, where, sync))
-    results = _wait_all(ray, refs, lambda i: f"trained {jobs[i][2].name}", progress)
+    results = wait_all(ray, refs, lambda i: f"trained {jobs[i][2].name}", progress)
     if sync:
         from tendon_gym.agents.common.outdir import unpack
 
@@ -154,78 +116,6 @@ def train_runs(recipes: Sequence[str], seeds: Sequence[int], out: Path,
             unpack(res.pop("files"), folder, "train.py")
             res["out"] = str(folder)
     return results
-
-
-# -- Optuna ------------------------------------------------------------------------------
-
-def optimize_worker(spec: Any, n_trials: int, storage: str | None, study_name: str,
-                    sampler: str, pruner: str, worker: int, heartbeat_s: float
-                    ) -> dict[str, Any]:
-    """Optuna worker ``worker`` of the study (a Ray task's body): its share of
-    ``n_trials``, less what it finished before it was killed, if it was."""
-    from tendon_gym.agents.learning.optimize import optimize
-
-    spec.progress = False
-    best = optimize(spec, n_trials=n_trials, storage=storage, study_name=study_name,
-                    sampler=sampler, pruner=pruner, write_best=False, worker=worker,
-                    heartbeat_s=heartbeat_s)
-    return {"pid": os.getpid(), "n_trials": n_trials, "best": best["cost"]}
-
-
-def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
-                    study_name: str | None = None, sampler: str = "tpe",
-                    pruner: str = "median", address: str | None = None, cpus: int = 1,
-                    retries: int = 3, heartbeat_s: float = 30.0,
-                    progress: bool = True) -> dict[str, Any]:
-    """The Optuna search of ``spec`` as ``workers`` Ray tasks on one study in ``storage``
-    (a database URL every worker reaches, e.g. ``postgresql://user@host/db``; None: the
-    journal file in the study's folder, on storage every worker sees), ``n_trials`` in
-    all split between them; each worker's sampler is seeded apart. A worker killed is
-    run again (``retries``) for what is left of its share; with a database its trial
-    that was running is marked failed after 3 silent heartbeats (``heartbeat_s``) and
-    run again. Returns :func:`~tendon_gym.agents.learning.optimize.optimize`'s result for the
-    whole study (its best config written to ``OUT/best_config.yaml``)."""
-    import copy
-
-    from tendon_gym.agents.learning.optimize import optimize, study_name_of
-
-    if workers <= 0 or n_trials <= 0:
-        raise ValueError("workers and n_trials must be positive")
-    spec = copy.copy(spec)
-    spec.out = Path(os.path.abspath(Path(spec.out).expanduser()))
-    name = study_name or study_name_of(spec)
-    common = {"storage": storage, "study_name": name, "sampler": sampler, "pruner": pruner,
-              "heartbeat_s": heartbeat_s}
-    optimize(spec, n_trials=0, write_best=False, **common)  # the study, its first trial
-    ray = connect(address)
-    task = ray.remote(num_cpus=cpus, max_retries=retries)(optimize_worker)
-    shares = [n_trials // workers + (i < n_trials % workers) for i in range(workers)]
-    refs = []
-    for i, share in enumerate(s for s in shares if s):
-        w = copy.copy(spec)
-        w.seed = spec.seed + 1000 * i  # each worker's sampler draws its own points
-        w.threads = cpus
-        refs.append(task.options(name=f"optuna {name} worker {i}").remote(
-            w, share, storage, name, sampler, pruner, i, heartbeat_s))
-    _wait_all(ray, refs, lambda i: f"worker {i} done", progress)
-    return optimize(spec, n_trials=0, **common)
-
-
-# -- evaluations -------------------------------------------------------------------------
-
-def ray_mapper(address: str | None = None, progress: bool = True) -> Callable[..., list[Any]]:
-    """A ``map(fn, items)`` that runs ``fn(*item)`` as one Ray task per item (one CPU
-    each) and returns the results in order: what ``evaluate.py --ray`` hands
-    :func:`tendon_gym.agents.evaluation.compare.run_all`."""
-    ray = connect(address)
-
-    def run(fn: Callable[..., Any], items: list[tuple[Any, ...]],
-            what: Callable[[int], str]) -> list[Any]:
-        task = ray.remote(num_cpus=1, max_retries=2)(fn)
-        refs = [task.remote(*item) for item in items]
-        return _wait_all(ray, refs, what, progress)
-
-    return run
 
 
 # -- command line --------------------------------------------------------------------------

@@ -67,9 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recipe", default="ppo_residual")
     p.add_argument("--out", type=Path, default=Path("runs/bench_scaleout"))
     args = p.parse_args(argv)
+    from tendon_gym.agents.common.cluster import connect
     from tendon_gym.agents.common.io import atomic_write_json, atomic_write_text
     from tendon_gym.agents.common.outdir import writing
-    from tendon_gym.agents.scaleout import connect, run_name, train_runs
+    from tendon_gym.agents.scaleout import run_name, train_runs
 
     results: dict[str, Any] = {"runs": args.runs, "decisions": args.decisions,
                                "recipe": args.recipe, "cpus": os.cpu_count()}

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from tendon_gym.core.params import EnvConfig
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.sysid import FitSettings, fit, read_log
 from tendon_gym.sysid.excite import plan
 from tendon_gym.sysid.fit import get_field, joint_rms, with_values

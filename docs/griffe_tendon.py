@@ -1,6 +1,6 @@
 """A griffe extension for the API page (mkdocs.yml loads it):
 
-- Sphinx-style roles in the docstrings (``:class:`~tendon_gym.core.params.EnvConfig```,
+- Sphinx-style roles in the docstrings (``:class:`~tendon_gym.core.config.EnvConfig```,
   ``:mod:``, ``:func:``, ``:meth:``, ``:data:``, ``:attr:``) become mkdocstrings
   cross-references (optional ones: a target not on the API page renders as code);
 - the fields of the parameter dataclasses get their unit and source (their declared

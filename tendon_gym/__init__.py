@@ -12,8 +12,8 @@ from tendon_gym.core.jit import configure_compiler, invalidate_if_sources_change
 configure_compiler()
 invalidate_if_sources_changed()
 
+from tendon_gym.core.config import EnvConfig  # noqa: E402
 from tendon_gym.core.params import (  # noqa: E402
-    EnvConfig,
     LinkParams,
     MotorParams,
     RewardParams,

@@ -16,7 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from tendon_gym.core import layout
-from tendon_gym.core.params import EnvConfig, parameter_table
+from tendon_gym.core.config import EnvConfig
+from tendon_gym.core.params import parameter_table
 
 
 def _table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:

@@ -10,6 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from tendon_gym.core.batch import KernelBatch
+from tendon_gym.core.compile import ensure_compiled
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import (
     A_REWARD,
     A_SLACK,
@@ -20,7 +22,6 @@ from tendon_gym.core.layout import (
     observation_high,
     observation_names,
 )
-from tendon_gym.core.params import EnvConfig
 from tendon_gym.core.randomization import EpisodeVariation, check_ranges, parse_delay, parse_ranges
 from tendon_gym.core.snapshot import Snapshot
 
@@ -201,6 +202,7 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.observation_names = observation_names(self.config)
 
+        ensure_compiled()  # once per process: announces and does a cold cache's compile
         self._batch = KernelBatch([self.config], self.horizon, self.variation)
         # views of the batch of one (the kernel's arrays themselves)
         self._obs, self._aux = self._batch.obs, self._batch.aux

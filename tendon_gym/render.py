@@ -19,8 +19,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import A_FE, A_FF, A_REF, A_STEP, S_TJ, S_TME, S_TMF
-from tendon_gym.core.params import EnvConfig
 
 SIZE_PX = 400
 

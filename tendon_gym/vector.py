@@ -37,6 +37,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from tendon_gym.core.batch import KernelBatch
+from tendon_gym.core.compile import ensure_compiled
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import (
     A_REWARD,
     F_SLACK,
@@ -44,7 +46,6 @@ from tendon_gym.core.layout import (
     N_AUX_STEP,
     REWARD_TERM_COLUMNS,
 )
-from tendon_gym.core.params import EnvConfig
 from tendon_gym.core.snapshot import Snapshot
 from tendon_gym.env import DEFAULT_HORIZON, FLAT_TERMS, TendonArmEnv, observation_bounds
 
@@ -116,6 +117,7 @@ class TendonArmVectorEnv(VectorEnv):
         n = self.num_envs
         self.variation = template.variation
         # only the aux rows of the float info values, reward terms and the reward
+        ensure_compiled()  # once per process: announces and does a cold cache's compile
         self._batch = KernelBatch(self.configs, horizons, self.variation, N_AUX_STEP,
                                   num_threads)
         self._np_randoms: list[np.random.Generator] = [

@@ -21,17 +21,10 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from tendon_gym.core import geometry
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.dynamics import mech_derivative, mechanical_energy
 from tendon_gym.core.layout import N_MECH, pack_params
-from tendon_gym.core.params import (
-    ANY,
-    INT_NONNEG,
-    INT_POS,
-    NONNEG,
-    POS,
-    SECTIONS,
-    EnvConfig,
-)
+from tendon_gym.core.params import ANY, INT_NONNEG, INT_POS, NONNEG, POS, SECTIONS
 from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
@@ -75,7 +68,7 @@ def configs(draw, guarded: bool = True) -> EnvConfig:
     too (for checks of the right-hand side that do not integrate it)."""
     from unittest import mock
 
-    from tendon_gym.core import params
+    from tendon_gym.core import config as params
 
     sections = {}
     for name in DRAWN:
@@ -176,7 +169,7 @@ def test_the_right_hand_side_balances_power_for_every_parameter_drawn(cfg, seed)
     still show here)."""
     from unittest import mock
 
-    from tendon_gym.core import params
+    from tendon_gym.core import config as params
 
     with mock.patch.object(params, "check_stability", lambda cfg: None):
         _balance(cfg, np.random.default_rng(seed))
@@ -246,7 +239,7 @@ def test_the_stability_guard_looks_over_the_operating_range():
     """The guard linearises at the joint limits and at the safe tension, not only at rest,
     with the motors over every angle they reach with both tendons taut and moving either
     way, and names the point of the stiffest mode when it rejects a plant."""
-    from tendon_gym.core.params import guard_points
+    from tendon_gym.core.config import guard_points
 
     cfg = EnvConfig()
     xs, currents = guard_points(cfg)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.dynamics import (
     advance_batch,
     colocated_joint_estimate,
@@ -27,7 +28,7 @@ from tendon_gym.core.layout import (
     S_WMF,
     pack_params,
 )
-from tendon_gym.core.params import EnvConfig, SensorParams, TendonParams
+from tendon_gym.core.params import SensorParams, TendonParams
 
 from .conftest import hold, make_env, reference_rhs
 

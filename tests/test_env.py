@@ -267,7 +267,8 @@ def test_non_finite_state_terminates_with_a_flag_and_finite_obs():
 @pytest.mark.parametrize("env_id", ["TendonArm-v1", "TendonArmStep-v1", "TendonArmSine-v1",
                                     "TendonArmChirp-v1"])
 def test_config_works_on_every_id_with_a_stated_precedence(env_id):
-    from tendon_gym.core.params import EnvConfig, TaskParams, TendonParams
+    from tendon_gym.core.config import EnvConfig
+    from tendon_gym.core.params import TaskParams, TendonParams
 
     cfg = EnvConfig(task=TaskParams(kind="sine"), tendon=TendonParams(stiffness=4e4))
     env = gym.make(env_id, config=cfg)

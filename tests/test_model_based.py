@@ -10,8 +10,9 @@ from tendon_gym.agents.controllers.baseline import BaselineController
 from tendon_gym.agents.controllers.lqr import LQRController, LQRSettings, design_model, lqr_gain
 from tendon_gym.agents.controllers.mpc import MPCPolicy, MPCSettings
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import S_REF
-from tendon_gym.core.params import EnvConfig, MotorParams, SimParams
+from tendon_gym.core.params import MotorParams, SimParams
 from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.params import (
     SECTIONS,
-    EnvConfig,
     LinkParams,
     MotorParams,
     SimParams,

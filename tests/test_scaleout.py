@@ -22,7 +22,7 @@ ARGS = ["--algo", "ppo", "--env", "TendonArmStep-v2", "--n-envs", "2"]
 
 @pytest.fixture
 def local_ray():
-    from tendon_gym.agents.scaleout import connect
+    from tendon_gym.agents.common.cluster import connect
 
     r = connect("local", cpus=2)
     yield r
@@ -145,7 +145,7 @@ def test_optuna_workers_on_ray_share_one_postgresql_study_without_losing_a_trial
         tmp_path, local_ray, postgres):
     import optuna
     from tendon_gym.agents.common.outdir import foreign
-    from tendon_gym.agents.scaleout import optimize_on_ray
+    from tendon_gym.agents.learning.optimize import optimize_on_ray
 
     best = optimize_on_ray(_study_spec(tmp_path / "study"), n_trials=5, workers=2,
                            storage=postgres, study_name="s", pruner="none", progress=False)
@@ -165,7 +165,7 @@ def test_an_optuna_worker_killed_mid_trial_is_run_again_for_what_is_left_of_its_
         tmp_path, local_ray, postgres):
     import optuna
     import psutil
-    from tendon_gym.agents.scaleout import optimize_on_ray
+    from tendon_gym.agents.learning.optimize import optimize_on_ray
 
     killed: list[int] = []
 
@@ -204,8 +204,8 @@ def test_an_optuna_worker_killed_mid_trial_is_run_again_for_what_is_left_of_its_
 
 
 def test_a_comparison_on_ray_gives_the_results_it_gives_here(local_ray):
+    from tendon_gym.agents.common.cluster import ray_mapper
     from tendon_gym.agents.evaluation.compare import run_all
-    from tendon_gym.agents.scaleout import ray_mapper
 
     args = (["baseline-colocated", "lqr"], ["step", "sine"], 3, 1000)
     here, first = run_all(*args, progress=False)
@@ -220,7 +220,7 @@ def test_ray_tune_trials_write_a_relative_run_folder_where_the_driver_runs(
     """Ray Tune runs each trial in a folder of its own: a relative ``out`` still lands
     relative to the working directory the tuning started in."""
     from ray import tune
-    from tendon_gym.agents.scaleout import connect
+    from tendon_gym.agents.common.cluster import connect
 
     monkeypatch.chdir(tmp_path)
     connect("local", cpus=2)  # (Ray's workers start where Ray was started)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from tendon_gym.core.params import EnvConfig
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.sysid import FitSettings, fit, read_log
 from tendon_gym.sysid.excite import plan
 from tendon_gym.sysid.fit import get_field, sensitivities, with_values

@@ -14,8 +14,9 @@ from tendon_gym.agents.common.rollout import run_episodes
 from tendon_gym.agents.controllers.baseline import BaselineController, ScaledReference
 from tendon_gym.agents.controllers.lqr import LQRController
 
+from tendon_gym.core.config import EnvConfig, move_limits
 from tendon_gym.core.layout import N_OBS, O_REF, O_REF_RATE
-from tendon_gym.core.params import MOVE_PEAKS, EnvConfig, TaskParams, move_limits
+from tendon_gym.core.params import MOVE_PEAKS, TaskParams
 from tendon_gym.env import DEFAULT_HORIZON
 from tendon_gym.vector import TendonArmVectorEnv
 

@@ -104,7 +104,8 @@ def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     each env must match its own single env bit for bit."""
     from dataclasses import replace
 
-    from tendon_gym.core.params import DisturbanceParams, EnvConfig, SimParams, TendonParams
+    from tendon_gym.core.config import EnvConfig
+    from tendon_gym.core.params import DisturbanceParams, SimParams, TendonParams
 
     n, horizon = 70, 80
     base = EnvConfig.from_overrides(task="random_steps")

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from tendon_gym.agents.common.rollout import EpisodeWatch, as_rows
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.dynamics import colocated_joint_estimate
 from tendon_gym.core.geometry import moment_arm
 from tendon_gym.core.layout import (
@@ -54,7 +55,7 @@ from tendon_gym.core.layout import (
     O_REF,
     O_REF_RATE,
 )
-from tendon_gym.core.params import NONNEG, EnvConfig, _f, _Validated
+from tendon_gym.core.params import NONNEG, _f, _Validated
 
 SENSING = ("colocated", "noncolocated")
 #: the velocity loop on the joint speed (the paper's) or on the tracking error (+ feed-forward)
@@ -97,7 +98,7 @@ class BaselineController:
 
     ``BaselineController(env, sensing="colocated", form="paper")`` reads the plant constants
     it needs from ``env`` (any wrapper of a TendonArm env, a TendonArm vector env, or an
-    :class:`~tendon_gym.core.params.EnvConfig`). ``predict`` accepts one observation (12,) or a
+    :class:`~tendon_gym.core.config.EnvConfig`). ``predict`` accepts one observation (12,) or a
     batch (n, 12). The internal state (filters, integrators) is returned as ``state`` and
     used again when passed back (as SB3's ``evaluate_policy`` does); when ``state`` is
     None the controller keeps it itself. ``episode_start`` (bool per row) resets rows; a

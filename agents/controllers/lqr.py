@@ -51,6 +51,7 @@ import scipy.linalg as sla
 from tendon_gym.agents.common.rollout import as_rows
 from tendon_gym.agents.controllers.baseline import _config_of
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.dynamics import linearize
 from tendon_gym.core.geometry import moment_arm, take_up
 from tendon_gym.core.layout import (
@@ -67,7 +68,7 @@ from tendon_gym.core.layout import (
     S_IE,
     S_IF,
 )
-from tendon_gym.core.params import NONNEG, EnvConfig, _f, _Validated
+from tendon_gym.core.params import NONNEG, _f, _Validated
 
 STATES = ("sensors", "true")
 N_X = 8  # mechanics (6) + amplifier currents (2)

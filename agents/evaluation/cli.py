@@ -186,7 +186,7 @@ def _main(argv: list[str]) -> int:
             print(f"{spec}: scoring {src}")
     mapper = None
     if args.ray is not None:
-        from tendon_gym.agents.scaleout import ray_mapper
+        from tendon_gym.agents.common.cluster import ray_mapper
 
         mapper = ray_mapper(args.ray, progress=not args.no_progress)
         # the workers' working directory need not be this one: run folders by full path

@@ -139,7 +139,7 @@ def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
     preview every policy's observation carries (:func:`common_preview`); ``steps``: every
     task's episodes this many control periods long (default each task's own).
     ``mapper``: runs every policy × task as a task of its own
-    (:func:`tendon_gym.agents.scaleout.ray_mapper`); the results are the same."""
+    (:func:`tendon_gym.agents.common.cluster.ray_mapper`); the results are the same."""
     rows: list[dict[str, Any]] = []
     first: dict[str, dict[str, Episode]] = {task: {} for task in tasks}
     units = [(spec, task) for task in tasks for spec in policies]

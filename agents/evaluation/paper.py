@@ -22,9 +22,11 @@ from tendon_gym.agents.common.io import (  # noqa: E402
 from tendon_gym.agents.common.rollout import Episode, run_episode  # noqa: E402
 from tendon_gym.agents.controllers.baseline import SENSING, BaselineController  # noqa: E402
 
-from tendon_gym.core.dynamics import lane_params, tension  # noqa: E402
+from tendon_gym.core.config import EnvConfig  # noqa: E402
+from tendon_gym.core.dynamics import tension  # noqa: E402
+from tendon_gym.core.lanes import lane_params  # noqa: E402
 from tendon_gym.core.layout import pack_params  # noqa: E402
-from tendon_gym.core.params import EnvConfig, TendonParams  # noqa: E402
+from tendon_gym.core.params import TendonParams
 from tendon_gym.metrics import (  # noqa: E402
     amplitude_ratio,
     phase_lag_ms,

@@ -244,7 +244,7 @@ def _main(argv: list[str] | None) -> int:
         from tendon_gym.agents.learning.optimize import optimize
 
         if args.ray is not None:
-            from tendon_gym.agents.scaleout import optimize_on_ray
+            from tendon_gym.agents.learning.optimize import optimize_on_ray
 
             best = optimize_on_ray(spec, n_trials=args.n_trials, workers=args.n_jobs,
                                    storage=args.storage, study_name=args.study_name,

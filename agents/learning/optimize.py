@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import warnings
 from pathlib import Path
 from typing import Any
 
 import yaml
+from tendon_gym.agents.common.cluster import connect, wait_all
 from tendon_gym.agents.common.io import atomic_write_bytes
 from tendon_gym.agents.learning.recipes import RunSpec, merge
 from tendon_gym.agents.learning.training import train
@@ -160,7 +162,7 @@ def optimize(spec: RunSpec, n_trials: int, n_jobs: int = 1, storage: str | None 
     trial's config to ``OUT/best_config.yaml`` (``write_best``); return its cost and that
     path. ``OUT`` is the study's folder (:mod:`tendon_gym.agents.common.outdir`): a new or empty
     one, or the folder of a study run before, which goes on; several processes (the
-    workers of :func:`tendon_gym.agents.scaleout.optimize_on_ray`) may share it.
+    workers of :func:`tendon_gym.agents.learning.optimize.optimize_on_ray`) may share it.
 
     ``worker``: this process is that worker of several, and ``n_trials`` its share in
     all: the trials it finished before (it was killed and runs again) count. With a
@@ -242,3 +244,54 @@ def _optimize(spec: RunSpec, n_trials: int, n_jobs: int, storage: str | None,
                 f"the model-selection seeds, {spec.decisions} decisions per trial)\n")
         atomic_write_bytes(path, (head + yaml.safe_dump(cfg, sort_keys=False)).encode())
     return {"cost": float(best.value), "path": path, "params": best.params}
+
+
+# -- on Ray ------------------------------------------------------------------------------
+
+def optimize_worker(spec: Any, n_trials: int, storage: str | None, study_name: str,
+                    sampler: str, pruner: str, worker: int, heartbeat_s: float
+                    ) -> dict[str, Any]:
+    """Optuna worker ``worker`` of the study (a Ray task's body): its share of
+    ``n_trials``, less what it finished before it was killed, if it was."""
+    spec.progress = False
+    best = optimize(spec, n_trials=n_trials, storage=storage, study_name=study_name,
+                    sampler=sampler, pruner=pruner, write_best=False, worker=worker,
+                    heartbeat_s=heartbeat_s)
+    return {"pid": os.getpid(), "n_trials": n_trials, "best": best["cost"]}
+
+
+def optimize_on_ray(spec: Any, n_trials: int, workers: int, storage: str | None,
+                    study_name: str | None = None, sampler: str = "tpe",
+                    pruner: str = "median", address: str | None = None, cpus: int = 1,
+                    retries: int = 3, heartbeat_s: float = 30.0,
+                    progress: bool = True) -> dict[str, Any]:
+    """The Optuna search of ``spec`` as ``workers`` Ray tasks on one study in ``storage``
+    (a database URL every worker reaches, e.g. ``postgresql://user@host/db``; None: the
+    journal file in the study's folder, on storage every worker sees), ``n_trials`` in
+    all split between them; each worker's sampler is seeded apart. A worker killed is
+    run again (``retries``) for what is left of its share; with a database its trial
+    that was running is marked failed after 3 silent heartbeats (``heartbeat_s``) and
+    run again. Returns :func:`~tendon_gym.agents.learning.optimize.optimize`'s result for the
+    whole study (its best config written to ``OUT/best_config.yaml``)."""
+    import copy
+
+    if workers <= 0 or n_trials <= 0:
+        raise ValueError("workers and n_trials must be positive")
+    spec = copy.copy(spec)
+    spec.out = Path(os.path.abspath(Path(spec.out).expanduser()))
+    name = study_name or study_name_of(spec)
+    common = {"storage": storage, "study_name": name, "sampler": sampler, "pruner": pruner,
+              "heartbeat_s": heartbeat_s}
+    optimize(spec, n_trials=0, write_best=False, **common)  # the study, its first trial
+    ray = connect(address)
+    task = ray.remote(num_cpus=cpus, max_retries=retries)(optimize_worker)
+    shares = [n_trials // workers + (i < n_trials % workers) for i in range(workers)]
+    refs = []
+    for i, share in enumerate(s for s in shares if s):
+        w = copy.copy(spec)
+        w.seed = spec.seed + 1000 * i  # each worker's sampler draws its own points
+        w.threads = cpus
+        refs.append(task.options(name=f"optuna {name} worker {i}").remote(
+            w, share, storage, name, sampler, pruner, i, heartbeat_s))
+    wait_all(ray, refs, lambda i: f"worker {i} done", progress)
+    return optimize(spec, n_trials=0, **common)

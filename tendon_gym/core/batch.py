@@ -14,6 +14,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.kernel import (
     finite_actions,
     lane_blocks,
@@ -39,7 +40,6 @@ from tendon_gym.core.layout import (
     W_STRIDE,
     pack_params,
 )
-from tendon_gym.core.params import EnvConfig
 from tendon_gym.core.randomization import Delays, EpisodeVariation
 from tendon_gym.core.rng import seed_from
 from tendon_gym.core.snapshot import Snapshot, generator_state, set_generator_state
@@ -142,9 +142,6 @@ class KernelBatch:
     def __init__(self, configs: list[EnvConfig], horizon: int | list[int],
                  variation: EpisodeVariation, aux_rows: int = N_AUX,
                  num_threads: int | None = None) -> None:
-        from tendon_gym.core.compile import ensure_compiled
-
-        ensure_compiled()  # once per process: announces and does a cold cache's compile
         n = len(configs)
         self.n = n
         self.configs = list(configs)

@@ -48,27 +48,33 @@ def is_cached() -> bool:
 
 
 def warm_up() -> None:
-    """Run every kernel once: the single env, the vector env serial and on every core,
-    both autoreset modes, a varied plant."""
+    """Run every kernel once, as the envs call them: a batch of one, batches of two lane
+    blocks serial and on every core (with the next-step autoreset in the kernel and
+    without), and a batch whose plant is drawn per episode."""
     import numpy as np
-    from gymnasium.vector import AutoresetMode
 
-    from tendon_gym.core.layout import W_LANES
-    from tendon_gym.env import TendonArmEnv
-    from tendon_gym.vector import TendonArmVectorEnv
+    from tendon_gym.core.batch import KernelBatch
+    from tendon_gym.core.config import EnvConfig
+    from tendon_gym.core.layout import N_AUX_STEP, W_LANES
+    from tendon_gym.core.randomization import EpisodeVariation, parse_ranges
 
-    env = TendonArmEnv()
-    env.reset(seed=0)
-    env.step(np.zeros(2, dtype=np.float32))
+    cfg = EnvConfig()
+    gens = [np.random.default_rng(i) for i in range(2 * W_LANES)]
+    single = KernelBatch([cfg], 3, EpisodeVariation())
+    single.reset_rows(np.zeros(1, dtype=np.int64), gens[:1])
+    single.step()
     n = 2 * W_LANES
-    for kwargs in ({"num_threads": 1}, {"num_threads": 2},
-                   {"autoreset_mode": AutoresetMode.SAME_STEP, "num_threads": 1},
-                   {"randomize": {"motor.inertia": (0.9, 1.1)}, "num_threads": 1}):
-        venv = TendonArmVectorEnv(num_envs=n, max_episode_steps=3, **kwargs)
-        venv.reset(seed=0)
+    rows = np.arange(n, dtype=np.int64)
+    for threads, fused, ranges in ((1, True, None), (2, True, None), (1, False, None),
+                                   (1, False, {"motor.inertia": (0.9, 1.1)})):
+        batch = KernelBatch([cfg] * n, 3, EpisodeVariation(parse_ranges(ranges)),
+                            N_AUX_STEP, threads)
+        batch.max_steps = np.full(n, 3.0)
+        if fused:
+            batch.enable_autoreset(gens)
+        batch.reset_rows(rows, gens)
         for _ in range(4):
-            venv.step(np.zeros((n, 2), dtype=np.float32))
-        venv.close()
+            batch.step(fresh=True)
 
 
 def ensure_compiled() -> None:

@@ -44,10 +44,9 @@ from numba import njit
 
 from tendon_gym.core.geometry import joint_angle_of_take_up, joint_shape, moment_arm, stretches
 from tendon_gym.core.jit import JIT
+from tendon_gym.core.lanes import lane_array, lane_params
 from tendon_gym.core.layout import (
     N_MECH,
-    N_PARAMS,
-    N_WORK,
     P_AJ,
     P_AKE,
     P_AVR,
@@ -446,21 +445,6 @@ def store_lanes(w: np.ndarray, state: np.ndarray, lo: int, m: int) -> None:
 
 
 @njit(**JIT)
-def lane_array() -> np.ndarray:
-    """A zeroed lane block (N_WORK · W_STRIDE,)."""
-    return np.zeros(N_WORK * L)
-
-
-@njit(**JIT)
-def lane_params(p: np.ndarray) -> np.ndarray:
-    """A lane block whose lane 0 holds the parameter row ``p`` (for scalar calls)."""
-    w = lane_array()
-    for k in range(N_PARAMS):
-        w[k * L] = p[k]
-    return w
-
-
-@njit(**JIT)
 def advance_batch(state: np.ndarray, i_cmd: np.ndarray, params: np.ndarray) -> None:
     """Advance every row of ``state`` (n, N_STATE) by one control period, in place.
 
@@ -586,7 +570,7 @@ def linearize(cfg, x: np.ndarray | None = None, current: np.ndarray | None = Non
     """(A, B) of ẋ = f(x, i) about an operating point, from the plant's right-hand side
     (:func:`jacobian`; Coulomb friction left out: it has no derivative at rest; the
     smoothed path friction's slope K_fs / v_fs at δ̇ = 0 is in). Also what
-    :func:`tendon_gym.core.params.check_stability` bounds.
+    :func:`tendon_gym.core.config.check_stability` bounds.
 
     ``x`` (6,) defaults to rest at θ = 0, ``current`` (2,) to the holding currents. Both
     tendons must be taut there (``ValueError`` otherwise). For model-based baselines.

@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 
 from tendon_gym.core.jit import JIT
+from tendon_gym.core.lanes import lane_params
 from tendon_gym.core.layout import W_STRIDE, P, pack_params
 
 #: as the physics' other functions (tendon_gym.core.dynamics.PHYS_JIT)
@@ -50,8 +51,6 @@ def joint_shape(tj: float, w: np.ndarray, e: int) -> tuple[float, float]:
 def _lanes(cfg) -> np.ndarray:
     """A lane block whose lane 0 is ``cfg``'s parameter row (cached per config: the
     controllers ask at every step)."""
-    from tendon_gym.core.dynamics import lane_params  # (dynamics imports this module)
-
     return lane_params(pack_params(cfg, 1))
 
 

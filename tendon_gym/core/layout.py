@@ -1,5 +1,5 @@
 """Index layout of the flat arrays the compiled kernels work on, and the packing of an
-:class:`~tendon_gym.core.params.EnvConfig` into a parameter row.
+:class:`~tendon_gym.core.config.EnvConfig` (its sections) into a parameter row.
 
 The kernels keep every env's parameters (so every env of a batch can have its own plant)
 and state in lane blocks of W_LANES envs (below), one uint64 random-number state per env,
@@ -26,7 +26,7 @@ from tendon_gym.core.params import (
     SECTIONS,
     TASK_KINDS,
     TERMINATION_FORMS,
-    EnvConfig,
+    ConfigSections,
 )
 
 
@@ -34,7 +34,7 @@ from tendon_gym.core.params import (
 @dataclass(frozen=True)
 class Row:
     """One packed parameter row, declared once: its name (``P_<name>`` is its index), unit,
-    value from the EnvConfig ``c`` and the episode horizon ``n`` (steps), what it is, and
+    value from the config ``c`` and the episode horizon ``n`` (steps), what it is, and
     whether the physics reads it (``physics``: copied into the lanes
     :func:`tendon_gym.core.dynamics.advance_lanes` works on). Only rows some kernel reads are
     declared; the other constants enter through the derived rows, formed here once per
@@ -42,7 +42,7 @@ class Row:
 
     name: str
     unit: str
-    value: Callable[[EnvConfig, int], float]
+    value: Callable[[ConfigSections, int], float]
     what: str
     physics: bool = False
     #: "section.field" for a row that is that config field unchanged (unit from there)
@@ -58,12 +58,12 @@ def _copy(name: str, path: str, physics: bool = False) -> Row:
     return Row(name, meta["unit"], lambda c, n: get(c), "the config field", physics, path)
 
 
-def _h(c: EnvConfig) -> float:
+def _h(c: ConfigSections) -> float:
     """The RK4 substep h = dt / substeps (s)."""
     return c.sim.dt / c.sim.substeps
 
 
-def _tau_f(c: EnvConfig) -> float:
+def _tau_f(c: ConfigSections) -> float:
     """The tension filter's time constant 1 / (2π f_c) (s)."""
     return 1.0 / (2 * math.pi * c.sensors.tension_cutoff)
 
@@ -73,27 +73,27 @@ def _lsb(span: float, bits: int) -> float:
     return 0.0 if bits == 0 else span / (2**bits)
 
 
-def _pot_lsb(c: EnvConfig) -> float:
+def _pot_lsb(c: ConfigSections) -> float:
     return _lsb(c.sensors.pot_span, c.sensors.pot_bits)
 
 
-def _f_lsb(c: EnvConfig) -> float:
+def _f_lsb(c: ConfigSections) -> float:
     return _lsb(2 * c.sensors.tension_range, c.sensors.tension_bits)
 
 
-def _enc_res(c: EnvConfig) -> float:
+def _enc_res(c: ConfigSections) -> float:
     """Encoder resolution at the gear output: 2π / (ppr × 4 quadrature × gear) (rad)."""
     s = c.sensors
     return 0.0 if s.encoder_ppr == 0 else 2 * math.pi / (s.encoder_ppr * 4 * c.motor.gear_ratio)
 
 
-def rest_tension(c: EnvConfig) -> float:
+def rest_tension(c: ConfigSections) -> float:
     """Each tendon's tension at rest at θ = 0: K_t δ0 with the rest stretch
     δ0 = F_0 / K_t (N)."""
     return c.tendon.stiffness * (c.tendon.pretension / c.tendon.stiffness)
 
 
-def holding_action(c: EnvConfig) -> float:
+def holding_action(c: ConfigSections) -> float:
     """The normalised action whose motor torque r_a F_0 balances the rest tension (-)."""
     m = c.motor
     return c.tendon.drive_radius * rest_tension(c) / m.torque_constant / (
@@ -105,15 +105,15 @@ def _recip(x: float) -> float:
     return 1.0 / x if x > 0.0 else 0.0
 
 
-def _per_jm(c: EnvConfig, x: float) -> float:
+def _per_jm(c: ConfigSections, x: float) -> float:
     return x * (1.0 / c.motor.inertia)
 
 
-def _per_jj(c: EnvConfig, x: float) -> float:
+def _per_jj(c: ConfigSections, x: float) -> float:
     return x * (1.0 / c.link.inertia)
 
 
-def _at_jm(c: EnvConfig) -> float:
+def _at_jm(c: ConfigSections) -> float:
     """A_t / J_eq: torque constant over the motor-side inertia (1/(A s²))."""
     return _per_jm(c, c.motor.torque_constant)
 
@@ -394,19 +394,21 @@ S_HOLD_FF, S_HOLD_FE = S["HOLD_FF"], S["HOLD_FE"]
 @dataclass(frozen=True)
 class ObsEntry:
     """One observation entry, declared once: its name, unit, bound (a function of the
-    EnvConfig: the value the sensor saturates inside) and whether a sensor gives it
+    config: the value the sensor saturates inside) and whether a sensor gives it
     (sensor entries come first; the observation delay delays exactly those)."""
 
     name: str
     unit: str
-    bound: Callable[[EnvConfig], float]
+    bound: Callable[[ConfigSections], float]
     sensor: bool
     what: str
 
 
-def _enc_bound(c: EnvConfig) -> float:
-    from tendon_gym.core.sensors import ENCODER_SPAN  # (sensors imports this module)
+#: the encoder reading saturates at this multiple of the motor travel limit
+ENCODER_SPAN = 1.25
 
+
+def _enc_bound(c: ConfigSections) -> float:
     return ENCODER_SPAN * c.motor.travel_limit
 
 
@@ -447,14 +449,14 @@ O_FF, O_FE, O_REF, O_REF_RATE = (O["tension_flexor"], O["tension_extensor"], O["
 O_AF, O_AE = O["last_action_flexor"], O["last_action_extensor"]
 
 
-def observation_names(cfg: EnvConfig) -> tuple[str, ...]:
+def observation_names(cfg: ConfigSections) -> tuple[str, ...]:
     """The names of the observation entries: :data:`OBS`, then the preview points
     ``reference_preview_K`` (θ_ref at t + K · preview_spacing) if the task has them."""
     return OBS_NAMES + tuple(f"reference_preview_{k + 1}"
                              for k in range(cfg.task.preview_points))
 
 
-def observation_high(cfg: EnvConfig) -> np.ndarray:
+def observation_high(cfg: ConfigSections) -> np.ndarray:
     """The upper bounds of the observation entries (float32; the lower ones are −these);
     a preview point's is the reference's."""
     return np.array([o.bound(cfg) for o in OBS] + [cfg.link.joint_limit]
@@ -567,6 +569,6 @@ TERMINATION_REASONS = {
 }
 
 
-def pack_params(cfg: EnvConfig, horizon_steps: int) -> np.ndarray:
+def pack_params(cfg: ConfigSections, horizon_steps: int) -> np.ndarray:
     """One float64 parameter row for the kernels (the :data:`PARAMS` declarations)."""
     return np.array([r.value(cfg, horizon_steps) for r in PARAMS], dtype=np.float64)

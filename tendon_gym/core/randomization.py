@@ -27,8 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import N_SENSOR_OBS
-from tendon_gym.core.params import SECTIONS, EnvConfig
+from tendon_gym.core.params import SECTIONS
 
 RANDOMIZABLE_SECTIONS = ("motor", "tendon", "link", "task")
 #: fields that cannot be drawn, and why

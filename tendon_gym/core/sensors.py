@@ -33,6 +33,7 @@ from tendon_gym.core.layout import (
     CH_FE,
     CH_FF,
     CH_POT,
+    ENCODER_SPAN,
     N_CHANNELS,
     O_AE,
     O_AF,
@@ -88,7 +89,6 @@ from tendon_gym.core.layout import (
 )
 from tendon_gym.core.rng import normal_lanes, uniform
 
-ENCODER_SPAN = 1.25  # encoder reading saturates at this multiple of the motor travel limit
 L = W_STRIDE  # row length of a lane block: entry [row * L + e] is lane e's value
 S0 = W_STATE  # state row k of a lane block is row S0 + k
 

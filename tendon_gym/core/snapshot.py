@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import (
     N_OBS,
     O_REF,
@@ -48,7 +49,6 @@ from tendon_gym.core.layout import (
     S_STEP,
     pack_params,
 )
-from tendon_gym.core.params import EnvConfig
 
 _MASK64 = (1 << 64) - 1
 

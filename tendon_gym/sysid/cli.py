@@ -16,7 +16,7 @@ def _config(items: list[str], parser: argparse.ArgumentParser) -> Any:
     """The starting plant from KEY=VALUE overrides (as ``train.py --env-kwargs``)."""
     import yaml
 
-    from tendon_gym.core.params import EnvConfig
+    from tendon_gym.core.config import EnvConfig
 
     kw: dict[str, Any] = {}
     for item in items:

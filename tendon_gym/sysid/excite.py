@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.core.params import EnvConfig
+from tendon_gym.core.config import EnvConfig
 
 
 class BiasSteps:

@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.core.params import SECTIONS, EnvConfig
+from tendon_gym.core.config import EnvConfig
+from tendon_gym.core.params import SECTIONS
 from tendon_gym.sysid.log import SENSOR_COLUMNS, Log
 from tendon_gym.sysid.replay import Segments, cut, measured, simulate
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.layout import (
     O_ENCE,
     O_ENCF,
@@ -40,7 +41,7 @@ from tendon_gym.core.layout import (
     S_WMF,
     S,
 )
-from tendon_gym.core.params import EnvConfig, SensorParams
+from tendon_gym.core.params import SensorParams
 from tendon_gym.sysid.log import Log
 
 #: the observation entries compared with the log's sensor columns, in their order
