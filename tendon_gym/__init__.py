@@ -7,10 +7,9 @@ Importing the package registers the environments::
     env = gym.make("TendonArm-v1")
 """
 
-from tendon_gym.core.jit import configure_compiler, invalidate_if_sources_changed
+from tendon_gym.core.jit import configure_compiler
 
 configure_compiler()
-invalidate_if_sources_changed()
 
 from tendon_gym.core.config import EnvConfig  # noqa: E402
 from tendon_gym.core.params import (  # noqa: E402

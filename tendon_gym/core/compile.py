@@ -38,12 +38,12 @@ def _entry_points() -> list[Any]:
 
 
 def is_cached() -> bool:
-    """Whether every entry point has compiled code in numba's on-disk cache."""
-    import os
-
+    """Whether every entry point has compiled code in numba's on-disk cache for these
+    sources (an index written for other sources does not count:
+    :mod:`tendon_gym.core.jit`)."""
     try:
-        return all(os.path.exists(d._cache._cache_file._index_path) for d in _entry_points())
-    except AttributeError:  # another numba's cache layout: assume cold, compile once
+        return all(d._cache._cache_file._load_index() for d in _entry_points())
+    except (AttributeError, OSError, EOFError):  # another numba's layout: compile once
         return False
 
 

@@ -1,18 +1,21 @@
 """numba set-up: the compiler thresholds the SIMD physics needs, and an on-disk cache
-that stays consistent across edits.
+keyed by the sources of the whole simulator.
 
-Compiler: :func:`tendon_gym.core.dynamics.advance_lanes` vectorises across envs only if LLVM
-inlines the whole RK4 substep into its loop over envs and accepts the run-time alias
+Compiler: :func:`tendon_gym.core.dynamics.advance_lanes` vectorises across envs only if
+LLVM inlines the whole RK4 substep into its loop over envs and accepts the run-time alias
 checks between its rows; LLVM's defaults (inline threshold 225, 8 run-time checks) are
 too small for that, so :func:`configure_compiler` raises them for this process. The
 options only let LLVM inline and vectorise more (they never change results) and only
 affect functions compiled afterwards, ours or the user's.
 
-Cache:
-numba invalidates a cached function when *its own* file changes, not when a function it
-calls from another module does, so an edit to ``dynamics.py`` could leave a stale fused
-kernel in ``kernel.py``'s cache. Before any kernel module is imported, this hashes the
-package's sources and drops the package's cache files when the hash changed.
+Cache: numba keys a cached function by *its own* file, not by the files of the functions
+it calls and inlines, so an edit of ``dynamics.py`` would leave the fused kernel of
+``kernel.py`` stale in the cache. Here every compiled function of this folder is keyed
+by :data:`SOURCES`, the hash of all of the folder's sources as this process read them:
+an entry written by a process that compiled other sources (before an edit, or while one
+was being made) is never loaded by a process with these, whatever the order in which
+they ran. The locators are numba's own (``NUMBA_CACHE_DIR``, the ``__pycache__`` folder,
+the user-wide cache for a read-only install) with that key.
 """
 
 from __future__ import annotations
@@ -20,9 +23,9 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-_PKG = Path(__file__).resolve().parent
-_STAMP = _PKG / "__pycache__" / "numba_sources.sha256"
+from numba.core import caching
 
+_PKG = Path(__file__).resolve().parent
 
 #: numba options of every compiled function of the package: cached on disk, and numpy's
 #: error model (a division by zero gives inf instead of raising: no exception branch
@@ -41,24 +44,51 @@ def configure_compiler() -> None:
         llvm.set_option("tendon_gym", opt)
 
 
-def sources_hash() -> str:
+def sources_hash(folder: Path = _PKG) -> str:
+    """SHA-256 of the names and contents of the ``*.py`` files in ``folder``."""
     h = hashlib.sha256()
-    for f in sorted(_PKG.glob("*.py")):
+    for f in sorted(folder.glob("*.py")):
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()
 
 
-def invalidate_if_sources_changed() -> None:
-    """Delete ``__pycache__/*.nbi|*.nbc`` of this package if any source file changed."""
-    try:
-        digest = sources_hash()
-        if _STAMP.exists() and _STAMP.read_text() == digest:
-            return
-        cache = _STAMP.parent
-        cache.mkdir(exist_ok=True)
-        for f in list(cache.glob("*.nbi")) + list(cache.glob("*.nbc")):
-            f.unlink(missing_ok=True)
-        _STAMP.write_text(digest)
-    except OSError:  # read-only install: numba uses its own user cache, sources are fixed
-        pass
+#: folder -> the hash of its sources, for each folder whose compiled functions are keyed
+#: by it (this one; :func:`key_by_sources` adds others)
+_KEYS: dict[Path, str] = {}
+
+
+def key_by_sources(folder: Path) -> str:
+    """Key the cache of the compiled functions defined in ``folder`` by the hash of its
+    sources, read now (before the functions are compiled: at import). Returns it."""
+    folder = Path(folder).resolve()
+    _KEYS[folder] = sources_hash(folder)
+    return _KEYS[folder]
+
+
+class _KeyedBySources:
+    """A numba cache locator that serves only the functions of a keyed folder and stamps
+    their index with the folder's sources hash (instead of the file's mtime and size)."""
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if Path(py_file).resolve().parent not in _KEYS:
+            return None
+        return super().from_function(py_func, py_file)
+
+    def get_source_stamp(self):
+        return _KEYS[Path(self._py_file).resolve().parent]
+
+
+def _keyed(base: type) -> type:
+    return type(f"SourcesKeyed{base.__name__}", (_KeyedBySources, base), {})
+
+
+_LOCATORS = [_keyed(c) for c in (caching.UserProvidedCacheLocator,
+                                 caching.InTreeCacheLocator,
+                                 caching.UserWideCacheLocator)]
+if not any(issubclass(c, _KeyedBySources) for c in caching.CacheImpl._locator_classes):
+    caching.CacheImpl._locator_classes[:0] = _LOCATORS
+
+#: the hash of the simulator's sources that its compiled functions are cached under
+SOURCES = key_by_sources(_PKG)
