@@ -42,3 +42,20 @@ def test_shipped_models_beat_the_tracking_form_on_a_few_episodes(name, task):
     base = run_episodes(venv, load_policy("baseline-tracking-colocated", venv), seeds)
     assert np.mean([e.total_cost for e in trained]) < np.mean([e.total_cost for e in base])
     assert not any(e.terminated or e.slack.any() for e in trained)
+
+
+def test_classes_pickled_by_earlier_versions_load_from_their_new_modules():
+    """A checkpoint of an earlier version names the classes at the modules they had then
+    (protocol 0: the module and the name as text, as any protocol stores them)."""
+    import importlib
+
+    from tendon_gym.agents.learning import saved
+    from tendon_gym.agents.learning.lowpass import LowPassVecEnv
+
+    from tendon_gym.core.config import EnvConfig
+
+    assert saved.loads(b"ctendon_gym.agents.lowpass\nLowPassVecEnv\n.") is LowPassVecEnv
+    assert saved.loads(b"ctendon_gym.params\nEnvConfig\n.") is EnvConfig
+    for old, new in saved.MOVED.items():
+        importlib.import_module(new)  # every mapping leads to a module that exists
+        assert old != new

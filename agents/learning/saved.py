@@ -36,11 +36,14 @@ MOVED = {
                  "tasks", "reward", "rng", "disturbance", "kernel", "batch",
                  "randomization", "snapshot", "compile")},
 }
+#: classes that moved to another module when theirs was split: (module now, name) -> module
+SPLIT = {("tendon_gym.core.params", "EnvConfig"): "tendon_gym.core.config"}
 
 
 def where(module: str, name: str) -> str:
     """The module that holds ``module.name`` now."""
-    return MOVED.get(module, module)
+    module = MOVED.get(module, module)
+    return SPLIT.get((module, name), module)
 
 
 class Unpickler(pickle.Unpickler):
