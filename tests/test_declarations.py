@@ -22,7 +22,8 @@ from hypothesis import strategies as st
 
 from tendon_gym.core import geometry
 from tendon_gym.core.config import EnvConfig
-from tendon_gym.core.dynamics import mech_derivative, mechanical_energy
+from tendon_gym.core.dynamics import mech_derivative
+from tendon_gym.core.energy import mechanical_energy
 from tendon_gym.core.layout import N_MECH, pack_params
 from tendon_gym.core.params import ANY, INT_NONNEG, INT_POS, NONNEG, POS, SECTIONS
 from tendon_gym.env import TendonArmEnv
@@ -281,8 +282,8 @@ def test_every_plant_the_guard_accepts_is_stable_anywhere_in_its_range(cfg, seed
     """Whatever the guard's own points, a plant it lets through (every drawn config here
     was constructed, so accepted) has |λ| h inside RK4's stability region at states drawn
     at random over the declared range: a stiffness the guard's points miss fails this."""
-    from tendon_gym.core.dynamics import jacobians
     from tendon_gym.core.layout import P_FMJ, P_HFMJ
+    from tendon_gym.core.linearize import jacobians
 
     xs, currents = _random_taut_states(cfg, np.random.default_rng(seed), 200)
     p = pack_params(cfg, 1)

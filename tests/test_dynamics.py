@@ -9,13 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from tendon_gym.core.config import EnvConfig
-from tendon_gym.core.dynamics import (
-    advance_batch,
-    colocated_joint_estimate,
-    linear_matrices,
-    mech_derivative,
-    mechanical_energy,
-)
+from tendon_gym.core.dynamics import advance_batch, colocated_joint_estimate, mech_derivative
+from tendon_gym.core.energy import mechanical_energy
 from tendon_gym.core.layout import (
     N_STATE,
     S_IE,
@@ -28,6 +23,7 @@ from tendon_gym.core.layout import (
     S_WMF,
     pack_params,
 )
+from tendon_gym.core.linearize import linear_matrices
 from tendon_gym.core.params import SensorParams, TendonParams
 
 from .conftest import hold, make_env, reference_rhs
@@ -240,7 +236,7 @@ def test_current_lag_follows_its_exponential():
 
 
 def test_linearize_at_an_operating_point_matches_the_analytic_jacobian():
-    from tendon_gym.core.dynamics import linearize
+    from tendon_gym.core.linearize import linearize
 
     cfg = EnvConfig()
     x = np.array([0.2, 0.1, -0.1, -0.1, 0.12, 0.1])  # moving, both tendons still taut
@@ -257,7 +253,7 @@ def test_the_stability_guard_differentiates_the_plant_itself():
     Jacobian), which at rest with path friction equals the hand-derived oracle with the
     friction's slope K_fs / v_fs added to the tendon damping; and it rejects a plant
     whose path friction alone makes the RK4 substep unstable."""
-    from tendon_gym.core.dynamics import linearize
+    from tendon_gym.core.linearize import linearize
 
     cfg = EnvConfig(tendon=TendonParams(path_friction=0.5, friction_velocity=0.02))
     a_num, _ = linearize(cfg)

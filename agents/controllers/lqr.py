@@ -1,7 +1,7 @@
 """A model-based baseline: discrete LQR on the linearised plant, minimising the env's cost.
 
 Design model (:func:`design_model`): the mechanics linearised with both tendons taut
-(:func:`tendon_gym.core.dynamics.linearize`; Coulomb friction and the supply limit left out),
+(:func:`tendon_gym.core.linearize.linearize`; Coulomb friction and the supply limit left out),
 plus the amplifier's first-order current lag, x = [θ_mf, ω_mf, θ_me, ω_me, θ_j, ω_j,
 i_f, i_e], input the normalised command a, discretised with a zero-order hold over one
 control period (2 ms). The state is augmented with the last action, so the LQR's
@@ -52,7 +52,6 @@ from tendon_gym.agents.common.rollout import as_rows
 from tendon_gym.agents.controllers.baseline import _config_of
 
 from tendon_gym.core.config import EnvConfig
-from tendon_gym.core.dynamics import linearize
 from tendon_gym.core.geometry import moment_arm, take_up
 from tendon_gym.core.layout import (
     N_OBS,
@@ -68,6 +67,7 @@ from tendon_gym.core.layout import (
     S_IE,
     S_IF,
 )
+from tendon_gym.core.linearize import linearize
 from tendon_gym.core.params import NONNEG, _f, _Validated
 
 STATES = ("sensors", "true")

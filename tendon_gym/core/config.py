@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.core.dynamics import jacobians
 from tendon_gym.core.geometry import moment_arm, motor_angles_for
 from tendon_gym.core.layout import P_FMJ, P_HFMJ, pack_params
+from tendon_gym.core.linearize import jacobians
 from tendon_gym.core.params import (
     SECTIONS,
     ConfigSections,
@@ -189,7 +189,7 @@ def check_stability(cfg: EnvConfig) -> None:
     The stiffest behaviour is the plant linearised with both tendons taut, the smoothed
     path-friction law included (an extra damping K_fs / v on each tendon): the Jacobian of
     the same right-hand side the RK4 stages evaluate
-    (:func:`tendon_gym.core.dynamics.jacobians` of ``mech_derivative``), so a new force or
+    (:func:`tendon_gym.core.linearize.jacobians` of ``mech_derivative``), so a new force or
     geometry term is in the check as soon as it is in the plant. It is linearised over
     the operating range (:func:`guard_points`: the joint over its range, both tendons
     over 2-100 % of the safe tension and so the motors over every angle they reach, the
