@@ -20,14 +20,17 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from tendon_gym.core import geometry
+from tendon_gym.core import energy, geometry
 from tendon_gym.core.config import EnvConfig
-from tendon_gym.core.dynamics import mech_derivative
+from tendon_gym.core.dynamics import mech_derivative, switches_on, tensions
 from tendon_gym.core.energy import mechanical_energy
-from tendon_gym.core.layout import N_MECH, pack_params
+from tendon_gym.core.lanes import lane_params
+from tendon_gym.core.layout import N_MECH, S_TMF, S_WJ, S_WME, S_WMF, pack_params
 from tendon_gym.core.params import ANY, INT_NONNEG, INT_POS, NONNEG, POS, SECTIONS
 from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
+
+pytestmark = pytest.mark.fast  # make check
 
 #: the sections whose numeric fields are drawn (sim sets the integrator; reward weighs)
 DRAWN = ("motor", "tendon", "link", "sensors", "task")
@@ -112,53 +115,64 @@ def test_the_moment_arm_is_the_take_ups_derivative_and_eq_11_inverts_it(cfg):
                                atol=1e-9)
 
 
+#: the speed rows of a mechanical state (motors, joint)
+SPEEDS = [S_WMF - S_TMF, S_WME - S_TMF, S_WJ - S_TMF]
+
+
+def _states(cfg: EnvConfig, rng: np.random.Generator, n: int) -> tuple[np.ndarray,
+                                                                         np.ndarray]:
+    """``n`` taut states of the declaration (:func:`geometry.static_states`) with the
+    joint in 90 % of its range, tensions of 5-40 N, speeds of 0.05-3 rad/s, and currents
+    of 0-0.3 A."""
+    theta = rng.uniform(-0.9, 0.9, n) * cfg.link.joint_limit
+    xs = geometry.static_states(theta, rng.uniform(5, 40, n), rng.uniform(5, 40, n), cfg)
+    xs[:, SPEEDS] = rng.uniform(0.05, 3.0, (n, len(SPEEDS)))
+    return xs, rng.uniform(0.0, 0.3, (n, 2))
+
+
 def _balance(cfg: EnvConfig, rng: np.random.Generator) -> None:
-    """dE/dt of the declared energy along the right-hand side = input power − every
-    dissipation, at random taut states (Coulomb friction, without a derivative, off)."""
+    """dE/dt of the declared stored energy along the right-hand side = the declared
+    supplied power − every declared dissipation, at random taut states (Coulomb
+    friction, without a derivative, off), and every declared dissipation ≥ 0: the
+    elements come from :mod:`tendon_gym.core.energy`, not from this test."""
     cfg = dataclasses.replace(cfg, motor=cfg.motor.replace(coulomb=0.0))
-    m, t, lk = cfg.motor, cfg.tendon, cfg.link
+    m = cfg.motor
     p = pack_params(cfg, 1)
     checked = 0
     states = []
-    for _ in range(12):
-        theta = rng.uniform(-0.9, 0.9) * lk.joint_limit
-        tf, te = geometry.motor_angles_for(theta, rng.uniform(5, 40), rng.uniform(5, 40), cfg)
-        x = np.array([float(tf), rng.uniform(0.05, 3.0), float(te), rng.uniform(0.05, 3.0),
-                      theta, rng.uniform(0.05, 3.0)]) * np.array([1, 1, 1, -1, 1, 1])
-        cur = rng.uniform(0.0, 0.3, 2)
+    xs, currents = _states(cfg, rng, 12)
+    for x, cur in zip(xs, currents, strict=True):
         # every speed both ways: a force whose power depends on a speed's sign (a friction
         # law that adds energy one way, a sgn(ω) factor) shows on one side
         for signs in ((1, 1, 1), (-1, -1, -1), (1, -1, 1), (-1, 1, -1)):
             y = x.copy()
-            y[[1, 3, 5]] *= signs
+            y[SPEEDS] *= signs
             states.append((y, cur))
     for x, cur in states:
-        headroom = m.bus_voltage - m.resistance * cur - m.back_emf * np.abs(x[[1, 3]])
+        headroom = m.bus_voltage - m.resistance * cur - m.back_emf * np.abs(x[SPEEDS[:2]])
         if (headroom <= 0).any() or min(geometry.stretches(x, cfg)) <= 0:
             continue  # the supply limit or a slack tendon: not the smooth balance
         f = mech_derivative(x, cur, p)
+        if min(_pull(x, p)) <= 0:
+            continue  # a tendon released faster than it can follow: its tension clamps
         h = 1e-7
         grad = np.array([(mechanical_energy(x + h * e, cfg) - mechanical_energy(x - h * e, cfg))
                          / (2 * h) for e in np.eye(N_MECH)])
-        # stretch rates from the declaration, along the motion
-        rate = [(a - b) / (2 * h) for a, b in zip(geometry.stretches(x + h * f, cfg),
-                                                   geometry.stretches(x - h * f, cfg),
-                                                   strict=True)]
-        pull = [t.stiffness * d + t.damping * r + t.path_friction * math.tanh(
-            r / t.friction_velocity) for d, r in zip(geometry.stretches(x, cfg), rate,
-                                                   strict=True)]
-        if min(pull) <= 0:
-            continue  # a tendon released faster than it can follow: its tension clamps
-        diss = sum(t.damping * d * d + t.path_friction * math.tanh(d / t.friction_velocity) * d
-                   for d in rate)
-        expect = (m.torque_constant * (cur[0] * x[1] + cur[1] * x[3])
-                  - m.damping * (x[1] ** 2 + x[3] ** 2) - lk.damping * x[5] ** 2 - diss
-                  - lk.length * lk.external_force * x[5])
+        lost = energy.dissipation(x, cfg)
+        assert all(v >= 0 for v in lost.values()), lost  # every element is passive
+        diss = sum(lost.values())
+        expect = sum(energy.supplied_power(x, cur, cfg).values()) - diss
         # the size of the terms that cancel (finite differences round off in each)
         scale = float(np.abs(grad * f).sum()) + abs(diss) + 1e-3
         assert grad @ f == pytest.approx(expect, abs=2e-5 * scale)
         checked += 1
     assert checked >= 8
+
+
+def _pull(x: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """Each tendon's tension (N) at ``x`` by the kernel's own law (0 where it clamps)."""
+    w = lane_params(p)
+    return tensions(*(float(v) for v in x[:6]), w, 0, switches_on(w, 1))
 
 
 @settings(max_examples=40, deadline=None,
@@ -266,12 +280,11 @@ def _random_taut_states(cfg: EnvConfig, rng: np.random.Generator, n: int
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     theta = rng.uniform(-1, 1, n) * lk.joint_limit
     tf, te = (rng.uniform(0.02, 1.0, n) * t.safe_tension for _ in range(2))
-    tmf, tme = geometry.motor_angles_for(theta, tf, te, cfg)
     w_m = 0.5 * min(m.bus_voltage / m.back_emf if m.back_emf > 0 else math.inf,
                     cfg.sensors.velocity_limit)
     w_j = 0.2 * w_m * t.drive_radius / float(geometry.moment_arm(0.0, cfg))
-    xs = np.stack([tmf, rng.uniform(-w_m, w_m, n), tme, rng.uniform(-w_m, w_m, n), theta,
-                   rng.uniform(-w_j, w_j, n)], axis=1)
+    xs = geometry.static_states(theta, tf, te, cfg)
+    xs[:, SPEEDS] = rng.uniform(-1, 1, (n, 3)) * np.array([w_m, w_m, w_j])
     return xs, np.stack([tf, te], axis=1) * (t.drive_radius / m.torque_constant)
 
 
@@ -333,3 +346,103 @@ def test_the_integrator_integrates_the_one_right_hand_side(cfg, seed):
         np.testing.assert_allclose(got - x0, x - x0, rtol=1e-6, atol=1e-6 * scale.max())
         checked += 1
     assume(checked > 0)
+
+
+# ---------------------------------------------------------------- every declared state row
+#: every optional term and option on: the switched path friction, a disturbance, sensor
+#: dropouts, the current lag, an external force, moves with a preview
+EVERY_TERM = dict(tendon={"path_friction": 0.5, "friction_velocity": 0.02},
+                  disturbance={"kind": "impulses", "magnitude": 3.0, "rate": 20.0},
+                  sensors={"dropout_prob": 0.05, "dropout_steps": 3},
+                  link={"external_force": 1.0},
+                  task={"kind": "moves", "preview_points": 2, "preview_spacing": 0.1})
+
+
+def _run(env: TendonArmEnv, rng: np.random.Generator, steps: int) -> list[np.ndarray]:
+    out = []
+    for _ in range(steps):
+        env.step(rng.uniform(-0.2, 0.6, 2).astype(np.float32))
+        out.append(env.state)
+    return out
+
+
+def _scrambled(env: TendonArmEnv, rng: np.random.Generator) -> None:
+    """Every declared state row of ``env`` set to a value no episode would have."""
+    from tendon_gym.core.layout import N_STATE
+
+    env._batch.set_state(0, list(range(N_STATE)), rng.uniform(-3.0, 3.0, N_STATE))
+
+
+def test_a_reset_sets_every_declared_state_row():
+    """A reset leaves nothing of the episode before: from any state, every row of the
+    declaration (:data:`tendon_gym.core.layout.STATE`) is what a fresh env's reset with
+    the same seed gives, and so is the episode after it."""
+    rng = np.random.default_rng(3)
+    fresh, used = TendonArmEnv(**EVERY_TERM), TendonArmEnv(**EVERY_TERM)
+    used.reset(seed=1)
+    _run(used, rng, 50)
+    _scrambled(used, rng)
+    o1, _ = fresh.reset(seed=9)
+    o2, _ = used.reset(seed=9)
+    assert np.array_equal(o1, o2)
+    assert np.array_equal(fresh.state, used.state)
+    assert all(np.array_equal(a, b) for a, b in zip(_run(fresh, np.random.default_rng(5), 80),
+                                                    _run(used, np.random.default_rng(5), 80),
+                                                    strict=True))
+
+
+def test_a_snapshot_restores_every_declared_state_row():
+    """``set_state`` puts back every row of the declaration, with every term on: an env
+    scrambled and then restored continues exactly as the env the snapshot came from."""
+    rng = np.random.default_rng(4)
+    a, b = TendonArmEnv(**EVERY_TERM), TendonArmEnv(**EVERY_TERM)
+    a.reset(seed=2)
+    b.reset(seed=7)
+    _run(a, rng, 60)
+    snap = a.get_state()
+    _scrambled(b, rng)
+    b.set_state(snap)
+    assert np.array_equal(a.state, b.state)
+    assert all(np.array_equal(x, y) for x, y in zip(_run(a, np.random.default_rng(6), 80),
+                                                    _run(b, np.random.default_rng(6), 80),
+                                                    strict=True))
+
+
+def test_an_episode_starts_at_rest_in_the_declared_model():
+    """The reset state is an equilibrium of the one right-hand side (every mechanical row
+    of ``mech_derivative`` is 0 with the holding currents), and the tension rows and the
+    filters start at the tensions the kernel's law gives there: a mechanical state whose
+    start value the reset misses moves at once and fails this."""
+    from tendon_gym.core.layout import N_MECH, S_FE, S_FF, S_IE, S_IF, S_SE, S_SF
+
+    for kw in ({}, EVERY_TERM):
+        env = TendonArmEnv(**{**kw, "link": {"external_force": 0.0}})
+        env.reset(seed=0)
+        s = env.state
+        p = env._batch.params[0]
+        x = s[S_TMF:S_TMF + N_MECH]
+        np.testing.assert_allclose(mech_derivative(x, s[[S_IF, S_IE]], p), 0.0, atol=1e-9)
+        f = _pull(x, p)
+        np.testing.assert_allclose(s[[S_FF, S_FE]], f, rtol=1e-12)
+        np.testing.assert_allclose(s[[S_SF, S_SE]], f, rtol=1e-12)
+
+
+def test_the_guard_points_are_static_states_of_the_declared_model():
+    """The stability guard's points (:func:`tendon_gym.core.config.guard_points`) are full
+    mechanical states whose tendons carry what the currents hold: with their speeds set to
+    0, every motor's acceleration vanishes (the kernel's tension equals the one asked
+    for). A mechanical state left out of :func:`~tendon_gym.core.geometry.static_states`
+    fails this."""
+    from tendon_gym.core.config import guard_points
+
+    for kw in ({}, {"tendon": {"path_friction": 0.5}}):
+        cfg = EnvConfig.from_overrides(**kw)
+        xs, currents = guard_points(cfg)
+        assert xs.shape == (len(currents), N_MECH)
+        p = pack_params(cfg, 1)
+        for x, cur in zip(xs, currents, strict=True):
+            x = x.copy()
+            x[SPEEDS] = 0.0
+            d = mech_derivative(x, cur, p)
+            # (Coulomb friction holds a motor at rest: without it, exactly balanced)
+            assert abs(d[S_WMF - S_TMF]) < 1e-6 and abs(d[S_WME - S_TMF]) < 1e-6

@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from tendon_gym.core.geometry import moment_arm, motor_angles_for
-from tendon_gym.core.layout import P_FMJ, P_HFMJ, pack_params
+from tendon_gym.core.geometry import moment_arm, static_states
+from tendon_gym.core.layout import P_FMJ, P_HFMJ, S_TMF, S_WJ, S_WME, S_WMF, pack_params
 from tendon_gym.core.linearize import jacobians
 from tendon_gym.core.params import (
     SECTIONS,
@@ -155,16 +155,16 @@ _UNIT_POINTS = _halton(GUARD_SAMPLES, 6)
 
 
 def guard_points(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(states (n, 6), currents (n, 2)): where the stability guard linearises the plant.
+    """(states (n, N_MECH), currents (n, 2)): where the stability guard linearises the plant.
     The grid of :data:`GUARD_ANGLES` × the joint limit and both tendons statically at
     :data:`GUARD_TENSIONS` × the safe tension, and :data:`GUARD_SAMPLES` Halton points over
     the declared operating range: the joint anywhere in its range, each tendon's tension
     anywhere in 2-100 % of the safe tension (so the motor angles sweep every angle they
     reach with both tendons taut: a term that depends on a motor's angle is seen where it
     is stiffest), the motors at up to half the no-load speed (or of the sensors' velocity
-    limit, if lower) and the joint at up to a fifth of that, either way. The currents
+    limit, if lower) and the joint at up to a fifth of that, either way
+    (:func:`~tendon_gym.core.geometry.static_states` with those speeds). The currents
     hold the tensions."""
-
     m, t, lk = cfg.motor, cfg.tendon, cfg.link
     grid = [(a, f, f, 0.0, 0.0, 0.0) for a in GUARD_ANGLES for f in GUARD_TENSIONS]
     u = _UNIT_POINTS
@@ -176,8 +176,8 @@ def guard_points(cfg: EnvConfig) -> tuple[np.ndarray, np.ndarray]:
                            for a, ff, fe, b, c, d in u])
     theta = pts[:, 0] * lk.joint_limit
     tf, te = pts[:, 1] * t.safe_tension, pts[:, 2] * t.safe_tension
-    tmf, tme = motor_angles_for(theta, tf, te, cfg)
-    xs = np.stack([tmf, pts[:, 3], tme, pts[:, 4], theta, pts[:, 5]], axis=1)
+    xs = static_states(theta, tf, te, cfg)
+    xs[:, [S_WMF - S_TMF, S_WME - S_TMF, S_WJ - S_TMF]] = pts[:, 3:6]
     currents = np.stack([tf, te], axis=1) * (t.drive_radius / m.torque_constant)
     return xs, currents
 

@@ -31,7 +31,7 @@ from numba import njit
 
 from tendon_gym.core.jit import JIT
 from tendon_gym.core.lanes import lane_params
-from tendon_gym.core.layout import W_STRIDE, P, pack_params
+from tendon_gym.core.layout import N_MECH, S_TJ, S_TME, S_TMF, W_STRIDE, P, pack_params
 
 #: as the physics' other functions (tendon_gym.core.dynamics.PHYS_JIT)
 _PHYS_JIT = {**JIT, "fastmath": {"contract"}}
@@ -82,6 +82,14 @@ def stretches(x: np.ndarray, cfg) -> tuple[np.ndarray, np.ndarray]:
     return ra * x[..., 0] - ell + d0, ra * x[..., 2] + ell + d0
 
 
+def stretch_rates(x: np.ndarray, cfg) -> tuple[np.ndarray, np.ndarray]:
+    """(δ̇_f, δ̇_e) (m/s) of mechanical states x (..., 6): r_a ω_mk ∓ r(θ_j) ω_j."""
+    x = np.asarray(x, dtype=np.float64)
+    ra = cfg.tendon.drive_radius
+    arm = moment_arm(x[..., 4], cfg)
+    return ra * x[..., 1] - arm * x[..., 5], ra * x[..., 3] + arm * x[..., 5]
+
+
 def joint_angle_of_take_up(ell, cfg, iterations: int = 6) -> np.ndarray:
     """θ with ℓ(θ) = ``ell`` (m): Newton's method on the declaration from θ = ℓ / r_j
     (exact at once for a round pulley)."""
@@ -105,3 +113,16 @@ def motor_angles_for(theta, tension_f, tension_e, cfg) -> tuple[np.ndarray, np.n
     ra = w[_RA * L]
     return ((np.asarray(tension_f) / t.stiffness - d0 + ell) / ra,
             (np.asarray(tension_e) / t.stiffness - d0 - ell) / ra)
+
+
+def static_states(theta, tension_f, tension_e, cfg) -> np.ndarray:
+    """Mechanical states (n, N_MECH) at rest with the joint at ``theta`` (rad) and the
+    tendons carrying ``tension_f`` and ``tension_e`` (N): every speed 0, the motor angles
+    of :func:`motor_angles_for`. The operating points of the stability guard and of the
+    checks of the declarations start here; a new mechanical state gets its static value
+    here."""
+    theta = np.atleast_1d(np.asarray(theta, dtype=np.float64))
+    tmf, tme = motor_angles_for(theta, tension_f, tension_e, cfg)
+    x = np.zeros((theta.shape[0], N_MECH))
+    x[:, S_TMF - S_TMF], x[:, S_TME - S_TMF], x[:, S_TJ - S_TMF] = tmf, tme, theta
+    return x
