@@ -10,7 +10,7 @@ DEMO_OUT ?= runs/demo
 
 SEEDS  ?= 0 1 2
 
-.PHONY: venv demo test docs lint bench models results clean
+.PHONY: venv demo test check docs lint bench models results clean
 
 venv: $(STAMP)
 
@@ -27,6 +27,12 @@ demo: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
+
+# The fast tier, for each try of a change: ruff and the tests of the physics and the
+# declarations (pytest -m fast; docs/architecture.md).
+check: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m pytest -q -m fast -n 2
 
 test: $(STAMP)
 	$(PY) -m ruff check .

@@ -5,12 +5,15 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 from tendon_gym.doc_tables import TABLES, blocks
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 DOCS = README.parent / "docs"
 
 
+@pytest.mark.fast
 def test_docs_tables_are_the_generated_ones():
     """Every table generated from the declarations (config fields, observation, info,
     kernel parameter and state rows) is on a docs page and equal to what the code gives."""
@@ -79,6 +82,7 @@ def test_the_reference_finder_sees_links_and_md_names():
     assert refs == {"docs/a.png", "NOTES.md"}
 
 
+@pytest.mark.fast
 def test_the_code_generated_from_the_declarations_is_current():
     """dynamics.py's dispatch over the switched terms (layout.SWITCHES) is what the
     generator writes: a switch declared without regenerating fails here."""

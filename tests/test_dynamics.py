@@ -28,6 +28,8 @@ from tendon_gym.core.params import SensorParams, TendonParams
 
 from .conftest import hold, make_env, reference_rhs
 
+pytestmark = pytest.mark.fast  # make check
+
 MECH = [S_TMF, S_WMF, S_TME, S_WME, S_TJ, S_WJ]
 
 

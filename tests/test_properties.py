@@ -4,12 +4,15 @@ physical (finite state, tensions ≥ 0) and the API stays inside its spaces."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tendon_gym.core.layout import N_MECH
 
 from .conftest import make_env
+
+pytestmark = pytest.mark.fast  # make check
 
 scale = st.floats(0.5, 2.0)
 

@@ -7,11 +7,14 @@ import math
 import re
 
 import numpy as np
+import pytest
 from numba import njit
 
 from tendon_gym.core import dynamics
 from tendon_gym.core.kernel import lane_blocks
 from tendon_gym.core.simd_math import exp_, sin_cos, tanh_
+
+pytestmark = pytest.mark.fast  # make check
 
 #: libm functions a physics loop must not call (each a call per env, no SIMD)
 LIBM = ("sin", "cos", "tan", "exp", "exp2", "expm1", "log", "log1p", "log2", "log10",

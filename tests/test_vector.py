@@ -23,6 +23,7 @@ def test_make_vec_returns_the_native_vector_env():
     assert info["joint_angle"].shape == (3,)
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("task", ["random_steps", "chirp"])
 def test_matches_single_envs_bit_for_bit_with_next_step_autoreset(task, rng):
     n, steps, horizon = 4, 700, 250
@@ -97,6 +98,7 @@ def test_a_deep_copy_draws_from_its_own_generators(rng):
         assert np.array_equal(oa, ob) and np.array_equal(oa, ref.step(x)[0])
 
 
+@pytest.mark.fast
 def test_simd_chunks_match_single_envs_with_mixed_plants(rng):
     """70 envs: one full SIMD chunk of 64 plus a remainder, run by the parallel kernel,
     with per-env substeps (2/4/5/8: substep by substep in the mixed blocks, in runs of
@@ -229,6 +231,7 @@ def test_thread_chooser_uses_the_faster_mode_and_notices_a_change():
     assert np.mean(modes[-200:]) < 0.05  # serial nearly always
 
 
+@pytest.mark.fast
 @pytest.mark.parametrize("mode", list(AutoresetMode))
 def test_every_autoreset_mode_is_gymnasiums_own_bit_for_bit(mode):
     """The native vector env against Gymnasium's SyncVectorEnv of the same env, in each

@@ -7,6 +7,11 @@ and write one float32 observation row and one float64 ``aux`` column per env (tr
 quantities for ``info``; the aux block is (N_AUX, n) so that each ``info`` array is one
 contiguous row). ``pack_params`` gives the parameter row of a config, the ``S_*`` indices
 the columns of ``KernelBatch.state``.
+
+This module is longer than the others on purpose: it is the one table of declarations
+(parameter rows, sensor channels, state rows, observation and aux entries, lane-block
+rows), each a line, with the indices generated beside them; split, a new quantity's rows
+would be declared in several places.
 """
 
 from __future__ import annotations
