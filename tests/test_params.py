@@ -19,6 +19,8 @@ from tendon_gym.core.params import (
     parameter_table,
 )
 
+pytestmark = pytest.mark.fast  # make check
+
 
 @pytest.mark.parametrize("cls", list(SECTIONS.values()))
 def test_every_default_has_a_unit_and_a_source(cls):

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from numba import njit
 from scipy import stats
 
 from tendon_gym.core.rng import normal, uniform
+
+pytestmark = pytest.mark.fast  # make check
 
 
 @njit(cache=False)

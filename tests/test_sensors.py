@@ -19,6 +19,8 @@ from tendon_gym.core.params import SensorParams
 
 from .conftest import hold, make_env
 
+pytestmark = pytest.mark.fast  # make check
+
 
 def test_encoder_resolution_is_100000_counts_per_output_turn():
     env = make_env(task="step", sensors={"pot_noise": 0.0, "tension_noise": 0.0})

@@ -12,6 +12,8 @@ from tendon_gym.core.snapshot import Snapshot, restore
 from tendon_gym.env import TendonArmEnv
 from tendon_gym.vector import TendonArmVectorEnv
 
+pytestmark = pytest.mark.fast  # make check
+
 #: every source of state at once: disturbances, sensor dropouts, path friction, a
 #: randomised plant, action and observation delays (random targets from the kernel rng)
 EVERYTHING = dict(task="random_steps", disturbance={"kind": "noise"},
