@@ -359,3 +359,20 @@ def test_power_balance_of_the_right_hand_side():
                   - m.damping * (x[1] ** 2 + x[3] ** 2) - lk.damping * x[5] ** 2 - diss
                   - lk.length * lk.external_force * x[5])
         assert grad @ f == pytest.approx(expect, rel=1e-5, abs=1e-6)
+
+
+def test_the_tension_filter_is_exact_for_a_tension_that_changes_linearly():
+    """τ ṡ = F − s with F = a + b t has s(h) = a + b (h − τ) + (s0 − a + b τ) e^{−h/τ};
+    the kernel's filter substep (first-order hold) gives it to rounding."""
+    import math
+
+    from tendon_gym.core.dynamics import filter_substep
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        tau, h = rng.uniform(1e-4, 1e-2), rng.uniform(1e-5, 1e-3)
+        a, b, s0 = rng.uniform(-50, 50), rng.uniform(-1e4, 1e4), rng.uniform(-50, 50)
+        d = math.exp(-h / tau)
+        got = filter_substep(s0, a, a + b * h, d, tau / h * -math.expm1(-h / tau))
+        want = a + b * (h - tau) + (s0 - a + b * tau) * d
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-9 * (abs(a) + abs(b) * tau + 1))

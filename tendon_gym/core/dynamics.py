@@ -377,6 +377,15 @@ def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, on: int) -> None:
 
 
 @njit(**PHYS_JIT)
+def filter_substep(s: float, f0: float, f1: float, decay: float, foh: float) -> float:
+    """One substep of a tension filter τ ṡ = F − s whose input F changes linearly from
+    ``f0`` to ``f1`` over it (first-order hold; exact for such an input):
+    s ← F₁ + (s − F₀) d − (F₁ − F₀) τ/h (1 − d), with ``decay`` d = e^{−h/τ} and
+    ``foh`` = τ/h (1 − d)."""
+    return f1 + (s - f0) * decay - (f1 - f0) * foh
+
+
+@njit(**PHYS_JIT)
 def _substep_run(w: np.ndarray, m: int, on: int, four: bool, k: int) -> None:
     """Four (``four``, a compile-time constant) or one RK4 substep(s) of every lane: the
     loop over the substeps, unrolled, inside the SIMD loop over the lanes, so a lane's
@@ -404,8 +413,8 @@ def _substep_run(w: np.ndarray, m: int, on: int, four: bool, k: int) -> None:
                 x0, x1, x2, x3, x4, x5, ff, fe,
                 acf + adf * pw, acf + adf * ph, acf + adf * p1,
                 ace + ade * pw, ace + ade * ph, ace + ade * p1, load, w, e, on)
-            sf = ff + (sf - f0) * decay - (ff - f0) * foh
-            se = fe + (se - g0) * decay - (fe - g0) * foh
+            sf = filter_substep(sf, f0, ff, decay, foh)
+            se = filter_substep(se, g0, fe, decay, foh)
             pw = p1
         if k < w[P_NSUB * L + e]:  # (masked stores in the SIMD loop)
             w[W_TMF * L + e], w[W_WMF * L + e] = x0, x1
