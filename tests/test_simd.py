@@ -61,7 +61,8 @@ def test_the_physics_calls_no_libm_function_and_stays_vectorised():
     assert not libm, f"the physics loop calls libm: {libm}"
     packed = len(re.findall(r"\tv?\w+pd\t", asm))  # packed-double (SIMD) instructions
     scalar = len(re.findall(r"\tv?\w+sd\t", asm))  # scalar-double ones
-    # measured: 8638 packed / 6448 scalar vectorised; a lag clip that broke the
-    # vectorisation of the substep loop gave 3365 / 3774 (and half the vector speed)
-    assert packed > scalar, f"{packed} packed vs {scalar} scalar instructions: the " \
-        "physics loop no longer vectorises"
+    # measured: 10085 packed / 6853 scalar vectorised (1.47); a lag clip that broke the
+    # vectorisation of the substep loop gave 3365 / 3774, the tension filter's substep as
+    # a function LLVM did not inline 3967 / 3951 (each at half the vector speed)
+    assert packed > 1.3 * scalar, f"{packed} packed vs {scalar} scalar instructions: " \
+        "the physics loop no longer vectorises"

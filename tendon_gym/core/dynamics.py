@@ -376,7 +376,7 @@ def _substeps(w: np.ndarray, m: int, nmin: int, nmax: int, on: int) -> None:
             _substep_run(w, m, on, False, k)
 
 
-@njit(**PHYS_JIT)
+@njit(inline="always", **PHYS_JIT)  # (a call left in the SIMD loop halves its speed)
 def filter_substep(s: float, f0: float, f1: float, decay: float, foh: float) -> float:
     """One substep of a tension filter τ ṡ = F − s whose input F changes linearly from
     ``f0`` to ``f1`` over it (first-order hold; exact for such an input):
