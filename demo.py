@@ -212,7 +212,9 @@ def kept(out: Path) -> str:
         parts.append(f"the paper's figures in {out / 'paper'}")
     run = out / RUN
     if (run / "checkpoints" / "latest.json").exists():
-        parts.append(f"the training run in {run} (continue it with python train.py "
+        from tendon_gym.agents.common.commands import python
+
+        parts.append(f"the training run in {run} (continue it with {python()} train.py "
                      f"--resume {run})")
     if not parts:
         return "nothing worth keeping was written; run the demo again"

@@ -141,13 +141,20 @@ def test_sac_and_residual_train(tiny):
 def test_evaluate_writes_results_and_is_deterministic(ppo_run, tmp_path):
     args = ["--policy", str(ppo_run), "--policy", "baseline-colocated", "--policy", "zero",
             "--task", "step", "--episodes", "3", "--no-progress"]
-    run("evaluate.py", *args, "--out", str(tmp_path / "a"))
+    from tendon_gym.agents.learning.policies import CONTROLLERS
+
+    said = run("evaluate.py", *args, "--out", str(tmp_path / "a")).stdout
     run("evaluate.py", *args, "--out", str(tmp_path / "b"))
     ra = json.loads((tmp_path / "a" / "results.json").read_text())
     rb = json.loads((tmp_path / "b" / "results.json").read_text())
     assert ra == rb
     per = {r["policy"]: r for r in ra["summary"] if r["task"] == "step"}
-    assert set(per) == {"ppo", "baseline-colocated", "zero"}
+    # every controller with the policies' information is added, and said so
+    assert set(per) == {"ppo", "baseline-colocated", "zero", *CONTROLLERS}
+    added = [c for c in CONTROLLERS if c != "baseline-colocated"]
+    assert f"added the yardsticks {', '.join(added)}" in said
+    assert f"the strongest controller with its information (of all {len(CONTROLLERS)})" \
+        in said
     for name in per:
         for key in ("cost", "cost_iqm", "cost_ci_low", "cost_ci_high", "ratio_to_reference",
                     "ratio_ci_low", "ratio_ci_high", "cost_track", "cost_rate",
@@ -158,7 +165,7 @@ def test_evaluate_writes_results_and_is_deterministic(ppo_run, tmp_path):
     assert per["baseline-colocated"]["ratio_to_reference"] == 1.0
     assert per["zero"]["ratio_to_reference"] > 10.0
     episodes = (tmp_path / "a" / "episodes.csv").read_text().strip().splitlines()
-    assert len(episodes) == 1 + 3 * 3
+    assert len(episodes) == 1 + 3 * len(per)
     for f in ("results.csv", "results.md", "step.png", "cost_ratios.png"):
         assert (tmp_path / "a" / f).exists()
 

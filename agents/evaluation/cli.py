@@ -8,16 +8,19 @@
 A policy is the name of a shipped model, a trained run folder or model .zip (a run
 folder's best model, best_model.zip, unless --last), or a named controller (listed under
 --policy). Every policy runs the same episodes (seeds SEED..SEED+EPISODES-1, held out
-from training and model selection by default), batched in one vector env per task.
-Ends with one sentence per policy and task: its cost ratio to the paper's controller
-and to the strongest controller with the same information on that task, with 95 % CIs.
-Writes results.json/.csv (per policy and task: mean, IQM and 95 % bootstrap CI of the
-env's cost, the paired cost ratios with their CIs, the cost per reward term, tracking,
-tension and action-rate metrics), episodes.csv (every episode), timing.csv (seconds per
-episode), results.md (tables with a legend), one PNG per task, cost_ratios.png and the
-trained policies' learning curves, and manifest.json (the files it wrote). An --out
-folder that holds anything is refused; --overwrite replaces an earlier comparison there,
-removing only the files its manifest lists. ``reproduce-paper`` writes Figs 7-12 as PNG
+from training and model selection by default), batched in one vector env per task. Every
+controller with the policies' information is added to those given (the paper's
+controller in both forms and sensings and the LQR; --only-given: the paper's controller
+only, the yardstick of every ratio). Ends with one sentence per policy and task: its
+cost ratio to the paper's controller and to the strongest controller with the same
+information on that task, with 95 % CIs. Writes results.json/.csv (per policy and task:
+mean, IQM and 95 % bootstrap CI of the env's cost, the paired cost ratios with their
+CIs, the cost per reward term, tracking, tension and action-rate metrics), episodes.csv
+(every episode), timing.csv (seconds per episode), results.md (tables with a legend),
+one PNG per task, cost_ratios.png and the trained policies' learning curves, and
+manifest.json (the files it wrote). An --out folder that holds anything is refused;
+--overwrite replaces an earlier comparison there, removing only the files its manifest
+lists. ``reproduce-paper`` writes Figs 7-12 as PNG
 plus metrics.json/.csv.
 """
 
@@ -36,7 +39,7 @@ def compare_parser() -> argparse.ArgumentParser:
     # (argparse formats the description with %: the examples' %(prog)s stays)
     p = argparse.ArgumentParser(description=__doc__.replace("%", "%%").replace(
         "%%(prog)s", "%(prog)s"), formatter_class=argparse.RawDescriptionHelpFormatter)
-    from tendon_gym.agents.learning.policies import NAMED, shipped_models
+    from tendon_gym.agents.learning.policies import CONTROLLERS, NAMED, shipped_models
 
     p.add_argument("--policy", action="append", required=True, metavar="P",
                    help="a run folder or .zip, a shipped model ("
@@ -62,6 +65,11 @@ def compare_parser() -> argparse.ArgumentParser:
                    help="score a run folder's last model (model.zip) instead of its best "
                         "(best_model.zip, the one model selection chose; a shipped model "
                         "is its run's best either way)")
+    p.add_argument("--only-given", action="store_true",
+                   help="compare only the policies given, and the paper's controller (the "
+                        "yardstick every ratio is to); by default every controller with the "
+                        "policies' information is added (" + ", ".join(CONTROLLERS) + "), "
+                        "so that the strongest of them is the strongest there is")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
                    help="run every policy x task as a Ray task: on a Ray started here (no "
@@ -170,6 +178,13 @@ def _main(argv: list[str]) -> int:
         check(args.out, "evaluate.py", overwrite=args.overwrite)
     except OutputError as e:
         parser.error(f"--out: {e}")
+    added = yardsticks(args.policy, args.only_given)
+    if added:
+        print(f"added the yardsticks {', '.join(added)} "
+              + ("(every ratio is to the paper's controller)" if args.only_given else
+                 "(every controller with the policies' information: the strongest of them "
+                 "on each task is the strongest there is; --only-given leaves them out)"))
+        args.policy = [*args.policy, *added]
     import gymnasium as gym
     from tendon_gym.agents.evaluation.compare import check_policies, compare
     from tendon_gym.agents.evaluation.tables import markdown_table, verdicts
@@ -204,6 +219,17 @@ def _main(argv: list[str]) -> int:
     print(f"wrote {args.out}\n")
     print("\n".join(verdicts(summary)))
     return 0
+
+
+def yardsticks(policies: list[str], only_given: bool) -> list[str]:
+    """The controllers to add to ``policies``: the paper's controller (the reference of
+    every ratio) always, and with ``only_given`` False every controller with the
+    policies' information (:data:`~tendon_gym.agents.learning.policies.CONTROLLERS`)."""
+    from tendon_gym.agents.evaluation.summary import REFERENCE
+    from tendon_gym.agents.learning.policies import CONTROLLERS
+
+    wanted = [REFERENCE] if only_given else [REFERENCE, *CONTROLLERS]
+    return [c for c in dict.fromkeys(wanted) if c not in policies]
 
 
 def load_source(spec: str, best: bool) -> object:

@@ -157,7 +157,10 @@ def targets_table(summary: pd.DataFrame) -> str:
 
 def verdicts(summary: pd.DataFrame) -> list[str]:
     """One sentence per policy and task: its cost against the paper's controller's and
-    against the strongest controller with the same information, with the 95 % CIs."""
+    against the strongest controller with the same information, with the 95 % CIs, and
+    which controllers that strongest one was chosen among."""
+    from tendon_gym.agents.learning.policies import CONTROLLERS
+
     out = []
     for _, r in summary.iterrows():
         if r.policy == REFERENCE or pd.isna(r.get("ratio_to_reference")):
@@ -167,8 +170,13 @@ def verdicts(summary: pd.DataFrame) -> list[str]:
                 f"controller on {r.task} [{r.ratio_ci_low:.3f}, {r.ratio_ci_high:.3f}]")
         best = r.get("strongest_controller")
         if isinstance(best, str) and best != r.policy and pd.notna(r.get("ratio_to_strongest")):
+            seen = [c for c in CONTROLLERS if ((summary.task == r.task)
+                                                & (summary.policy == c)).any()]
+            among = (f"of all {len(seen)}" if len(seen) == len(CONTROLLERS) else
+                     f"of the {len(seen)} evaluated, {', '.join(seen)}; not of all "
+                     f"{len(CONTROLLERS)}")
             text += (f" and {r.ratio_to_strongest:.3f}x the strongest controller with its "
-                     f"information, {best} [{r.ratio_to_strongest_ci_low:.3f}, "
+                     f"information ({among}), {best} [{r.ratio_to_strongest_ci_low:.3f}, "
                      f"{r.ratio_to_strongest_ci_high:.3f}]")
             text += ": " + _word(r.ratio_to_strongest_ci_low,
                                  r.ratio_to_strongest_ci_high) + " it."

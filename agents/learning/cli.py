@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from tendon_gym.agents.common.commands import command
 from tendon_gym.agents.learning.residual import BASES
 
 
@@ -283,13 +284,6 @@ def _main(argv: list[str] | None) -> int:
     return 0
 
 
-def command(tool: str) -> str:
-    """How the user started ``tool`` (train, evaluate): ``python train.py`` from the
-    repository, else the installed ``tendon-gym-TOOL`` command."""
-    prog = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
-    return f"python {tool}.py" if prog.endswith(".py") else f"tendon-gym-{tool}"
-
-
 def verdict(run: Path) -> str:
     """The run's best model-selection result against the paper's controller on the same
     episodes, and the command that evaluates it on held-out episodes."""
@@ -321,8 +315,9 @@ def verdict(run: Path) -> str:
         head = (f"best model {at}: mean cost {cost:.1f} on the model-selection episodes, the "
                 f"paper's controller {ref:.1f} ({cost / ref:.2f}x; "
                 + ("better" if cost < ref else "not better") + ")")
-    return (f"{head}\nnext: {command('evaluate')} --policy {run} --policy baseline-colocated "
-            f"--policy baseline-tracking-colocated --out {run.parent / (run.name + '_eval')}")
+    return (f"{head}\nnext, on held-out episodes against the paper's controller in both forms "
+            "and sensings and the LQR (evaluate.py adds them):\n"
+            f"{command('evaluate')} --policy {run} --out {run.parent / (run.name + '_eval')}")
 
 
 def warn_budget(spec: Any) -> None:
