@@ -196,11 +196,12 @@ def main(argv: list[str] | None = None) -> int:
                 f"({', '.join(m.name for m in shipped_models_dir().glob('*_s[0-9]*'))})")
     stage = ["starting"]
     from tendon_gym.agents.common.io import interrupts
+    from tendon_gym.agents.learning.training import Interrupted
 
     try:
         with interrupts():
             return run(args, models, stage)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Interrupted):  # (the training stage raises the latter)
         print(f"\ninterrupted while {stage[0]}: {kept(args.out)}", file=sys.stderr)
         return 130
 

@@ -491,6 +491,13 @@ def test_evaluate_and_demo_stop_cleanly_on_an_interrupt(tmp_path):
     code, err = _interrupt_when([str(ROOT / "demo.py"), "--out", str(demo)],
                                 lambda: (demo / "paper").exists())
     assert code == 130 and "Traceback" not in err and "interrupted while" in err, err
+    # in the training stage (its first evaluation written): the designed message, 130
+    demo = tmp_path / "demo2"
+    code, err = _interrupt_when([str(ROOT / "demo.py"), "--out", str(demo)],
+                                lambda: (demo / "ppo_residual_demo" / "learning_curve.csv"
+                                         ).exists())
+    assert code == 130 and "Traceback" not in err, err
+    assert "interrupted while training" in err, err
 
 
 def test_evaluate_help_lists_every_named_policy_and_shipped_model():
@@ -518,3 +525,25 @@ def test_an_interrupt_during_a_compile_waits_for_it_instead_of_being_lost():
     assert space["compile_step"]() == "compiled"  # not raised inside the "compiler"
     with pytest.raises(KeyboardInterrupt):
         time.sleep(1.0)  # raised here, 50 ms later
+
+
+def test_printed_commands_use_the_interpreter_that_runs_the_tool(tmp_path, monkeypatch):
+    """A tool started as ``.venv/bin/python train.py`` (no venv active) says
+    ``.venv/bin/python train.py …`` in its follow-up commands, not ``python``."""
+    import shutil
+
+    from tendon_gym.agents.common import commands
+
+    exe = tmp_path / ".venv" / "bin" / "python"
+    exe.parent.mkdir(parents=True)
+    exe.symlink_to(sys.executable)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "executable", str(exe))
+    monkeypatch.setattr(sys, "argv", [str(ROOT / "train.py")])
+    monkeypatch.setattr(shutil, "which", lambda name: None)  # no python on the PATH
+    assert commands.command("train") == ".venv/bin/python train.py"
+    monkeypatch.setattr(shutil, "which", lambda name: str(exe) if name == "python" else None)
+    assert commands.command("evaluate") == "python evaluate.py"
+    monkeypatch.setattr(sys, "argv", ["tendon-gym-train"])
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert commands.command("train") == ".venv/bin/python -m tendon_gym.agents.learning.cli"

@@ -568,3 +568,30 @@ def test_a_model_with_a_preview_refuses_an_env_without_it_and_evaluates_with_it(
     action, _ = load_policy(str(spec.out), env).predict(obs)
     assert np.asarray(action).shape == (2,)
     assert common_preview([str(spec.out), "lqr"]) == preview  # the comparison's preview
+
+
+def test_a_stop_asked_in_the_last_rollout_is_not_lost(tmp_path):
+    """A Ctrl-C during the last rollout of a run (after which no rollout starts, where a
+    stop is taken) still stops it: ``train`` raises Interrupted with a checkpoint, as for
+    a Ctrl-C earlier, so a tool that trains (the demo) stops there too."""
+    import os
+    import signal
+
+    from tendon_gym.agents.learning.recipes import merge, recipe_config
+    from tendon_gym.agents.learning.training import Interrupted, train
+
+    cfg = merge(recipe_config("ppo_residual"), {
+        "eval_freq": 128, "eval_episodes": 4, "checkpoint_freq": 10**6,
+        "hyperparameters": {"n_steps": 32, "batch_size": 64, "n_epochs": 1}})
+
+    def ctrl_c_at_the_end(decisions: int, cost: float) -> None:
+        if decisions >= 256:  # the evaluation inside the last rollout's last step
+            os.kill(os.getpid(), signal.SIGINT)
+
+    spec = RunSpec(algo="ppo", decisions=256, n_envs=4, seed=0, out=tmp_path / "run",
+                   config=cfg, residual=True, residual_scale=0.3,
+                   env_kwargs=cfg["env_kwargs"], progress=False)
+    with pytest.raises(Interrupted) as stopped:
+        train(spec, on_eval=ctrl_c_at_the_end)
+    assert stopped.value.checkpoint is not None and stopped.value.checkpoint.exists()
+    assert stopped.value.decisions == 256

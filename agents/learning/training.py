@@ -104,6 +104,9 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
                 model.learn(total_timesteps=remaining, callback=cb,
                             progress_bar=spec.progress, reset_num_timesteps=not resume,
                             tb_log_name=spec.algo)
+            if cb._stop:  # asked during the last rollout: no rollout start came to stop at
+                cb.checkpoint()
+                raise KeyboardInterrupt
         except KeyboardInterrupt:
             kept = cb.last_checkpoint_at if cb is not None else None
             if venv is not None:
@@ -116,6 +119,10 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
+        if cb._stop:  # asked between the end of learning and the handlers' restoring
+            venv.close()
+            folder.adopt(spec.out / "tb")
+            raise Interrupted(cb.checkpoint(), int(model.num_timesteps))
         if remaining == 0:
             cb.init_callback(model)
         cb.num_timesteps = model.num_timesteps
