@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     from tendon_gym.agents.common.outdir import OutputError, check
 
     try:
-        check(args.out, "demo.py", overwrite=True)
+        check(args.out, "demo.py", overwrite=True, flag=None)
     except OutputError as e:
         p.error(f"--out: {e}")
     from tendon_gym.agents.learning.policies import shipped_models_dir

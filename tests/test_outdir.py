@@ -158,6 +158,7 @@ def test_demo_never_deletes_a_planted_file(tmp_path):
                         "--decisions", "64"], capture_output=True, text=True, cwd=ROOT,
                        timeout=300)
     assert r.returncode == 2 and THESIS in r.stderr and survives(mine)
+    assert "--overwrite" not in r.stderr  # (the demo has no such flag: it always replaces)
 
 
 def test_ship_and_optimize_never_delete_a_planted_file(tmp_path):
@@ -184,9 +185,12 @@ def test_every_writer_goes_through_the_manifest():
     suite cannot see otherwise)."""
     import re
 
-    allowed = {"outdir.py", "io.py"}
-    for path in [*sorted((ROOT / "agents").glob("*.py")), ROOT / "demo.py"]:
-        if path.name in allowed:
+    allowed = {ROOT / "agents" / "common" / "outdir.py", ROOT / "agents" / "common" / "io.py"}
+    paths = [*sorted((ROOT / "agents").rglob("*.py")),
+             *sorted((ROOT / "tendon_gym" / "sysid").glob("*.py")), ROOT / "demo.py"]
+    assert len(paths) > 40  # every room's modules
+    for path in paths:
+        if path in allowed:
             continue
         text = path.read_text()
         for pattern in (r"rmtree\(", r"\.unlink\(", r"os\.remove\(", r"\.savefig\(",

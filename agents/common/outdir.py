@@ -130,10 +130,14 @@ def _protected(folder: Path) -> str | None:
     return None
 
 
-def check(folder: Path, tool: str, overwrite: bool = False, resume: bool = False) -> None:
+def check(folder: Path, tool: str, overwrite: bool = False, resume: bool = False,
+          flag: str | None = "--overwrite") -> None:
     """``OutputError`` (saying what the folder holds) unless ``tool`` may write
     ``folder`` as asked: a new or empty folder; with ``overwrite`` one that holds only
-    what ``tool`` wrote; with ``resume`` one that ``tool`` wrote (a training run)."""
+    what ``tool`` wrote; with ``resume`` one that ``tool`` wrote (a training run).
+    ``flag``: how the user asks ``tool`` to replace its earlier output (None: it always
+    does, as the demo), named in the messages."""
+    replaces = f"{tool} {flag}" if flag else tool
     folder = Path(folder).expanduser()
     if folder.exists() and not folder.is_dir():
         raise OutputError(f"{folder} is a file, not a folder")
@@ -157,11 +161,11 @@ def check(folder: Path, tool: str, overwrite: bool = False, resume: bool = False
     if why:
         raise OutputError(f"refusing to empty {folder}: {why}")
     if m is not None and m.get("tool") != tool:
-        raise OutputError(f"{folder} holds {describe(real)}; {tool} --overwrite replaces only "
+        raise OutputError(f"{folder} holds {describe(real)}; {replaces} replaces only "
                           f"what {tool} wrote: give another folder")
     if strange:
-        raise OutputError(f"{folder} holds {describe(real)}: --overwrite removes only what "
-                          "the tool wrote, so it leaves this folder alone; move those out or "
+        raise OutputError(f"{folder} holds {describe(real)}: {replaces} removes only what "
+                          f"{tool} wrote, so it leaves this folder alone; move those out or "
                           "give another folder")
 
 
