@@ -1,10 +1,18 @@
 # One-command set-up: `make demo` runs the demo, `make test` runs lint + tests.
-# Each target creates .venv if absent and installs the CPU build of torch first,
-# so no multi-GB CUDA build is pulled in.
+# Each target creates .venv if absent and installs the CPU build of torch first (from
+# PyTorch's CPU wheel index, TORCH_INDEX; where that index does not answer within
+# TORCH_TIMEOUT seconds, from the package index pip is configured with, which may hold
+# only CUDA builds), so no multi-GB CUDA build is pulled in where the CPU index is
+# reachable. `make demo` installs what the demo needs (the train extra); `make test` adds
+# the dev and docs extras (the libraries the tests drive: Ray, TorchRL, skrl, ...).
 SHELL  := /bin/bash
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
+TORCH  ?= 2.13.0
+TORCH_INDEX   ?= https://download.pytorch.org/whl/cpu
+TORCH_TIMEOUT ?= 15
+BASE   := $(VENV)/.installed-base
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
 
@@ -14,15 +22,22 @@ SEEDS  ?= 0 1 2
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# the venv, torch's CPU build and the package with what the demo needs
+$(BASE): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip
-	$(PY) -m pip install "torch==2.13.0"
-	$(PY) -m pip install -e ".[train,dev,docs]"
+	$(PY) -m pip install --timeout $(TORCH_TIMEOUT) --retries 0 --index-url $(TORCH_INDEX) \
+	    "torch==$(TORCH)" || $(PY) -m pip install "torch==$(TORCH)"
+	$(PY) -m pip install -e ".[train]"
 	$(PY) -m tendon_gym.core.compile
+	touch $(BASE)
+
+# everything the tests and the docs need besides
+$(STAMP): $(BASE)
+	$(PY) -m pip install -e ".[train,dev,docs]"
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(BASE)
 	$(PY) demo.py --out $(DEMO_OUT)
 
 lint: $(STAMP)

@@ -141,3 +141,28 @@ def test_a_residual_on_the_lqr_with_zero_correction_is_the_lqr():
     a = run_episodes(venv, zero, [5, 6])
     b = run_episodes(venv, LQRController(venv), [5, 6])
     assert [e.total_cost for e in a] == [e.total_cost for e in b]
+
+
+def test_the_docs_quote_the_lqrs_preview_gain_as_measured():
+    """The LQR with and without the reference preview on the chirp, on the 30 held-out
+    episodes the environment and baselines pages quote (the number of each is there)."""
+    from pathlib import Path
+
+    from tendon_gym.agents.common.rollout import run_episodes
+    from tendon_gym.agents.evaluation.compare import vector_env
+    from tendon_gym.agents.learning.policies import load_policy
+
+    seeds = list(range(1000, 1030))
+
+    def cost(name: str, preview: dict | None = None) -> float:
+        venv = vector_env("chirp", 30, preview=preview)
+        eps = run_episodes(venv, load_policy(name, venv), seeds)
+        assert not any(e.terminated for e in eps)
+        return float(np.mean([e.total_cost for e in eps]))
+
+    ref = cost("baseline-colocated")
+    plain = cost("lqr") / ref
+    ahead = cost("lqr", {"preview_points": 5, "preview_spacing": 0.02}) / ref
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    assert f"| {plain:.3f} → {ahead:.3f} |" in (docs / "environment.md").read_text()
+    assert f"| chirp | {plain:.3f} | {ahead:.3f} |" in (docs / "baselines.md").read_text()

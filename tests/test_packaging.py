@@ -70,3 +70,28 @@ def test_the_installed_wheel_works_outside_the_repository(wheel, tmp_path):
           "--policy", "baseline-colocated", "--task", "step", "--episodes", "2",
           "--out", str(work / "eval"), "--no-progress"], cwd=work, env=env)
     assert (work / "eval" / "results.csv").stat().st_size > 0
+
+
+def test_make_installs_torchs_cpu_build_first_and_the_demo_only_what_it_needs(tmp_path):
+    """``make -n`` in a clone without a venv: torch comes from PyTorch's CPU wheel index
+    with a bounded timeout and a fallback to the configured index (so a machine that sees
+    only the public index gets the CPU build, and one that cannot reach it does not
+    hang); ``make demo`` installs the train extra only, ``make test`` the dev and docs
+    extras too."""
+    import shutil
+
+    for f in ("Makefile", "pyproject.toml"):
+        shutil.copy(ROOT / f, tmp_path / f)
+
+    def dry(target: str) -> str:
+        return subprocess.run(["make", "-n", target], cwd=tmp_path, capture_output=True,
+                              text=True, check=True).stdout.replace("\\\n", " ")
+
+    demo, test = dry("demo"), dry("test")
+    torch_line = next(line for line in demo.splitlines() if '"torch==' in line)
+    assert "--index-url https://download.pytorch.org/whl/cpu" in torch_line
+    assert "--timeout" in torch_line and "|| " in torch_line  # bounded, then the fallback
+    assert demo.index('"torch==') < demo.index("pip install -e")  # torch first
+    assert 'pip install -e ".[train]"' in demo and "dev" not in demo
+    assert 'pip install -e ".[train,dev,docs]"' in test
+    assert "demo.py" in demo and "pytest" in test

@@ -151,3 +151,19 @@ def test_the_excitation_command_writes_its_plan_and_never_deletes_a_planted_file
         with pytest.raises(SystemExit):
             excite_main(["--seconds", "3", "--out", str(out), *flags])
     assert (out / "thesis.tex").read_text() == "mine"
+
+
+def test_the_sysid_page_quotes_the_identifiability_the_excite_command_prints(tmp_path, capsys):
+    import re
+    from pathlib import Path
+
+    from tendon_gym.sysid.cli import excite_main
+
+    assert excite_main(["--seconds", "60", "--out", str(tmp_path / "x")]) == 0
+    printed = dict(re.findall(r"^\s+([\w.]+): sensitivity ([0-9.e+-]+)$",
+                              capsys.readouterr().out, flags=re.M))
+    assert len(printed) == 5
+    page = (Path(__file__).resolve().parents[1] / "docs" / "sysid.md").read_text()
+    page = " ".join(page.split())
+    for name, value in printed.items():
+        assert f"`{name}` {float(value):.2g}" in page, (name, value)

@@ -595,3 +595,23 @@ def test_a_stop_asked_in_the_last_rollout_is_not_lost(tmp_path):
         train(spec, on_eval=ctrl_c_at_the_end)
     assert stopped.value.checkpoint is not None and stopped.value.checkpoint.exists()
     assert stopped.value.decisions == 256
+
+
+def test_a_runs_manifest_lists_only_files_that_exist(tmp_path):
+    """Checkpoints are staged and moved in whole: the manifest names the files where they
+    end up, never the staged ones that are gone."""
+    import json
+
+    from tendon_gym.agents.learning.recipes import merge, recipe_config
+    from tendon_gym.agents.learning.training import train
+
+    cfg = merge(recipe_config("ppo_residual"), {
+        "eval_freq": 128, "eval_episodes": 4, "checkpoint_freq": 128,
+        "hyperparameters": {"n_steps": 32, "batch_size": 64, "n_epochs": 1}})
+    out = tmp_path / "run"
+    train(RunSpec(algo="ppo", decisions=384, n_envs=4, seed=0, out=out, config=cfg,
+                  residual=True, residual_scale=0.3, env_kwargs=cfg["env_kwargs"],
+                  progress=False))
+    files = json.loads((out / "manifest.json").read_text())["files"]
+    assert "checkpoints/latest.zip" in files
+    assert [f for f in files if not (out / f).exists()] == []

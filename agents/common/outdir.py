@@ -334,6 +334,30 @@ def settle_staged(folder: Path, stage: Path, target: Path, marker: str) -> None:
             os.replace(stage / f.name, f)
     for f in ours:
         f.unlink(missing_ok=True)
+    forget(folder, ours)
+
+
+def forget(folder: Path, paths: list[Path]) -> None:
+    """Drop ``paths`` (files the tool moved away or removed) from ``folder``'s manifest,
+    and from the manifest this process keeps of it if it is writing it."""
+    root = Path(os.path.abspath(folder))
+    gone = {Path(os.path.abspath(p)).relative_to(root).as_posix() for p in paths}
+    if not gone:
+        return
+    for out in _open:
+        if out.path == root:
+            out.files -= gone
+    fd = os.open(root, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        m = read_manifest(root)
+        if m is not None:
+            m["files"] = [f for f in m["files"] if f not in gone]
+            tmp = root / f".{MANIFEST}.{os.getpid()}.tmp"
+            tmp.write_text(json.dumps(m, indent=1) + "\n")
+            os.replace(tmp, root / MANIFEST)
+    finally:
+        os.close(fd)
 
 
 def pack(folder: Path) -> bytes:
