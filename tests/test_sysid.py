@@ -75,11 +75,11 @@ def test_a_parameter_the_log_cannot_tell_is_reported_and_held(rig_log):
 
 
 @pytest.mark.parametrize(("edit", "message"), [
-    (lambda d: d.drop(columns="pot"), "missing column"),
+    (lambda d: d.drop(columns="pot"), r"missing column\(s\) \['pot'\]; the file has \['t', "),
     (lambda d: d.assign(tension_flexor=d.tension_flexor.where(d.index != 77)), "row 77"),
     (lambda d: d.assign(t=d.t.where(d.index != 50, 0.0)), "does not increase at row 50"),
     (lambda d: d.assign(t=d.t * 2), "sampled every 0.004 s"),
-    (lambda d: d.assign(t=d.t * 1000), "milliseconds"),
+    (lambda d: d.assign(t=d.t * 1000), "milliseconds.*divide the column by 1000"),
     (lambda d: d.assign(tension_extensor=d.tension_extensor * 1000), "mN"),
     (lambda d: d.assign(pot=np.degrees(d.pot) * 10), "degrees or mrad"),
     (lambda d: d.assign(u_flexor=d.u_flexor * 10), "volts"),
@@ -88,6 +88,16 @@ def test_a_parameter_the_log_cannot_tell_is_reported_and_held(rig_log):
 def test_a_bad_log_is_refused_naming_the_column_or_row(edit, message, rig_log):
     with pytest.raises(ValueError, match=message):
         read_log(edit(rig_log.copy()))
+
+
+def test_a_log_with_another_delimiter_is_refused_naming_it(rig_log, tmp_path):
+    path = tmp_path / "semicolons.csv"
+    rig_log.to_csv(path, sep=";", index=False)
+    with pytest.raises(ValueError, match="separated by ';'"):
+        read_log(path)
+    import pandas as pd
+
+    assert len(read_log(pd.read_csv(path, sep=";"))) == len(rig_log)  # the way it says
 
 
 def test_logs_in_volts_and_bad_parameters(rig_log):

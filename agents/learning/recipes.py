@@ -287,6 +287,20 @@ class RunSpec:
         return filter_settings(self.config, self.residual)[0]
 
     @property
+    def chunk(self) -> int:
+        """Decisions SB3 collects between two checks of the budget: a rollout (n_steps ×
+        n_envs) for PPO, train_freq steps of every env for SAC."""
+        hp = self.config.get("hyperparameters", {})
+        if self.algo == "ppo":
+            return int(hp.get("n_steps", 2048)) * self.n_envs
+        freq = hp.get("train_freq", 1)
+        return int(freq if isinstance(freq, int) else freq[0]) * self.n_envs
+
+    def whole_budget(self) -> int:
+        """The budget as SB3 trains it: ``decisions`` rounded up to whole chunks."""
+        return -(-self.decisions // self.chunk) * self.chunk
+
+    @property
     def repeat(self) -> int:
         """Control periods per decision of the network (``action_repeat``)."""
         return int(self.config.get("action_repeat") or 1)

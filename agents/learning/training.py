@@ -60,6 +60,11 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
 
     set_threads(spec.threads)
     spec.out = run_folder(spec.out)
+    budget = spec.whole_budget()
+    if budget != spec.decisions:  # (SB3 would train them anyway: say so, count them)
+        print(f"{spec.decisions} decisions are trained as {budget}: whole rollouts of "
+              f"{spec.chunk} ({spec.n_envs} envs)", file=sys.stderr)
+        spec.decisions = budget
     with writing(spec.out, tool, overwrite=overwrite, resume=resume) as folder:
         cb: EvalCheckpointCallback | None = None
         venv: Any = None

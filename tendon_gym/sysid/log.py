@@ -91,8 +91,16 @@ def read_log(src: Any, dt: float = 0.002, voltage_max: float = 10.0,
     need = ["t", *commands, *SENSOR_COLUMNS]
     missing = [c for c in need if c not in cols]
     if missing:
-        raise ValueError(f"{label}: missing column(s) {missing}; a log has "
-                         f"{list(LOG_COLUMNS)} (tendon_gym.sysid.log)")
+        has = [str(c) for c in df.columns]
+        for sep in (";", "\t", "|"):
+            if len(has) == 1 and sep in has[0]:
+                raise ValueError(
+                    f"{label}: one column, {has[0]!r}: the fields look separated by "
+                    f"{sep!r}, not commas. Write the log with commas, or read it with "
+                    f"pandas (pd.read_csv(path, sep={sep!r}), with decimal=',' for decimal "
+                    "commas) and pass the DataFrame")
+        raise ValueError(f"{label}: missing column(s) {missing}; the file has {has}, a log "
+                         f"needs {need} (tendon_gym.sysid.log)")
     data = {}
     for c in need:
         try:
@@ -114,10 +122,12 @@ def read_log(src: Any, dt: float = 0.002, voltage_max: float = 10.0,
                          f"({t[back[0]]} then {t[back[0] + 1]})")
     step = float(np.median(d))
     if abs(step / dt - 1.0) > 0.01:
-        hint = (" (t looks like milliseconds: seconds expected)"
-                if abs(step / (1000 * dt) - 1.0) < 0.01 else "")
+        if abs(step / (1000 * dt) - 1.0) < 0.01:
+            raise ValueError(f"{label}: column 't' steps by {step:g}: it looks like "
+                             f"milliseconds (the control period is {dt:g} s); give t in "
+                             "seconds (divide the column by 1000)")
         raise ValueError(f"{label}: column 't' is sampled every {step:g} s ({1 / step:.4g} "
-                         f"Hz); the env's control period is {dt:g} s ({1 / dt:g} Hz){hint}: "
+                         f"Hz); the env's control period is {dt:g} s ({1 / dt:g} Hz): "
                          "resample the log, or fit a config with sim.dt = that period")
     gaps = np.flatnonzero(np.abs(d - dt) > 0.5 * dt)
     if gaps.size:
