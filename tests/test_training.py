@@ -615,3 +615,29 @@ def test_a_runs_manifest_lists_only_files_that_exist(tmp_path):
     files = json.loads((out / "manifest.json").read_text())["files"]
     assert "checkpoints/latest.zip" in files
     assert [f for f in files if not (out / f).exists()] == []
+
+
+def test_a_budget_is_trained_and_counted_in_whole_rollouts(tmp_path, capsys):
+    """SB3 collects whole rollouts: a budget between two is trained as the next one, said
+    at the start and counted so everywhere (run.json, the curve, the verdict), and the
+    last evaluation is not recorded twice."""
+    import json
+
+    from tendon_gym.agents.learning.cli import verdict
+    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.recipes import merge, recipe_config
+    from tendon_gym.agents.learning.training import train
+
+    cfg = merge(recipe_config("ppo_residual"), {
+        "eval_freq": 128, "eval_episodes": 4, "checkpoint_freq": 10**6,
+        "hyperparameters": {"n_steps": 32, "batch_size": 64, "n_epochs": 1}})
+    out = tmp_path / "run"
+    train(RunSpec(algo="ppo", decisions=300, n_envs=4, seed=0, out=out, config=cfg,
+                  residual=True, residual_scale=0.3, env_kwargs=cfg["env_kwargs"],
+                  progress=False))
+    assert "300 decisions are trained as 384: whole rollouts of 128" in capsys.readouterr().err
+    assert json.loads((out / "run.json").read_text())["decisions"] == 384
+    c = read_curve(out / "learning_curve.csv")
+    assert c["decisions"].max() == 384 and len(set(c["decisions"])) == len(c["decisions"])
+    at = int(verdict(out).split("best model at ")[1].split()[0])
+    assert at <= 384
