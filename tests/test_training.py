@@ -641,3 +641,35 @@ def test_a_budget_is_trained_and_counted_in_whole_rollouts(tmp_path, capsys):
     assert c["decisions"].max() == 384 and len(set(c["decisions"])) == len(c["decisions"])
     at = int(verdict(out).split("best model at ")[1].split()[0])
     assert at <= 384
+
+
+def test_the_training_page_shows_the_end_of_a_run_as_train_py_prints_it(tmp_path):
+    """docs/training.md's sample end of a run has the lines ``train.py`` prints, in its
+    words (numbers, paths and the interpreter aside), and the evaluation it proposes is
+    outside the run folder."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    page = (root / "docs" / "training.md").read_text()
+    sample = page.split("--no-progress`:\n\n", 1)[1].split("\n\n", 1)[0]
+    sample = [line.strip() for line in sample.splitlines()]
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text("eval_freq: 128\neval_episodes: 4\nhyperparameters: {n_steps: 32, "
+                   "batch_size: 64, n_epochs: 1}\n")
+    r = subprocess.run([sys.executable, str(root / "train.py"), "--config", "ppo_residual",
+                        "--config", str(cfg), "--n-envs", "4", "--decisions", "256",
+                        "--out", "runs/ppo_residual_s1", "--no-progress"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    printed = r.stdout.strip().splitlines()[-len(sample):]
+
+    def words(line: str) -> str:
+        line = re.sub(r"^\S*python ", "PY ", line)
+        line = re.sub(r"\d+(\.\d+)?", "#", line).replace(" (best so far)", "")
+        return re.sub(r" +", " ", line)
+
+    assert [words(s) for s in sample] == [words(s) for s in printed]
+    assert "--out runs/ppo_residual_s1_eval" in printed[-1]
