@@ -11,9 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from tendon_gym.agents.common.io import (  # noqa: E402
-    atomic_savefig,
-)
+from tendon_gym.agents.common.axes import plain_log_axis  # noqa: E402
+from tendon_gym.agents.common.io import atomic_savefig  # noqa: E402
 from tendon_gym.agents.common.rollout import Episode  # noqa: E402
 from tendon_gym.agents.evaluation.summary import REFERENCE, family_of  # noqa: E402
 
@@ -59,17 +58,24 @@ OFF_SCALE = ("zero", "random")
 
 
 def plot_ratios(summary: pd.DataFrame, path: Path) -> None:
-    """Cost ratio to the reference with its 95 % CI, a panel per task (log scale), the
-    axis fitted to the policies that control the joint; the zero and random policies,
-    10-100x off that scale, are marked at its right edge with their ratio."""
+    """Cost ratio to the reference with its 95 % CI, a panel per task (log scale, two
+    panels a row, plain tick labels), the axis fitted to the policies that control the
+    joint; the zero and random policies, 10-100x off that scale, are marked beyond its
+    right edge with their ratio."""
     if "ratio_to_reference" not in summary:
         return
     tasks = list(dict.fromkeys(summary.task))
     names = list(dict.fromkeys(summary.policy))
-    fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks) + 1.5,
-                                                     0.32 * len(names) + 1.6),
-                             squeeze=False, sharey=True)
-    for ax, task in zip(axes[0], tasks, strict=True):
+    ncol = min(2, len(tasks))
+    nrow = -(-len(tasks) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.6 * ncol + 2.2,
+                                                  (0.26 * len(names) + 1.0) * nrow + 0.6),
+                             squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        if i >= len(tasks):
+            ax.set_visible(False)
+            continue
+        task = tasks[i]
         t = summary[summary.task == task].set_index("policy").reindex(names)
         y = np.arange(len(names))
         r = t.ratio_to_reference.to_numpy(float)
@@ -85,17 +91,18 @@ def plot_ratios(summary: pd.DataFrame, path: Path) -> None:
         shown = np.concatenate([lo[ok], hi[ok], [1.0]])
         left, right = np.nanmin(shown) / 1.3, np.nanmax(shown) * 1.3
         ax.set_xlim(left, right)
-        for k in np.flatnonzero(off & np.isfinite(r)):
-            ax.annotate(f"{r[k]:.0f}x →", (right, y[k]), xytext=(-3, 0),
-                        textcoords="offset points", ha="right", va="center", fontsize=8,
-                        color="0.4")
+        plain_log_axis(ax.xaxis, left, right)
+        for k in np.flatnonzero(off & np.isfinite(r)):  # beyond the panel's right edge
+            ax.annotate(f"{r[k]:.0f}x →", (1.0, y[k]), xycoords=("axes fraction", "data"),
+                        xytext=(3, 0), textcoords="offset points", ha="left", va="center",
+                        fontsize=8, color="0.4", annotation_clip=False)
+        ax.set_yticks(y, names if i % ncol == 0 else [""] * len(names), fontsize=8)
+        ax.set_ylim(len(names) - 0.5, -0.5)
         ax.set_title(task)
-        ax.set_xlabel(f"cost / cost of {REFERENCE}")
+        ax.set_xlabel(f"cost / cost of {REFERENCE}", fontsize=9)
         ax.grid(alpha=0.3, which="both")
-    axes[0, 0].set_yticks(np.arange(len(names)), names, fontsize=8)
-    axes[0, 0].invert_yaxis()
     fig.suptitle("cost ratio with its paired 95 % CI (red: a family, seeds pooled; dashed: "
                  "the paper's controller)", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(w_pad=3.0)
     atomic_savefig(fig, path, dpi=100)
     plt.close(fig)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tendon_gym.agents.common.axes import plain_log_axis
 from tendon_gym.agents.common.io import (
     atomic_savefig,
 )
@@ -46,6 +47,7 @@ def plot_learning_curve(csv_path: Path, png_path: Path, title: str = "") -> None
         ax.set_ylabel("episode cost (lower is better)")
     ax.set_xlabel("decisions of the network")
     ax.set_yscale("log")
+    plain_log_axis(ax.yaxis, *ax.get_ylim())
     ax.set_title(title)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
@@ -106,6 +108,7 @@ def plot_learning_curves(runs: list[Path], png_path: Path) -> None:
                                color="k", label="the paper's controller")
                 ax.set_title(name, fontsize=9)
             ax.set_yscale("log")
+            plain_log_axis(ax.yaxis, *ax.get_ylim())
             ax.grid(alpha=0.3, which="both")
         row[0].set_ylabel("cost ratio" if tasks else "mean cost")
         row[0].legend(fontsize=7, loc="upper right")
