@@ -9,10 +9,19 @@ exclude_docs: |
   results/targets.md
   results-4s/*.md
 theme:
-  name: readthedocs
-  navigation_depth: 3
+  name: material
+  features:
+    - content.code.copy       # a copy button on every code block
+    - navigation.sections
+    - navigation.top
+    - search.highlight
+    - toc.follow
+extra_css:
+  - stylesheets/wide.css      # full-width tables and figures
 markdown_extensions:
   - tables
+  - pymdownx.highlight
+  - pymdownx.superfences
   - toc:
       permalink: true
   - admonition

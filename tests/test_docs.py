@@ -97,3 +97,34 @@ def test_the_code_generated_from_the_declarations_is_current():
         assert code_blocks(text).get(name) == makers[name](), (
             f"{fname}: the generated block {name!r} is stale: run `python -m "
             "tendon_gym.doc_tables docs/*.md`")
+
+
+def test_the_readme_names_every_console_command():
+    import tomllib
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    text = README.read_text()
+    assert [s for s in scripts if f"`{s}`" not in text] == []
+
+
+def test_the_docs_home_page_is_the_front_door():
+    """The site's home page says what the package is, shows the leaderboard figure,
+    gives the three workflows' commands and links every page of the site; the theme
+    gives full-width tables, search and copy buttons."""
+    import yaml
+
+    home = (DOCS / "index.md").read_text()
+    assert "![" in home and "results/cost_ratios.png" in home
+    for command in ("train.py", "evaluate.py", "tendon-gym-excite", "tendon-gym-fit",
+                    "tendon-gym-scaleout", "make demo"):
+        assert command in home, command
+    site = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
+    pages = [next(iter(item.values())) for item in site["nav"]]
+    assert [p for p in pages if p != "index.md" and f"]({p})" not in home] == []
+    assert site["theme"]["name"] == "material"
+    assert "content.code.copy" in site["theme"]["features"]
+    assert (DOCS / site["extra_css"][0]).exists()
+    shipped = {p.name.rsplit("_s", 1)[0] for p in (ROOT / "agents" / "models").iterdir()}
+    for family in ("ppo_residual", "sac_residual", "ppo", "sac"):
+        said = f"`{family}`" in home
+        assert said == (family in shipped), family  # it names the shipped families only
