@@ -58,19 +58,37 @@ def build_info(aux: list[float], info_format: str = "full") -> dict[str, Any]:
     """The ``info`` dict of one env from its aux values (a column of the aux block, as
     Python floats), in ``info_format`` (:data:`INFO_FORMATS`)."""
     if info_format == "cost":
-        return {"cost": aux[INFO_COLUMNS["cost"]]}
+        return {"cost": np.float64(aux[INFO_COLUMNS["cost"]])}
     info: dict[str, Any] = {k: aux[c] for k, c in INFO_COLUMNS.items()}
     code = int(aux[A_TERM])
-    if info_format == "flat":
-        info["slack"] = float(aux[A_SLACK] > 0.5)
-        info.update({k: aux[c] for k, c in FLAT_TERMS.items()})
-        info["termination_code"] = code
+    if info_format == "flat":  # NumPy scalars: what array libraries read (they have dtypes)
+        info = {k: np.float64(v) for k, v in info.items()}
+        info["slack"] = np.float64(aux[A_SLACK] > 0.5)
+        info.update({k: np.float64(aux[c]) for k, c in FLAT_TERMS.items()})
+        info["termination_code"] = np.int64(code)
         return info
     info["slack"] = aux[A_SLACK] > 0.5
     info["reward_terms"] = {k: aux[c] for k, c in REWARD_TERM_COLUMNS.items()}
     if code:
         info["termination_reason"] = TERMINATION_REASONS[code]
     return info
+
+
+def flat_key(name: str) -> str:
+    """The flat info's key of a randomised field: ``randomized_task_step_time``."""
+    return "randomized_" + name.replace(".", "_")
+
+
+def flat_extras(extra: dict[str, Any]) -> dict[str, Any]:
+    """A reset's drawn values as flat numbers: :func:`flat_key` of each randomised field,
+    and the delays."""
+    out: dict[str, Any] = {}
+    for k, v in extra.get("randomized", {}).items():
+        out[flat_key(k)] = np.float64(v)
+    for k in ("action_delay", "obs_delay"):
+        if k in extra:
+            out[k] = np.int64(extra[k])
+    return out
 
 
 class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -219,7 +237,10 @@ class TendonArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode == "human":
             self.render()
         info = build_info(self._aux[:, 0].tolist(), self.info_format)
-        info.update(extra)
+        if self.info_format == "flat":
+            info.update(flat_extras(extra))
+        elif self.info_format == "full":
+            info.update(extra)
         return self._obs[0].copy(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

@@ -45,12 +45,18 @@ from tendon_gym.core.layout import (
     INFO_COLUMNS,
     N_AUX_STEP,
     REWARD_TERM_COLUMNS,
+    TERMINATION_REASONS,
 )
 from tendon_gym.core.snapshot import Snapshot
-from tendon_gym.env import DEFAULT_HORIZON, FLAT_TERMS, TendonArmEnv, observation_bounds
+from tendon_gym.env import (
+    DEFAULT_HORIZON,
+    FLAT_TERMS,
+    TendonArmEnv,
+    flat_key,
+    observation_bounds,
+)
 
 
-#: termination code -> reason (None for 0), as an object array to index with the codes
 class TendonArmVectorEnv(VectorEnv):
     """N TendonArm envs stepped together by one compiled kernel call.
 
@@ -141,8 +147,13 @@ class TendonArmVectorEnv(VectorEnv):
             keys = [*INFO_COLUMNS, *FLAT_TERMS, "slack", "termination_code"]
         else:
             keys = [*INFO_COLUMNS, "reward_terms", "slack", "termination_code"]
-        keys += ["randomized"] if self.episode_values and self.info_format != "cost" else []
         self._info_masks = {"_" + k: self._mask for k in keys}
+        #: each env's delays of its current episode (reset infos carry them)
+        self.episode_delays: dict[str, np.ndarray] = {
+            name: np.zeros(n, dtype=np.int64) for name, lohi in (
+                ("action_delay", self.variation.action_delay),
+                ("obs_delay", self.variation.obs_delay)) if lohi[1] > 0}
+        self._fresh = np.zeros(n, dtype=bool)  # envs that reset in this call
         self._term_masks = {"_" + k: self._mask for k in REWARD_TERM_COLUMNS}
 
     # ------------------------------------------------------------------ API
@@ -168,11 +179,13 @@ class TendonArmVectorEnv(VectorEnv):
         mask = None if options is None else options.get("reset_mask")
         rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
         self._batch.copy_outputs()  # the rows not reset keep their values
+        self._fresh[:] = False
         self._reset_rows(rows)
         self._batch.pending[rows] = False
         self._done[rows] = False
         self._n_done = int(np.count_nonzero(self._done))
-        return self._batch.obs, self._info(self._batch)  # arrays of this reset's own
+        # arrays of this reset's own; as SyncVectorEnv, masked to the envs reset
+        return self._batch.obs, self._info(self._batch, None if mask is None else self._fresh)
 
     def step(
         self, actions: Any
@@ -182,6 +195,8 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
+        if self.episode_values or self.episode_delays:
+            self._fresh[:] = False
         # the arrays returned are this step's own (fresh=True)
         if self._fused:  # the kernel restarts the envs done at the last step
             batch.step(fresh=True)
@@ -218,18 +233,20 @@ class TendonArmVectorEnv(VectorEnv):
         observation and info in ``info``."""
         batch = self._batch
         terminated, truncated = batch.terminated, batch.truncated  # a reset leaves them
-        info = self._info(batch)  # this step's values: the resets below write into copies
-        reward = batch.aux[A_REWARD]
-        batch.copy_outputs()
         done = terminated | truncated
+        # the finished envs' last step, as SyncVectorEnv gives it: masked to them
+        final = _masked(self._info(batch), done)
+        reward = batch.aux[A_REWARD]
+        final_obs = np.array([None] * self.num_envs, dtype=object)
         rows = np.flatnonzero(done)
-        info["final_obs"] = np.array([None] * self.num_envs, dtype=object)
-        info["final_info"] = {k: v.copy() for k, v in info.items() if k != "final_obs"}
         for r in rows:
-            info["final_obs"][r] = batch.obs[r].copy()
-        info["_final_obs"] = done.copy()
-        info["_final_info"] = done.copy()
+            final_obs[r] = batch.obs[r].copy()
+        batch.copy_outputs()  # the resets below write into copies
+        self._fresh[:] = False
         self._reset_rows(rows)
+        info = self._info(batch)  # the finished envs' values: their reset's
+        info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+        info["final_info"], info["_final_info"] = final, done.copy()
         return batch.obs, reward, terminated, truncated, info
 
     @property
@@ -276,45 +293,87 @@ class TendonArmVectorEnv(VectorEnv):
         self._record(rows, self._batch.reset_rows(rows, [self._np_randoms[r] for r in rows]))
 
     def _record(self, rows: np.ndarray, extras: list[dict[str, Any]]) -> None:
-        """Keep the plant values drawn at the resets of ``rows``."""
-        if not self.episode_values:
+        """Keep the plant values and delays drawn at the resets of ``rows`` (their
+        reset infos carry them)."""
+        if not (self.episode_values or self.episode_delays):
             return
+        self._fresh[rows] = True
         for r, extra in zip(rows, extras, strict=True):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v
+            for k, line in self.episode_delays.items():
+                line[r] = extra.get(k, 0)
 
-    def _info(self, batch: KernelBatch) -> dict[str, Any]:
+    def _info(self, batch: KernelBatch, rows: np.ndarray | None = None) -> dict[str, Any]:
         """``info`` of a step or reset from the batch's outputs (whose rows it hands out,
-        not copies)."""
-        info = dict(self._info_masks)  # the "_key" masks (all True: every env has a value)
+        not copies), as Gymnasium's SyncVectorEnv merges the single envs' infos: every key
+        with its ``_key`` mask of the envs whose info holds it. ``rows`` (bool): the envs
+        this info is of (None: all); the values drawn at a reset (``randomized``, the
+        delays) are masked to the envs that reset in this call, ``termination_reason``
+        (the full info) to those that terminated."""
+        info = (dict(self._info_masks) if rows is None else
+                {k: rows.copy() for k in self._info_masks})
         aux = batch.aux
         if self.info_format == "cost":
             info["cost"] = aux[INFO_COLUMNS["cost"]]
             return info
         for k, c in INFO_COLUMNS.items():
             info[k] = aux[c]
+        fresh = self._fresh if rows is None else self._fresh & rows
         if self.info_format == "flat":  # numbers only, at the top level
             for k, c in FLAT_TERMS.items():
                 info[k] = aux[c]
             info["slack"] = batch.flags[F_SLACK].astype(np.float64)
             info["termination_code"] = batch.code
-            if self.episode_values:
-                info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
+            if fresh.any():
+                for k, v in self.episode_values.items():
+                    key = flat_key(k)
+                    info[key], info["_" + key] = v.copy(), fresh.copy()
+                for k, v in self.episode_delays.items():
+                    info[k], info["_" + k] = v.copy(), fresh.copy()
             return info
-        terms = dict(self._term_masks)  # Gymnasium's layout: nested dict with its masks
-        for k, c in REWARD_TERM_COLUMNS.items():
+        terms = (dict(self._term_masks) if rows is None else
+                 {k: rows.copy() for k in self._term_masks})
+        for k, c in REWARD_TERM_COLUMNS.items():  # Gymnasium's layout: nested, with masks
             terms[k] = aux[c]
         info["reward_terms"] = terms
         info["slack"] = batch.flags[F_SLACK]
-        # the single env's termination_reason string is this code (layout.TERM_*;
-        # layout.TERMINATION_REASONS names them): an object array of 1024 strings would
-        # cost a fifth of a 1024-env step
+        # the single env's termination_reason string is this code (layout.TERM_*): the
+        # strings are made only for a step in which an env terminated (an object array of
+        # 1024 of them would cost a fifth of a 1024-env step)
         info["termination_code"] = batch.code
-        if self.episode_values:
-            info["randomized"] = {k: v.copy() for k, v in self.episode_values.items()}
+        ended = batch.code != 0
+        if rows is not None:
+            ended &= rows
+        if ended.any():
+            reasons = np.array([None] * self.num_envs, dtype=object)
+            for i in np.flatnonzero(ended):
+                reasons[i] = TERMINATION_REASONS[int(batch.code[i])]
+            info["termination_reason"], info["_termination_reason"] = reasons, ended
+        if fresh.any():
+            if self.episode_values:
+                drawn: dict[str, Any] = {}
+                for k, v in self.episode_values.items():
+                    drawn[k], drawn["_" + k] = v.copy(), fresh.copy()
+                info["randomized"], info["_randomized"] = drawn, fresh.copy()
+            for k, v in self.episode_delays.items():
+                info[k], info["_" + k] = v.copy(), fresh.copy()
         return info
 
     @property
     def state(self) -> np.ndarray:
         """A copy of the simulator state rows (num_envs, N_STATE)."""
         return self._batch.state
+
+
+def _masked(info: dict[str, Any], rows: np.ndarray) -> dict[str, Any]:
+    """``info`` with every ``_key`` mask (nested ones too) restricted to ``rows``."""
+    out: dict[str, Any] = {}
+    for k, v in info.items():
+        if isinstance(v, dict):
+            out[k] = _masked(v, rows)
+        elif k.startswith("_") and isinstance(v, np.ndarray) and v.dtype == bool:
+            out[k] = v & rows
+        else:
+            out[k] = v.copy() if isinstance(v, np.ndarray) else v
+    return out

@@ -619,8 +619,8 @@ def test_a_runs_manifest_lists_only_files_that_exist(tmp_path):
 
 def test_a_budget_is_trained_and_counted_in_whole_rollouts(tmp_path, capsys):
     """SB3 collects whole rollouts: a budget between two is trained as the next one, said
-    at the start and counted so everywhere (run.json, the curve, the verdict), and the
-    last evaluation is not recorded twice."""
+    at the start and counted so (run.json's trained_decisions, the progress, the curve,
+    the verdict), and the last evaluation is not recorded twice."""
     import json
 
     from tendon_gym.agents.learning.cli import verdict
@@ -636,7 +636,8 @@ def test_a_budget_is_trained_and_counted_in_whole_rollouts(tmp_path, capsys):
                   residual=True, residual_scale=0.3, env_kwargs=cfg["env_kwargs"],
                   progress=False))
     assert "300 decisions are trained as 384: whole rollouts of 128" in capsys.readouterr().err
-    assert json.loads((out / "run.json").read_text())["decisions"] == 384
+    meta = json.loads((out / "run.json").read_text())
+    assert (meta["decisions"], meta["trained_decisions"]) == (300, 384)
     c = read_curve(out / "learning_curve.csv")
     assert c["decisions"].max() == 384 and len(set(c["decisions"])) == len(c["decisions"])
     at = int(verdict(out).split("best model at ")[1].split()[0])

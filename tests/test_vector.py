@@ -181,8 +181,8 @@ def test_vector_info_has_every_key_of_the_single_env_info():
     for _ in range(500):
         _, _, term, _, s_info = single.step(pull[0])
         _, _, vterm, _, v_info = venv.step(pull)
-        # every single-env key, the reason string as its code (layout.TERMINATION_REASONS)
-        assert set(s_info) - {"termination_reason"} <= set(v_info), set(s_info) - set(v_info)
+        # every single-env key (and the reason's code, layout.TERMINATION_REASONS)
+        assert set(s_info) <= set(v_info), set(s_info) - set(v_info)
         assert set(s_info["reward_terms"]) <= set(v_info["reward_terms"])
         for k in ("cost", "joint_angle", "tension_flexor"):
             assert v_info[k][0] == s_info[k]
@@ -190,8 +190,11 @@ def test_vector_info_has_every_key_of_the_single_env_info():
             assert vterm[0] and not vterm[1]
             codes = v_info["termination_code"]
             assert TERMINATION_REASONS[int(codes[0])] == s_info["termination_reason"]
-            assert codes[1] == 0 and "termination_reason" not in v_info
+            assert codes[1] == 0
+            assert v_info["termination_reason"][0] == s_info["termination_reason"]
+            assert v_info["_termination_reason"].tolist() == [True, False]
             break
+        assert "termination_reason" not in v_info  # (only in a step with a termination)
     assert term
 
 
@@ -290,7 +293,8 @@ def test_the_flat_and_cost_infos_hold_numbers_only_and_match_the_single_env(fmt)
         _, _, _, _, s = single.step(a)
         _, _, _, _, f = full.step(a)
         _, _, _, _, v = venv.step(np.stack([a, a]))
-    assert all(isinstance(x, (int, float)) for x in s.values())
+    # NumPy scalars (they have a dtype: TorchRL's info reader needs one)
+    assert all(isinstance(x, (np.floating, np.integer)) for x in s.values())
     assert {k for k in v if not k.startswith("_")} == set(s)
     assert all(v["_" + k].all() for k in s)
     for k, x in s.items():

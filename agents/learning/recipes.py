@@ -272,7 +272,8 @@ class RunSpec:
 
     def meta(self) -> dict[str, Any]:
         return {"algo": self.algo, "env_id": self.env_id, "env_kwargs": self.env_kwargs,
-                "decisions": self.decisions, "env_steps": self.decisions * self.repeat,
+                "decisions": self.decisions, "trained_decisions": self.whole_budget(),
+                "env_steps": self.whole_budget() * self.repeat,
                 "n_envs": self.n_envs, "seed": self.seed,
                 "residual": self.residual, "residual_scale": self.residual_scale,
                 "sensing": self.sensing, "vec": self.vec, "threads": self.threads,

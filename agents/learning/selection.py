@@ -251,8 +251,9 @@ class EvalCheckpointCallback(BaseCallback):
 
 
 def progress_text(decisions: int, spec: RunSpec) -> str:
-    """'120000/3000000 decisions (600000 env steps)'."""
-    total = spec.decisions
+    """'120000/3000000 decisions (600000 env steps)', of the budget as it is trained
+    (whole rollouts: :meth:`~tendon_gym.agents.learning.recipes.RunSpec.whole_budget`)."""
+    total = spec.whole_budget()
     done = min(decisions, total)
     steps = f" ({done * spec.repeat} env steps)" if spec.repeat > 1 else ""
     return f"{done:>{len(str(total))}}/{total} decisions{steps}"

@@ -60,11 +60,9 @@ def train(spec: RunSpec, resume: bool = False, on_eval: Any = None,
 
     set_threads(spec.threads)
     spec.out = run_folder(spec.out)
-    budget = spec.whole_budget()
-    if budget != spec.decisions:  # (SB3 would train them anyway: say so, count them)
-        print(f"{spec.decisions} decisions are trained as {budget}: whole rollouts of "
-              f"{spec.chunk} ({spec.n_envs} envs)", file=sys.stderr)
-        spec.decisions = budget
+    if spec.whole_budget() != spec.decisions:  # SB3 trains whole rollouts: say so
+        print(f"{spec.decisions} decisions are trained as {spec.whole_budget()}: whole "
+              f"rollouts of {spec.chunk} ({spec.n_envs} envs)", file=sys.stderr)
     with writing(spec.out, tool, overwrite=overwrite, resume=resume) as folder:
         cb: EvalCheckpointCallback | None = None
         venv: Any = None
