@@ -195,8 +195,7 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
-        if self.episode_values or self.episode_delays:
-            self._fresh[:] = False
+        self._fresh[:] = False
         # the arrays returned are this step's own (fresh=True)
         if self._fused:  # the kernel restarts the envs done at the last step
             batch.step(fresh=True)
@@ -295,9 +294,9 @@ class TendonArmVectorEnv(VectorEnv):
     def _record(self, rows: np.ndarray, extras: list[dict[str, Any]]) -> None:
         """Keep the plant values and delays drawn at the resets of ``rows`` (their
         reset infos carry them)."""
+        self._fresh[rows] = True
         if not (self.episode_values or self.episode_delays):
             return
-        self._fresh[rows] = True
         for r, extra in zip(rows, extras, strict=True):
             for k, v in extra.get("randomized", {}).items():
                 self.episode_values[k][r] = v

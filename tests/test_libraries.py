@@ -75,3 +75,20 @@ def test_rllib_makes_the_plain_id_in_env_runners_that_never_imported_the_package
     assert single.unwrapped.config.tendon.stiffness == 4e4
     vec = make({"num_envs": 3})
     assert isinstance(vec, TendonArmVectorEnv) and vec.num_envs == 3
+
+
+def test_torchrls_gymenv_with_num_envs_needs_the_flat_info_as_the_page_says():
+    """With the default info TorchRL's ``GymEnv(id, num_envs=N)`` fails in its own spec
+    check (the nested reward terms); the libraries page says so and gives ``info="flat"``
+    (its example runs in tests/test_docs_examples.py). If TorchRL learns nested infos,
+    this fails: then the page can say it works unchanged."""
+    pytest.importorskip("torchrl")
+    from pathlib import Path
+
+    from torchrl.envs import GymEnv
+
+    with pytest.raises(RuntimeError, match="expand_specs"):
+        GymEnv("tendon_gym:TendonArmStep-v2", num_envs=2)
+    page = (Path(__file__).resolve().parents[1] / "docs" / "libraries.md").read_text()
+    row = next(line for line in page.splitlines() if line.startswith("| TorchRL |"))
+    assert 'num_envs=N)` needs `info="flat"`' in row

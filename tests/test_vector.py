@@ -307,3 +307,73 @@ def test_the_flat_and_cost_infos_hold_numbers_only_and_match_the_single_env(fmt)
         assert set(s) == {"cost"}
     with pytest.raises(ValueError, match="info must be one of"):
         gym.make("TendonArm-v2", info="nested")
+
+
+def _same_info(ours: dict, theirs: dict, path: str = "") -> None:
+    """Every key of SyncVectorEnv's info is in ours with the same mask, and the same value
+    wherever the mask is set (ours may hold more: the termination code)."""
+    for k, v in theirs.items():
+        assert k in ours, path + k
+        if isinstance(v, dict):
+            _same_info(ours[k], v, f"{path}{k}.")
+        elif k.startswith("_"):
+            assert np.array_equal(ours[k], v), path + k
+    for k, v in theirs.items():
+        if isinstance(v, dict) or k.startswith("_"):
+            continue
+        mask = theirs.get("_" + k, np.ones(len(v), dtype=bool))
+        for i in np.flatnonzero(mask):
+            a, b = ours[k][i], v[i]
+            assert (np.array_equal(a, b) if isinstance(b, np.ndarray) else a == b), (
+                path + k, i, a, b)
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+@pytest.mark.parametrize("randomize", [None, {"tendon.stiffness": (0.8, 1.2)}])
+def test_every_autoreset_modes_infos_are_gymnasiums_own(mode, randomize):
+    """The infos of the native vector env against SyncVectorEnv's of the same env, in
+    each autoreset mode, with and without a plant drawn per episode: the same keys,
+    masks and values (a partial reset's, SAME_STEP's final_info, the drawn values)."""
+    n, kw = 3, {"max_episode_steps": 60, "randomize": randomize}
+    ours = gym.make_vec("TendonArmStep-v2", num_envs=n, vectorization_mode="vector_entry_point",
+                        autoreset_mode=mode, **kw)
+    theirs = gym.make_vec("TendonArmStep-v2", num_envs=n, vectorization_mode="sync",
+                          vector_kwargs={"autoreset_mode": mode}, **kw)
+    _same_info(ours.reset(seed=5)[1], theirs.reset(seed=5)[1])
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(200):
+        act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+        act[0] = (1.0, -1.0)  # terminations
+        a, b = ours.step(act), theirs.step(act)
+        _same_info(a[4], b[4])
+        done = a[2] | a[3]
+        ends += int(done.sum())
+        if mode == AutoresetMode.DISABLED and done.any():
+            _same_info(ours.reset(options={"reset_mask": done})[1],
+                       theirs.reset(options={"reset_mask": done})[1])
+    assert ends > 0
+
+
+def test_the_flat_info_with_a_drawn_plant_reads_in_torchrls_info_reader():
+    """``info="flat"`` with ``randomize``: numbers only, the drawn values at the resets,
+    what TorchRL's default info reader takes, single env and native vector env alike."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.gym_like import default_info_dict_reader
+
+    kw = {"info": "flat", "randomize": {"link.inertia": (0.9, 1.1)}}
+    single = gym.make("TendonArmStep-v2", **kw)
+    _, info = single.reset(seed=0)
+    assert all(np.isscalar(v) and hasattr(v, "dtype") for v in info.values())
+    assert "randomized_link_inertia" in info
+    env = GymWrapper(gym.make("TendonArmStep-v2", **kw))
+    env.set_info_dict_reader(default_info_dict_reader(["cost", "randomized_link_inertia"]))
+    td = env.rollout(5)
+    assert td["next", "cost"].shape[0] == 5
+    venv = TendonArmVectorEnv(num_envs=2, task="step", **kw)
+    _, info = venv.reset(seed=0)
+    assert info["_randomized_link_inertia"].all()
+    _, _, _, _, info = venv.step(np.zeros((2, 2), dtype=np.float32))
+    assert "randomized_link_inertia" not in info  # (drawn at a reset only)
+    assert all(isinstance(v, np.ndarray) and v.dtype != object for v in info.values())
