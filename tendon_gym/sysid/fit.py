@@ -191,6 +191,8 @@ class FitResult:
     base: EnvConfig
     config: EnvConfig
     history: list[float] = field(default_factory=list)
+    #: per sensor column, the RMS residual left (held-out segments; their units)
+    residual_rms: dict[str, float] = field(default_factory=dict)
 
     @property
     def overrides(self) -> dict[str, dict[str, float]]:
@@ -346,12 +348,14 @@ def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
                          len(train))
     fitted = with_values(base, names, values)
     validation = {}
+    channels = channel_rms(r, scale, train)
     if len(val):
         vprob = _Problem(logs, val, base, names, start, log_scale, span, scale)
         rv = vprob.residuals(np.vstack([z0, z]))
         for label, cfg_r in (("before", rv[0]), ("after", rv[1])):
             validation[label] = {"rms_residual": float(np.sqrt(np.mean(cfg_r ** 2))),
                                  "rms_joint_error_deg": joint_rms(cfg_r, scale, val)}
+        channels = channel_rms(rv[1], scale, val)
     return FitResult(
         names=list(names), start=dict(zip(names, start.tolist(), strict=True)),
         values=dict(zip(names, values.tolist(), strict=True)),
@@ -360,7 +364,14 @@ def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
         validation=validation, iterations=len(history) - 1,
         seconds=time.perf_counter() - t0, segments={"train": len(train), "validation": len(val),
                                                     "length_steps": seg.length},
-        base=base, config=fitted, history=history)
+        base=base, config=fitted, history=history,
+        residual_rms=dict(zip(SENSOR_COLUMNS, channels.tolist(), strict=True)))
+
+
+def channel_rms(r: np.ndarray, scale: np.ndarray, seg: Segments) -> np.ndarray:
+    """Per sensor column, the RMS of a flat residual vector in the column's units."""
+    per = r.reshape(len(seg), seg.length - seg.burn_in, len(SENSOR_COLUMNS))
+    return np.sqrt(np.mean(per ** 2, axis=(0, 1))) * np.where(np.isfinite(scale), scale, 0.0)
 
 
 def joint_rms(r: np.ndarray, scale: np.ndarray, seg: Segments) -> float:
