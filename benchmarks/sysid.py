@@ -28,7 +28,7 @@ import numpy as np
 from tendon_gym.core.config import EnvConfig
 from tendon_gym.sysid import FitSettings, fit, read_log
 from tendon_gym.sysid.excite import plan
-from tendon_gym.sysid.fit import get_field, joint_rms, with_values
+from tendon_gym.sysid.problem import get_field, joint_rms, with_values
 
 NAMES = ["tendon.stiffness", "link.inertia", "motor.coulomb", "motor.damping",
          "motor.amp_gain"]
@@ -38,7 +38,8 @@ FACTORS = [1.3, 0.7, 1.4, 0.75, 1.25]
 
 def true_rms(result, logs, truth: EnvConfig) -> float:
     """The held-out RMS joint error (°) of the true constants (a fit's floor)."""
-    from tendon_gym.sysid.fit import _bounds, _Problem, channel_scales
+    from tendon_gym.sysid.fit import _bounds
+    from tendon_gym.sysid.problem import _Problem, channel_scales
     from tendon_gym.sysid.replay import cut
 
     s = FitSettings()

@@ -12,7 +12,8 @@ import pytest
 from tendon_gym.core.config import EnvConfig
 from tendon_gym.sysid import FitSettings, fit, read_log
 from tendon_gym.sysid.excite import plan
-from tendon_gym.sysid.fit import get_field, sensitivities, with_values
+from tendon_gym.sysid.fit import sensitivities
+from tendon_gym.sysid.problem import get_field, with_values
 
 
 @pytest.fixture(scope="module")
@@ -177,3 +178,123 @@ def test_the_sysid_page_quotes_the_identifiability_the_excite_command_prints(tmp
     page = " ".join(page.split())
     for name, value in printed.items():
         assert f"`{name}` {float(value):.2g}" in page, (name, value)
+
+
+# ---------------------------------------------------------------- a rig the model lacks
+F5 = ["tendon.stiffness", "link.inertia", "motor.coulomb", "motor.damping", "motor.amp_gain"]
+#: what the rig has and the fit is not told of
+UNMODELLED = {"tendon": {"path_friction": 3.0, "damping": 60.0}}
+
+
+@pytest.fixture(scope="module")
+def unmodelled_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rig") / "rig.csv"
+    plan(60.0, seed=1, config=EnvConfig.from_overrides(**UNMODELLED))[1].to_csv(path,
+                                                                                  index=False)
+    return path
+
+
+def test_a_rig_the_model_lacks_is_said_so_with_what_is_missing(unmodelled_log, tmp_path,
+                                                               capsys):
+    """Fitted with the defaults on a log of a plant with path friction and more tendon
+    damping: the fit warns, records the misfit in fit.json and at the top of the report,
+    names a missing parameter among its first candidates with the command that refits
+    with it, and its uncertainties cover what the misfit did to the link inertia."""
+    from pathlib import Path
+
+    from tendon_gym.sysid.cli import fit_main
+
+    out = tmp_path / "fit"
+    assert fit_main([str(unmodelled_log), "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    assert any(line.startswith("warning: the model does not explain the logs")
+               for line in said.splitlines())
+    res = json.loads((out / "fit.json").read_text())
+    a = res["adequacy"]
+    assert a["explained"] is False and a["ratio"] > 5
+    names = [c["name"] for c in a["candidates"][:3]]
+    assert {"tendon.damping", "tendon.path_friction"} & set(names), names
+    assert "refit: tendon-gym-fit" in said
+    report = (out / "report.md").read_text()
+    assert report.index("does not explain") < report.index("## Fitted values")
+    inertia = res["parameters"]["link.inertia"]
+    truth = EnvConfig().link.inertia  # (not changed in the rig: its error is the misfit's)
+    assert abs(inertia["fitted"] - truth) <= 2 * inertia["std"], inertia
+    assert inertia["std"] > 5 * res["std_curvature"]["link.inertia"]
+    assert Path(out / "overrides.json").exists()
+
+
+def test_a_log_the_model_explains_is_said_so(rig_log, truth):
+    res = fit([read_log(rig_log)], ["tendon.stiffness", "motor.amp_gain", "link.inertia"],
+              settings=FitSettings(max_iterations=10))
+    assert res.adequacy["explained"] and res.adequacy["ratio"] < 1.5
+    assert res.adequacy["candidates"] == [] and res.std == res.std_curvature
+
+
+def test_a_parameter_that_starts_at_zero_is_recovered():
+    """Path friction fitted from 0 (bounds from 0, as the docs say) on a log of a plant
+    with 3 N of it: it leaves zero and comes back, and the model then explains the log."""
+    cfg = EnvConfig.from_overrides(tendon={"path_friction": 3.0})
+    lg = read_log(plan(30.0, seed=2, config=cfg)[1])
+    res = fit([lg], [*F5, "tendon.path_friction"], bounds={"tendon.path_friction": (0, 10)},
+              settings=FitSettings(max_iterations=20))
+    assert res.values["tendon.path_friction"] == pytest.approx(3.0, rel=0.05)
+    assert res.moved and res.adequacy["explained"]
+
+
+def test_a_fit_that_stops_where_it_started_on_a_rig_it_cannot_explain_fails_loudly(
+        unmodelled_log, tmp_path, capsys):
+    from tendon_gym.sysid.cli import fit_main
+
+    out = tmp_path / "fit"
+    code = fit_main([str(unmodelled_log), "--fit", "disturbance.magnitude", "--out",
+                     str(out)])
+    assert code == 1 and "error: the fit failed" in capsys.readouterr().err
+    assert not (out / "overrides.json").exists() and (out / "report.md").exists()
+
+
+@pytest.mark.parametrize(("factor", "hint"), [(np.degrees(1.0), "degrees"),
+                                              (50.0, "motor side")])
+def test_encoders_in_degrees_or_on_the_motor_side_are_refused(rig_log, factor, hint):
+    bad = rig_log.assign(enc_flexor=rig_log.enc_flexor * factor,
+                         enc_extensor=rig_log.enc_extensor * factor)
+    with pytest.raises(ValueError, match=hint):
+        read_log(bad, cfg=EnvConfig())
+    with pytest.raises(ValueError, match=hint):
+        fit([read_log(bad)], ["tendon.stiffness"])
+
+
+def test_the_overrides_build_the_plant_that_was_fitted(rig_log, tmp_path):
+    """overrides.json holds the constants given with --set as well as the fitted ones:
+    gym.make(**overrides) is the fitted plant."""
+    import gymnasium as gym
+
+    from tendon_gym.sysid.cli import fit_main
+
+    path = tmp_path / "rig.csv"
+    rig_log.to_csv(path, index=False)
+    out = tmp_path / "fit"
+    assert fit_main([str(path), "--fit", "tendon.stiffness", "--iterations", "5", "--set",
+                     "motor={current_lag: 0.0008}", "--out", str(out)]) == 0
+    over = json.loads((out / "overrides.json").read_text())
+    assert over["motor"]["current_lag"] == 0.0008 and "stiffness" in over["tendon"]
+    env = gym.make("TendonArm-v2", **over).unwrapped
+    res = json.loads((out / "fit.json").read_text())
+    assert env.config.motor.current_lag == 0.0008
+    assert env.config.tendon.stiffness == res["parameters"]["tendon.stiffness"]["fitted"]
+
+
+def test_train_adds_a_given_randomize_to_the_recipes_and_records_the_merge(tmp_path):
+    from tendon_gym.agents.learning.cli import build_parser, resolve
+    from tendon_gym.agents.learning.recipes import recipe_config
+
+    p = build_parser()
+    args = p.parse_args(["--config", "ppo_residual", "--out", str(tmp_path / "r"),
+                         "--env-kwargs",
+                         "randomize={tendon.stiffness: {low: 40000, high: 44000, "
+                         "relative: false}}"])
+    spec, _ = resolve(args, p)
+    got = spec.env_kwargs["randomize"]
+    assert set(recipe_config("ppo_residual")["env_kwargs"]["randomize"]) < set(got)
+    assert got["tendon.stiffness"] == {"low": 40000, "high": 44000, "relative": False}
+    assert spec.meta()["env_kwargs"]["randomize"] == got  # what run.json records

@@ -54,7 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="algorithm (default: the --config's, required otherwise)")
     p.add_argument("--env", default=None, help="Gymnasium id (default TendonArm-v2)")
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="env kwargs, e.g. task=step tendon='{stiffness: 5e4}'")
+                   help="env kwargs, e.g. task=step tendon='{stiffness: 5e4}'; merged key by "
+                        "key with the config's env_kwargs (a randomize= adds to the "
+                        "recipe's ranges)")
     p.add_argument("--decisions", type=int, default=None,
                    help="the budget: decisions of the network, each held action_repeat "
                         "control periods (default from the config; per trial with --optimize)")
@@ -176,9 +178,10 @@ def resolve(args: argparse.Namespace, parser: argparse.ArgumentParser) -> tuple[
     if args.threads <= 0:
         parser.error(f"--threads must be positive, got {args.threads}")
     try:
-        # the run's own (on --resume), then this call's config files, then the flags
-        env_kwargs = {**prev.get("env_kwargs", {}), **over.get("env_kwargs", {}),
-                      **parse_kv(args.env_kwargs)}
+        # the run's own (on --resume), then this call's config files, then the flags,
+        # merged key by key: a randomize= (or tendon=) given is added to the recipe's
+        env_kwargs = merge(merge(prev.get("env_kwargs", {}), over.get("env_kwargs", {})),
+                           parse_kv(args.env_kwargs))
     except ValueError as e:
         parser.error(str(e))
     env_id = args.env or prev.get("env_id") or "TendonArm-v2"

@@ -70,7 +70,7 @@ def fit_main(argv: list[str] | None = None) -> int:
     except OutputError as e:
         p.error(f"--out: {e}")
     from tendon_gym.sysid import FitSettings, fit, read_log
-    from tendon_gym.sysid.fit import check_names
+    from tendon_gym.sysid.problem import check_names
     from tendon_gym.sysid.report import write_report
 
     cfg = _config(args.set, p)
@@ -86,20 +86,24 @@ def fit_main(argv: list[str] | None = None) -> int:
         check_names(args.fit, cfg)
         settings = FitSettings(segment=args.segment, validation=args.validation,
                                max_iterations=args.iterations)
-        logs = [read_log(f, dt=cfg.sim.dt, voltage_max=cfg.motor.voltage_max)
+        logs = [read_log(f, dt=cfg.sim.dt, voltage_max=cfg.motor.voltage_max, cfg=cfg)
                 for f in args.logs]
     except (ValueError, FileNotFoundError) as e:
         p.error(str(e))
+    command = " ".join(["tendon-gym-fit", *(argv if argv is not None else sys.argv[1:])])
     try:
         result = fit(logs, args.fit, cfg, bounds, settings, progress=print)
+        refit = refit_commands(result, args)
+        failed = failure(result)
         with writing(args.out, "tendon-gym-fit", overwrite=args.overwrite):
-            write_report(result, logs, args.out, " ".join(["tendon-gym-fit", *(
-                argv if argv is not None else sys.argv[1:])]))
+            write_report(result, logs, args.out, command, refit, failed)
     except KeyboardInterrupt:
         print("\ninterrupted: nothing was written", file=sys.stderr)
         return 130
     except ValueError as e:
         p.error(str(e))
+    for line in refit:
+        print(f"  refit: {line}")
     for n in result.names:
         sd = result.std.get(n)
         print(f"{n}: {result.start[n]:.5g} -> {result.values[n]:.5g}"
@@ -109,8 +113,44 @@ def fit_main(argv: list[str] | None = None) -> int:
         b, a = result.validation["before"], result.validation["after"]
         print(f"held-out RMS joint error: {b['rms_joint_error_deg']:.3f}° before, "
               f"{a['rms_joint_error_deg']:.3f}° after")
+    if failed:
+        print(f"error: the fit failed: {failed} No overrides were written; see "
+              f"{args.out / 'report.md'}", file=sys.stderr)
+        return 1
     print(f"wrote {args.out / 'report.md'}")
     return 0
+
+
+def failure(result: Any) -> str:
+    """Why a fit is not to be used, or "": it did not lower the held-out error, or it
+    stopped where it started while the model does not explain the logs."""
+    v = result.validation
+    if not result.improved:
+        return (f"it did not lower the held-out error ({v['before']['rms_joint_error_deg']:.3f}° "
+                f"before, {v['after']['rms_joint_error_deg']:.3f}° after).")
+    if not result.moved and not result.adequacy.get("explained", True):
+        return ("it stopped where it started, and the model does not explain the logs "
+                f"({result.adequacy['ratio']:.1f}x the noise). A parameter on a bound "
+                "cannot move: give it bounds around its start.")
+    return ""
+
+
+def refit_commands(result: Any, args: argparse.Namespace) -> list[str]:
+    """The commands that refit with each candidate the score test names (the fit's own
+    arguments, the candidate added; bounds from 0 for one that is 0 now)."""
+    out = []
+    for c in result.adequacy.get("candidates", [])[:3]:
+        parts = ["tendon-gym-fit", *map(str, args.logs), "--fit", *args.fit, c["name"]]
+        bounds = list(args.bounds)
+        if c["start"] == 0:
+            bounds.append(f"{c['name']}=0:{max(20 * abs(c['estimate']), 1e-3):.3g}")
+        if bounds:
+            parts += ["--bounds", *bounds]
+        if args.set:
+            parts += ["--set", *(f"'{s}'" if " " in s else s for s in args.set)]
+        parts += ["--out", f"{args.out}_{c['name'].split('.')[-1]}"]
+        out.append(" ".join(parts))
+    return out
 
 
 def excite_main(argv: list[str] | None = None) -> int:
@@ -143,8 +183,9 @@ def excite_main(argv: list[str] | None = None) -> int:
     from tendon_gym.agents.common.io import atomic_write_text
     from tendon_gym.sysid import read_log
     from tendon_gym.sysid.excite import plan
-    from tendon_gym.sysid.fit import check_names, sensitivities
+    from tendon_gym.sysid.fit import sensitivities
     from tendon_gym.sysid.log import write_log
+    from tendon_gym.sysid.problem import check_names
 
     cfg = _config(args.set, p)
     try:

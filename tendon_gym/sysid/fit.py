@@ -15,11 +15,16 @@ another one does (collinear) is reported and held at its starting value. After i
 uncertainty from the curvature (a cluster-robust Gauss-Newton covariance, the segments
 the independent units), the validation error on held-out segments before and after, and
 an override dict and ``randomize=`` ranges for training on the fitted plant.
+
+Whether the model explains the logs (:func:`adequacy`): the residual left on the
+held-out segments against the noise of the readings estimated from the logs themselves
+(:func:`noise_floor`). When it does not, the parameters not fitted are ranked by how much
+freeing each would lower the residual (:func:`missing`, a score test from the Jacobian at
+the fit), and the uncertainties are widened by the misfit.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -28,17 +33,23 @@ from typing import Any
 import numpy as np
 
 from tendon_gym.core.config import EnvConfig
-from tendon_gym.core.params import SECTIONS
-from tendon_gym.sysid.log import SENSOR_COLUMNS, Log
-from tendon_gym.sysid.replay import Segments, cut, measured, simulate
+from tendon_gym.sysid.adequacy import EXPLAINED, adequacy, missing, noise_floor
+from tendon_gym.sysid.log import SENSOR_COLUMNS, Log, check_encoders
+from tendon_gym.sysid.problem import (
+    _Problem,
+    channel_rms,
+    channel_scales,
+    check_names,
+    fittable,
+    get_field,
+    joint_rms,
+    plant_overrides,
+    with_values,
+)
+from tendon_gym.sysid.replay import cut
 
-#: the config sections a fit may change (not the task, the reward or the integrator)
-FIT_SECTIONS = ("motor", "tendon", "link", "sensors", "disturbance")
-#: fields that are not constants of the plant a replay can see
-UNFITTABLE = {"sensors.pot_noise", "sensors.tension_noise", "sensors.pot_bits",
-              "sensors.encoder_ppr", "sensors.tension_bits", "sensors.dropout_prob",
-              "sensors.dropout_steps", "motor.gear_ratio", "motor.travel_limit",
-              "link.joint_limit", "disturbance.kind"}
+#: a parameter "moved" when it changed by more than this relative to its start
+MOVED = 1e-4
 
 
 @dataclass(frozen=True)
@@ -67,85 +78,6 @@ class FitSettings:
                              f"weights, for {SENSOR_COLUMNS}")
         if not 0 <= self.burn_in < self.segment:
             raise ValueError("FitSettings.burn_in must be in [0, segment)")
-
-
-def get_field(cfg: EnvConfig, name: str) -> float:
-    section, _, fname = name.partition(".")
-    return float(getattr(getattr(cfg, section), fname))
-
-
-def with_values(cfg: EnvConfig, names: list[str], values: np.ndarray) -> EnvConfig:
-    """``cfg`` with the fields ``names`` (``section.field``) set to ``values``."""
-    changes: dict[str, dict[str, Any]] = {}
-    for n, v in zip(names, values, strict=True):
-        section, _, fname = n.partition(".")
-        changes.setdefault(section, {})[fname] = float(v)
-    return cfg.with_overrides(**{s: dataclasses.replace(getattr(cfg, s), **f)
-                                 for s, f in changes.items()})
-
-
-def check_names(names: list[str], cfg: EnvConfig) -> None:
-    """``ValueError`` naming a field that is not a numeric plant or sensor constant."""
-    if not names:
-        raise ValueError("give at least one parameter to fit (section.field)")
-    for n in names:
-        section, _, fname = n.partition(".")
-        if section not in FIT_SECTIONS:
-            raise ValueError(f"{n!r}: a fitted parameter is a field of one of "
-                             f"{FIT_SECTIONS} (section.field)")
-        fields = {f.name: f for f in dataclasses.fields(SECTIONS[section])}
-        if fname not in fields:
-            raise ValueError(f"{n!r}: {SECTIONS[section].__name__} has no field {fname!r}")
-        if n in UNFITTABLE or fields[fname].type not in ("float", float):
-            raise ValueError(f"{n!r} is not a numeric constant a replay can identify")
-    if len(set(names)) != len(names):
-        raise ValueError("a parameter is named twice")
-
-
-@dataclass
-class _Problem:
-    """The residual of a fit as a function of the search variables z."""
-
-    logs: list[Log]
-    seg: Segments
-    base: EnvConfig
-    names: list[str]
-    start: np.ndarray  # the parameters' starting values
-    log_scale: np.ndarray  # searched in log space (else linearly, in units of span)
-    span: np.ndarray  # linear parameters: the search unit
-    scale: np.ndarray  # per sensor column: the residual's divisor
-    meas: np.ndarray = field(init=False)
-    evaluations: int = 0
-
-    def __post_init__(self) -> None:
-        self.meas = measured(self.logs, self.seg)
-
-    def values(self, z: np.ndarray) -> np.ndarray:
-        return np.where(self.log_scale, self.start * np.exp(z), self.start + z * self.span)
-
-    def residuals(self, zs: np.ndarray) -> np.ndarray:
-        """The residual vectors (len(zs), m) of the candidates ``zs`` (one replay)."""
-        cfgs = [with_values(self.base, self.names, self.values(z)) for z in zs]
-        sim = simulate(self.logs, self.seg, cfgs)
-        self.evaluations += len(zs)
-        r = (sim - self.meas[None]) / self.scale
-        r = r[:, :, self.seg.burn_in:]
-        r = np.where(np.isfinite(r), r, 30.0)  # an ended episode: far off
-        return r.reshape(len(zs), -1)
-
-    def jacobian(self, z: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """(residual at z, its Jacobian by forward differences), in one replay."""
-        zs = np.vstack([z, z + h * np.eye(len(z))])
-        r = self.residuals(zs)
-        return r[0], (r[1:] - r[0]).T / h
-
-
-def channel_scales(logs: list[Log], weights: tuple[float, ...]) -> np.ndarray:
-    """Per sensor column: its spread over the logs (std, with a floor) / its weight."""
-    s = np.std(np.concatenate([lg.sensors for lg in logs]), axis=0)
-    s = np.maximum(s, np.array([1e-3, 1e-3, 1e-3, 0.1, 0.1]))
-    w = np.asarray(weights, dtype=float)
-    return np.where(w > 0, s / np.maximum(w, 1e-12), np.inf)
 
 
 def identifiability(jac: np.ndarray, names: list[str], settings: FitSettings
@@ -193,14 +125,26 @@ class FitResult:
     history: list[float] = field(default_factory=list)
     #: per sensor column, the RMS residual left (held-out segments; their units)
     residual_rms: dict[str, float] = field(default_factory=dict)
+    #: :func:`adequacy`: whether the model explains the logs, the ratio to the floor,
+    #: the candidates (:func:`missing`) when it does not
+    adequacy: dict[str, Any] = field(default_factory=dict)
+    #: the standard deviations the curvature gives (``std`` is widened under misfit)
+    std_curvature: dict[str, float] = field(default_factory=dict)
+    #: whether any fitted parameter moved from its start (:data:`MOVED`)
+    moved: bool = True
 
     @property
-    def overrides(self) -> dict[str, dict[str, float]]:
-        out: dict[str, dict[str, float]] = {}
-        for n, v in self.values.items():
-            section, _, fname = n.partition(".")
-            out.setdefault(section, {})[fname] = v
-        return out
+    def overrides(self) -> dict[str, dict[str, Any]]:
+        """``gym.make`` keyword arguments that build the fitted plant: every constant of
+        it that differs from the defaults, the fitted ones and those the fit started from
+        (``--set``) alike."""
+        return plant_overrides(self.config)
+
+    @property
+    def improved(self) -> bool:
+        """Whether the fit lowered the held-out error (True without held-out segments)."""
+        v = self.validation
+        return not v or v["after"]["rms_residual"] <= v["before"]["rms_residual"] * 1.001
 
     @property
     def randomize(self) -> dict[str, dict[str, Any]]:
@@ -221,7 +165,20 @@ class FitResult:
                 "identifiability": self.identifiability, "validation": self.validation,
                 "iterations": self.iterations, "seconds": self.seconds,
                 "segments": self.segments, "overrides": self.overrides,
-                "randomize": self.randomize, "cost_history": self.history}
+                "randomize": self.randomize, "cost_history": self.history,
+                "residual_rms": self.residual_rms, "adequacy": self.adequacy,
+                "std_curvature": self.std_curvature, "moved": self.moved,
+                "improved": self.improved}
+
+
+def _inside(z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """A start strictly inside the bounds: one on a bound (a parameter that starts at 0
+    with bounds from 0) moves 5 % of the range in, where the trust-region solver can move
+    it (on the bound its scaling holds it there)."""
+    z = z.copy()
+    gap = 0.05 * (hi - lo)
+    z = np.where(z <= lo, lo + gap, z)
+    return np.where(z >= hi, hi - gap, z)
 
 
 def _bounds(names: list[str], start: np.ndarray, bounds: dict[str, tuple[float, float]],
@@ -270,12 +227,15 @@ def sensitivities(logs: list[Log], names: list[str], base: EnvConfig | None = No
 
 def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
         bounds: dict[str, tuple[float, float]] | None = None,
-        settings: FitSettings | None = None, progress: Any = None) -> FitResult:
+        settings: FitSettings | None = None, progress: Any = None,
+        candidates: list[str] | None = None) -> FitResult:
     """Fit the fields ``names`` of ``base`` (default the nominal plant) to ``logs``.
 
     ``bounds``: per name (low, high) in its units (default start / 3 … start × 3; needed
     for a parameter that starts at 0). ``progress(text)``: called with a line per
-    iteration (e.g. ``print``). See the module docstring for the method."""
+    iteration (e.g. ``print``). ``candidates``: what :func:`missing` ranks when the model
+    does not explain the logs (default every :func:`fittable` constant not fitted). See
+    the module docstring for the method."""
     import scipy.optimize as so
 
     t0 = time.perf_counter()
@@ -288,6 +248,7 @@ def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
         if abs(lg.dt - dt) > 1e-12:
             raise ValueError(f"{lg.name}: sampled at {lg.dt:g} s, the config's sim.dt is "
                              f"{dt:g} s")
+        check_encoders(lg, base)
     seg = cut(logs, s.segment, s.burn_in, dt)
     val_idx, train_idx = [], []
     for i in range(len(logs)):  # each log's last segments are held out
@@ -335,7 +296,7 @@ def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
                             zip(free, prob.values(full(zf))[free], strict=True)))
         return cache[key]
 
-    zf = z0[free]
+    zf = _inside(z0[free], lo[free], hi[free])
     if free:
         sol = so.least_squares(lambda z: point(z)[0], zf, jac=lambda z: point(z)[1],
                                bounds=(lo[free], hi[free]), method="trf", x_scale=1.0,
@@ -356,28 +317,38 @@ def fit(logs: list[Log], names: list[str], base: EnvConfig | None = None,
             validation[label] = {"rms_residual": float(np.sqrt(np.mean(cfg_r ** 2))),
                                  "rms_joint_error_deg": joint_rms(cfg_r, scale, val)}
         channels = channel_rms(rv[1], scale, val)
+    residual = dict(zip(SENSOR_COLUMNS, channels.tolist(), strict=True))
+    adequate = adequacy(residual, noise_floor(logs))
+    std_curv = {names[k]: float(v) for k, v in zip(free, std, strict=True)}
+    widen = 1.0
+    if not adequate["explained"]:
+        pool = [c for c in (candidates if candidates is not None else fittable(base))
+                if c not in names]
+        adequate["candidates"] = missing(prob, fitted, r, jac[:, free], pool)
+        widen = adequate["ratio"]
+        say(f"warning: the model does not explain the logs: the residual is "
+            f"{adequate['ratio']:.1f}x the noise of the readings (at most {EXPLAINED} if "
+            "it did); the uncertainties are widened by that factor")
+        for c in adequate["candidates"]:
+            say(f"  missing? {c['name']}: freeing it would remove {100 * c['share']:.0f} % "
+                f"of the residual (estimate {c['estimate']:.4g}, now {c['start']:.4g})")
+    adequate["std_method"] = (
+        "curvature (cluster-robust Gauss-Newton covariance)" if widen == 1.0 else
+        f"curvature × {widen:.3g}, the residual's ratio to the noise floor: the model does "
+        "not explain the logs, so these bound the fit's spread under that misfit, not the "
+        "error of a model that lacks an effect")
+    moved = bool(np.any(np.abs(values[free] - start[free])
+                        > MOVED * np.maximum(np.abs(start[free]), 1e-12)))
     return FitResult(
         names=list(names), start=dict(zip(names, start.tolist(), strict=True)),
         values=dict(zip(names, values.tolist(), strict=True)),
-        std={names[k]: float(v) for k, v in zip(free, std, strict=True)},
+        std={k: v * widen for k, v in std_curv.items()},
+        std_curvature=std_curv, adequacy=adequate, moved=moved,
         held=[n for n in names if n not in ident["identifiable"]], identifiability=ident,
         validation=validation, iterations=len(history) - 1,
         seconds=time.perf_counter() - t0, segments={"train": len(train), "validation": len(val),
                                                     "length_steps": seg.length},
-        base=base, config=fitted, history=history,
-        residual_rms=dict(zip(SENSOR_COLUMNS, channels.tolist(), strict=True)))
-
-
-def channel_rms(r: np.ndarray, scale: np.ndarray, seg: Segments) -> np.ndarray:
-    """Per sensor column, the RMS of a flat residual vector in the column's units."""
-    per = r.reshape(len(seg), seg.length - seg.burn_in, len(SENSOR_COLUMNS))
-    return np.sqrt(np.mean(per ** 2, axis=(0, 1))) * np.where(np.isfinite(scale), scale, 0.0)
-
-
-def joint_rms(r: np.ndarray, scale: np.ndarray, seg: Segments) -> float:
-    """RMS joint error (°) of a flat residual vector (the pot column, unscaled)."""
-    per = r.reshape(len(seg), seg.length - seg.burn_in, len(SENSOR_COLUMNS))
-    return float(np.degrees(np.sqrt(np.mean((per[..., 0] * scale[0]) ** 2))))
+        base=base, config=fitted, history=history, residual_rms=residual)
 
 
 def _curvature_std(r: np.ndarray, jac: np.ndarray, values: np.ndarray,

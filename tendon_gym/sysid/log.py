@@ -17,7 +17,8 @@ Other columns are ignored. :func:`read_log` reads a CSV file (or Parquet, with p
 optional engine installed) or a pandas DataFrame and refuses, naming the column or row, a
 log with a column missing, a NaN or infinite value, time that does not increase, a gap,
 another sample rate, or values whose size says another unit (degrees or mrad for rad,
-mN for N, volts for normalised commands, milliseconds for seconds). :func:`record`
+mN for N, volts for normalised commands, milliseconds for seconds; with a plant,
+encoders in degrees or on the motor side). :func:`record`
 writes any rollout of the env (any policy, any config) in this format, so synthetic logs
 and a rig's logs go through one path.
 """
@@ -78,10 +79,11 @@ def _frame(src: Any) -> Any:
 
 
 def read_log(src: Any, dt: float = 0.002, voltage_max: float = 10.0,
-             name: str | None = None) -> Log:
+             name: str | None = None, cfg: Any = None) -> Log:
     """A :class:`Log` from a CSV/Parquet path or a DataFrame, checked against the format
     (``ValueError`` naming the column or row; see the module docstring). ``dt``: the
-    env's control period (s), ``voltage_max``: the volts of a normalised command of 1."""
+    env's control period (s), ``voltage_max``: the volts of a normalised command of 1;
+    ``cfg``: a plant to check the encoders against (:func:`check_encoders`)."""
     df = _frame(src)
     label = name or (str(src) if not hasattr(src, "columns") else "DataFrame")
     cols = set(df.columns)
@@ -149,7 +151,10 @@ def read_log(src: Any, dt: float = 0.002, voltage_max: float = 10.0,
     for c in ("tension_flexor", "tension_extensor"):
         _check_unit(label, c, data[c], 2000.0, "N", "mN")
     sensors = np.stack([data[c] for c in SENSOR_COLUMNS], axis=1)
-    return Log(t=t - t[0], u=np.clip(u, -1.0, 1.0), sensors=sensors, dt=dt, name=label)
+    log = Log(t=t - t[0], u=np.clip(u, -1.0, 1.0), sensors=sensors, dt=dt, name=label)
+    if cfg is not None:
+        check_encoders(log, cfg)
+    return log
 
 
 def _check_unit(label: str, col: str, v: np.ndarray, limit: float, unit: str,
@@ -159,6 +164,31 @@ def _check_unit(label: str, col: str, v: np.ndarray, limit: float, unit: str,
         raise ValueError(f"{label}: column {col!r} reaches {top:g}, beyond any value in "
                          f"{unit} on the rig (> {limit:g}): a unit off by a factor "
                          f"({other}?)")
+
+
+def check_encoders(log: Log, cfg: Any) -> None:
+    """``ValueError`` unless the encoders read the motor angles at the drive's output in
+    rad, as ``cfg``'s plant relates them to the joint: the joint angle they give with the
+    tension sensors (the corrected eq (11)) must move as the pot does. Encoders in
+    degrees move it 57x as far, on the motor's side of the 50:1 drive 50x."""
+    from tendon_gym.core.dynamics import colocated_joint_estimate
+
+    s = log.sensors
+    pot = s[:, 0] - s[:, 0].mean()
+    if float(np.std(pot)) < 1e-3:  # (a log that hardly moves the joint tells nothing)
+        return
+    est = np.asarray(colocated_joint_estimate(s[:, 1], s[:, 2], s[:, 3], s[:, 4], cfg))
+    k = float(np.std(est - est.mean()) / np.std(pot))
+    if not 1 / 3 < k < 3:
+        gear = cfg.motor.gear_ratio
+        hint = (" (encoders in degrees: 57.3x?)" if abs(k / math.degrees(1.0) - 1) < 0.06
+                else f" (encoders on the motor side of the {gear:g}:1 drive?)"
+                if abs(k / gear - 1) < 0.06 else "")
+        raise ValueError(
+            f"{log.name}: columns 'enc_flexor' and 'enc_extensor' give a joint angle (eq "
+            f"(11), with the tension sensors) that moves {k:.3g}x as far as the pot's"
+            f"{hint}: the encoders are read in rad at the drive's output, or the plant's "
+            "radii and stiffness (--set tendon=...) are not the rig's")
 
 
 def record(env: Any, policy: Any, steps: int, seed: int = 0) -> Any:

@@ -18,16 +18,22 @@ _UNITS = {"pot": ("°", np.degrees), "enc_flexor": ("°", np.degrees),
           "tension_extensor": ("N", lambda v: v)}
 
 
-def write_report(result: FitResult, logs: list[Log], out: Path, command: str = "") -> None:
-    """Every file of a fit into ``out`` (a folder being written: its manifest lists them)."""
+def write_report(result: FitResult, logs: list[Log], out: Path, command: str = "",
+                 refit: list[str] | None = None, failed: str = "") -> None:
+    """Every file of a fit into ``out`` (a folder being written: its manifest lists them).
+    ``refit``: the commands that refit with a missing parameter (when the model does not
+    explain the logs); ``failed``: why the fit is not to be used (then no overrides and no
+    randomisation are written, only the report and fit.json to see why)."""
     from tendon_gym.agents.common.io import atomic_write_json, atomic_write_text
 
     out = Path(out)
-    atomic_write_json(out / "fit.json", result.to_json())
-    atomic_write_json(out / "overrides.json", result.overrides)
-    atomic_write_json(out / "randomize.json", result.randomize)
+    atomic_write_json(out / "fit.json", {**result.to_json(), "failed": failed or None})
+    if not failed:
+        atomic_write_json(out / "overrides.json", result.overrides)
+        atomic_write_json(out / "randomize.json", result.randomize)
     channels = plot_segment(result, logs, out / "validation.png")
-    atomic_write_text(out / "report.md", markdown(result, channels, command))
+    atomic_write_text(out / "report.md", markdown(result, channels, command, refit or [],
+                                                  failed))
 
 
 def plot_segment(result: FitResult, logs: list[Log], path: Path) -> dict[str, dict[str, float]]:
@@ -76,10 +82,33 @@ def plot_segment(result: FitResult, logs: list[Log], path: Path) -> dict[str, di
     return rms
 
 
-def markdown(result: FitResult, channels: dict[str, dict[str, float]], command: str) -> str:
-    """report.md: the fitted values with uncertainties, identifiability, validation."""
+def markdown(result: FitResult, channels: dict[str, dict[str, float]], command: str,
+             refit: list[str] | None = None, failed: str = "") -> str:
+    """report.md: whether the model explains the logs (and what it may lack), the
+    fitted values with uncertainties, identifiability, validation."""
     r = result
     lines = ["# System identification report", ""]
+    if failed:
+        lines += [f"**The fit failed: {failed}** No overrides were written.", ""]
+    a = r.adequacy
+    if a and not a["explained"]:
+        lines += [f"**The model does not explain these logs**: the residual it leaves is "
+                  f"{a['ratio']:.1f}x the noise of the readings (pot and tension sensors; "
+                  f"at most {a['threshold']} when the model explains a log). The fitted "
+                  "values absorb what the model lacks, and the uncertainties below are "
+                  "widened by that factor. What freeing each parameter not fitted would "
+                  "remove of the residual (a score test at the fit):", "",
+                  "| parameter | share of the residual | estimate | now |",
+                  "|---|---|---|---|"]
+        for c in a["candidates"]:
+            lines.append(f"| `{c['name']}` | {100 * c['share']:.0f} % | {c['estimate']:.4g} "
+                         f"| {c['start']:.4g} |")
+        if refit:
+            lines += ["", "Refit with the first of them:", "", "```bash", *refit, "```"]
+        lines.append("")
+    elif a:
+        lines += [f"The model explains these logs: the residual it leaves is "
+                  f"{a['ratio']:.2f}x the noise of the readings (pot and tension sensors).", ""]
     if command:
         lines += [f"Made by `{command}` in {r.seconds:.1f} s ({r.iterations} iterations; "
                   f"{r.segments['train']} training and {r.segments['validation']} held-out "
@@ -94,10 +123,10 @@ def markdown(result: FitResult, channels: dict[str, dict[str, float]], command: 
             f"{sd:.3g}" if sd is not None and math.isfinite(sd) else "–")
         lines.append(f"| `{n}` | {s0:.5g} | {v:.5g} | {std} | {change} |")
     ident = r.identifiability
-    lines += ["", "The uncertainties are from the curvature of the fit: a cluster-robust "
-              "Gauss-Newton covariance with the segments as the independent units, so "
-              "what varies from segment to segment (noise, the state estimates, misfit) "
-              "widens them; they do not cover a model that cannot represent the rig.", "",
+    lines += ["", f"The uncertainties: {a.get('std_method', 'curvature')}. The curvature's is a "
+              "cluster-robust Gauss-Newton covariance with the segments as the independent "
+              "units, so what varies from segment to segment (noise, the state estimates) "
+              "widens it.", "",
               "## Identifiability (before the fit)", "",
               "| parameter | sensitivity (relative) | |", "|---|---|---|"]
     for n in r.names:
