@@ -62,12 +62,13 @@ class BiasSteps:
 
 
 def plan(seconds: float = 60.0, seed: int = 0, config: EnvConfig | None = None,
-         bias_low: float = 10.0, bias_high: float = 25.0, period: float = 2.0
-         ) -> tuple[Any, Any]:
+         bias_low: float = 10.0, bias_high: float = 25.0, period: float = 2.0,
+         env_kwargs: dict[str, Any] | None = None) -> tuple[Any, Any]:
     """(schedule, expected log) DataFrames of the excitation on ``config``'s plant:
     the schedule has ``t`` (s), ``reference`` (rad), ``reference_rate`` (rad/s) and
     ``bias_tension`` (N, the set-point of both tendons when the joint torque is 0); the
-    log is in the format of :mod:`tendon_gym.sysid.log`."""
+    log is in the format of :mod:`tendon_gym.sysid.log`. ``env_kwargs``: more of the
+    env's arguments (``obs_delay=1``: a rig whose readings arrive a period late)."""
     import dataclasses
 
     import gymnasium as gym
@@ -79,7 +80,8 @@ def plan(seconds: float = 60.0, seed: int = 0, config: EnvConfig | None = None,
     cfg = config or EnvConfig()
     cfg = dataclasses.replace(cfg, task=dataclasses.replace(cfg.task, kind="moves"))
     steps = int(round(seconds / cfg.sim.dt))
-    env = gym.make("TendonArm-v2", config=cfg, max_episode_steps=steps + 1)
+    env = gym.make("TendonArm-v2", config=cfg, max_episode_steps=steps + 1,
+                   **(env_kwargs or {}))
     policy = BiasSteps(env.unwrapped, bias_low, bias_high, period)
     refs: list[tuple[float, float]] = []
 
