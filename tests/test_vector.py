@@ -309,9 +309,15 @@ def test_the_flat_and_cost_infos_hold_numbers_only_and_match_the_single_env(fmt)
         gym.make("TendonArm-v2", info="nested")
 
 
+#: keys a wrapper outside the env adds (rl-zoo3, once imported, patches Gymnasium's
+#: TimeLimit of the whole process to add this one)
+FOREIGN = ("TimeLimit.truncated", "_TimeLimit.truncated")
+
+
 def _same_info(ours: dict, theirs: dict, path: str = "") -> None:
     """Every key of SyncVectorEnv's info is in ours with the same mask, and the same value
     wherever the mask is set (ours may hold more: the termination code)."""
+    theirs = {k: v for k, v in theirs.items() if k not in FOREIGN}
     for k, v in theirs.items():
         assert k in ours, path + k
         if isinstance(v, dict):
