@@ -102,6 +102,7 @@ def summary_lines(s: Any, run: str, families: list[str], minutes: float, decisio
 
 def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, seconds: float,
            minutes: float) -> str:
+    from tendon_gym.agents.common.commands import python
     from tendon_gym.agents.evaluation.paper import format_table
     from tendon_gym.agents.evaluation.tables import markdown_table, verdicts
 
@@ -110,7 +111,7 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
     zero = s[s.policy == "zero"].ratio_to_reference
     lines = ["# tendon-gym demo report", "",
              *summary_lines(s, RUN, families, minutes, args.decisions, paper), "",
-             f"Made by `python demo.py --out {out} --decisions {args.decisions} --episodes "
+             f"Made by `{python()} demo.py --out {out} --decisions {args.decisions} --episodes "
              f"{args.episodes}` in {seconds / 60:.1f} min.", "",
              "## The comparison", "",
              f"Every policy ran the same {args.episodes} held-out episodes per task (seeds "
@@ -170,8 +171,8 @@ def main(argv: list[str] | None = None) -> int:
                         "demo's, whose files (those its manifest lists) are replaced; a "
                         "folder holding anything else is refused")
     p.add_argument("--decisions", type=int, default=300_000,
-                   help="decisions of the training run, 10 ms each (default 300000: 1.0 "
-                        "min on two cores; the whole demo 2.1 min)")
+                   help="decisions of the training run, 10 ms each (default 300000: 1.3 "
+                        "min on two cores; the whole demo 2.2 min)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")
