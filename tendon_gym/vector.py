@@ -56,6 +56,11 @@ from tendon_gym.env import (
     observation_bounds,
 )
 
+#: termination code -> the single env's termination_reason (None for 0), to index with
+#: the codes
+_REASONS = np.array([TERMINATION_REASONS[k] for k in sorted(TERMINATION_REASONS)],
+                    dtype=object)
+
 
 class TendonArmVectorEnv(VectorEnv):
     """N TendonArm envs stepped together by one compiled kernel call.
@@ -154,6 +159,8 @@ class TendonArmVectorEnv(VectorEnv):
                 ("action_delay", self.variation.action_delay),
                 ("obs_delay", self.variation.obs_delay)) if lohi[1] > 0}
         self._fresh = np.zeros(n, dtype=bool)  # envs that reset in this call
+        self._n_fresh = 0  # how many (a count: ndarray.any costs microseconds a step)
+        self._maybe_ended = True  # whether an env may have terminated in this call
         self._term_masks = {"_" + k: self._mask for k in REWARD_TERM_COLUMNS}
 
     # ------------------------------------------------------------------ API
@@ -179,7 +186,7 @@ class TendonArmVectorEnv(VectorEnv):
         mask = None if options is None else options.get("reset_mask")
         rows = self._all if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
         self._batch.copy_outputs()  # the rows not reset keep their values
-        self._fresh[:] = False
+        self._clear_fresh()
         self._reset_rows(rows)
         self._batch.pending[rows] = False
         self._done[rows] = False
@@ -195,10 +202,11 @@ class TendonArmVectorEnv(VectorEnv):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
         batch = self._batch
         np.copyto(batch.action, a)  # the kernel's action rows, float64
-        self._fresh[:] = False
+        self._clear_fresh()
         # the arrays returned are this step's own (fresh=True)
+        self._maybe_ended = True  # (the fused path knows: a step with no env done has none)
         if self._fused:  # the kernel restarts the envs done at the last step
-            batch.step(fresh=True)
+            self._maybe_ended = batch.step(fresh=True) > 0
         elif self._next_step:
             # envs done at the last step start afresh in this one (reward 0, flags False),
             # reset after the kernel call: their episode variation draws in Python
@@ -241,7 +249,7 @@ class TendonArmVectorEnv(VectorEnv):
         for r in rows:
             final_obs[r] = batch.obs[r].copy()
         batch.copy_outputs()  # the resets below write into copies
-        self._fresh[:] = False
+        self._clear_fresh()
         self._reset_rows(rows)
         info = self._info(batch)  # the finished envs' values: their reset's
         info["final_obs"], info["_final_obs"] = final_obs, done.copy()
@@ -287,6 +295,12 @@ class TendonArmVectorEnv(VectorEnv):
         return self._batch.obs
 
     # ------------------------------------------------------------------ helpers
+    def _clear_fresh(self) -> None:
+        """No env has reset in this call yet."""
+        if self._n_fresh:
+            self._fresh[:] = False
+            self._n_fresh = 0
+
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Reset ``rows`` with their own generators (same draws as the single env)."""
         self._record(rows, self._batch.reset_rows(rows, [self._np_randoms[r] for r in rows]))
@@ -294,7 +308,9 @@ class TendonArmVectorEnv(VectorEnv):
     def _record(self, rows: np.ndarray, extras: list[dict[str, Any]]) -> None:
         """Keep the plant values and delays drawn at the resets of ``rows`` (their
         reset infos carry them)."""
-        self._fresh[rows] = True
+        if len(rows):
+            self._fresh[rows] = True
+            self._n_fresh = int(np.count_nonzero(self._fresh))
         if not (self.episode_values or self.episode_delays):
             return
         for r, extra in zip(rows, extras, strict=True):
@@ -318,13 +334,15 @@ class TendonArmVectorEnv(VectorEnv):
             return info
         for k, c in INFO_COLUMNS.items():
             info[k] = aux[c]
-        fresh = self._fresh if rows is None else self._fresh & rows
+        fresh = None
+        if self._n_fresh:
+            fresh = self._fresh if rows is None else self._fresh & rows
         if self.info_format == "flat":  # numbers only, at the top level
             for k, c in FLAT_TERMS.items():
                 info[k] = aux[c]
             info["slack"] = batch.flags[F_SLACK].astype(np.float64)
             info["termination_code"] = batch.code
-            if fresh.any():
+            if fresh is not None and np.count_nonzero(fresh):
                 for k, v in self.episode_values.items():
                     key = flat_key(k)
                     info[key], info["_" + key] = v.copy(), fresh.copy()
@@ -341,15 +359,16 @@ class TendonArmVectorEnv(VectorEnv):
         # strings are made only for a step in which an env terminated (an object array of
         # 1024 of them would cost a fifth of a 1024-env step)
         info["termination_code"] = batch.code
-        ended = batch.code != 0
-        if rows is not None:
-            ended &= rows
-        if ended.any():
-            reasons = np.array([None] * self.num_envs, dtype=object)
-            for i in np.flatnonzero(ended):
-                reasons[i] = TERMINATION_REASONS[int(batch.code[i])]
-            info["termination_reason"], info["_termination_reason"] = reasons, ended
-        if fresh.any():
+        if self._maybe_ended and np.count_nonzero(batch.code):
+            ended = batch.code != 0
+            if rows is not None:
+                ended &= rows
+            if np.count_nonzero(ended):
+                reasons = _REASONS[batch.code]  # (None where no env terminated)
+                if rows is not None:
+                    reasons[~ended] = None
+                info["termination_reason"], info["_termination_reason"] = reasons, ended
+        if fresh is not None and np.count_nonzero(fresh):
             if self.episode_values:
                 drawn: dict[str, Any] = {}
                 for k, v in self.episode_values.items():
