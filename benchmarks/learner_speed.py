@@ -21,6 +21,10 @@ For each recipe (the training env stack and the SB3 model its config builds, as
 - **overall**: decisions/s of collection + update + selection at the recipe's settings.
 
     python benchmarks/learner_speed.py [--recipe ppo_residual --recipe sac] [--rollouts 4]
+    python benchmarks/learner_speed.py --recipe ppo_residual --config fast.yaml
+
+``--config`` files are merged over each recipe, as ``train.py --config NAME --config
+FILE`` merges them.
 """
 
 from __future__ import annotations
@@ -37,10 +41,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def spec_of(recipe: str, out: Path) -> Any:
-    from tendon_gym.agents.learning.recipes import RunSpec, recipe_config
+def spec_of(recipe: str, out: Path, overlays: tuple[Path, ...] = ()) -> Any:
+    import yaml
+    from tendon_gym.agents.learning.recipes import RunSpec, merge, recipe_config, validate_config
 
     cfg = recipe_config(recipe)
+    for path in overlays:
+        cfg = merge(cfg, yaml.safe_load(Path(path).read_text()) or {})
+    validate_config(cfg, cfg["algo"])
     return RunSpec(algo=cfg["algo"], env_kwargs=cfg.get("env_kwargs", {}),
                    decisions=cfg["decisions"], n_envs=cfg["n_envs"], seed=0, out=out,
                    config=cfg, residual=cfg.get("residual", False),
@@ -58,7 +66,8 @@ def rate(work: Any, decisions: int, repeat: int = 3) -> float:
     return decisions / best
 
 
-def measure(recipe: str, rollouts: int, out: Path) -> dict[str, float]:
+def measure(recipe: str, rollouts: int, out: Path, overlays: tuple[Path, ...] = ()
+            ) -> dict[str, float]:
     import torch
     from stable_baselines3.common.callbacks import CallbackList
     from tendon_gym.agents.common.rollout import run_episodes
@@ -70,7 +79,7 @@ def measure(recipe: str, rollouts: int, out: Path) -> dict[str, float]:
         selection_seeds,
     )
 
-    spec = spec_of(recipe, out)
+    spec = spec_of(recipe, out, overlays)
     set_threads(spec.threads)
     venv = make_train_env(spec)
     model, _, _ = build_model(spec, venv, resume=False)
@@ -140,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="recipes to measure (default ppo_residual and sac)")
     p.add_argument("--rollouts", type=int, default=4,
                    help="collections and updates timed per recipe (default 4)")
+    p.add_argument("--config", action="append", default=[], type=Path, metavar="FILE",
+                   help="a config file merged over each recipe (repeatable)")
     args = p.parse_args(argv)
     import tempfile
 
@@ -147,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             "(s, share) | overall (decisions/s) |", "|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for recipe in args.recipe or ["ppo_residual", "sac"]:
-            r = measure(recipe, args.rollouts, Path(tmp) / recipe)
+            r = measure(recipe, args.rollouts, Path(tmp) / recipe, tuple(args.config))
             upd = f"{r['update']:,.0f}" + (f" ({r['gradient_steps_per_s']:,.0f} gradient "
                                             "steps/s)" if "gradient_steps_per_s" in r else "")
             rows.append(f"| {recipe} | {r['n_envs']:.0f} | {r['env_stack']:,.0f} | "

@@ -117,3 +117,76 @@ def test_gains_are_validated_and_sensing_checked():
         BaselineGains(stiffness=-1.0)
     with pytest.raises(ValueError, match="sensing"):
         BaselineController(env, sensing="telepathic")
+
+
+def _law_by_hand(obs: np.ndarray, prev: np.ndarray | None, cfg, g: BaselineGains,
+                 sensing: str, form: str, offset: np.ndarray) -> np.ndarray:
+    """The module docstring's five steps in float64, for the second of two periods from
+    a zero state (``prev``: the first period's observations; None: this is the first)."""
+    from tendon_gym.core.layout import (
+        O_ENCE_RATE,
+        O_ENCF_RATE,
+        O_POT,
+        O_POT_RATE,
+        O_REF,
+        O_REF_RATE,
+    )
+
+    m, t, dt = cfg.motor, cfg.tendon, cfg.sim.dt
+    ra, rj = t.drive_radius, t.joint_radius
+    aj = 1 - math.exp(-2 * math.pi * g.joint_rate_cutoff * dt)
+    am = 1 - math.exp(-2 * math.pi * g.motor_rate_cutoff * dt)
+    w = wmf = wme = i_f = i_e = 0.0
+    w_ref_prev = None
+    out = None
+    for o in ([prev] if prev is not None else []) + [obs]:
+        o = o.astype(np.float64)
+        if sensing == "colocated":
+            theta = (ra * (o[O_ENCF] - o[O_ENCE]) - (o[O_FF] - o[O_FE]) / t.stiffness) / (2 * rj)
+            w_meas = ra * (o[O_ENCF_RATE] - o[O_ENCE_RATE]) / (2 * rj)
+        else:
+            theta, w_meas = o[O_POT], o[O_POT_RATE]
+        w += aj * (w_meas - w)
+        wmf += am * (o[O_ENCF_RATE] - wmf)
+        wme += am * (o[O_ENCE_RATE] - wme)
+        t_d = g.stiffness * (o[O_REF] - theta) - g.velocity * w
+        if form == "tracking":
+            acc = 0.0 if w_ref_prev is None else (o[O_REF_RATE] - w_ref_prev) / dt
+            t_d += g.velocity * o[O_REF_RATE] + g.accel_feedforward * acc
+            w_ref_prev = o[O_REF_RATE]
+        t_c = t_d + g.torque * (t_d - rj * (o[O_FF] - o[O_FE]))
+        f_star = np.maximum(g.bias_tension + np.maximum([t_c, -t_c], 0.0) / rj + offset, 0.0)
+        lim = g.integral_limit / g.tension_i
+        i_f = float(np.clip(i_f + (f_star[0] - o[O_FF]) * dt, -lim, lim))
+        i_e = float(np.clip(i_e + (f_star[1] - o[O_FE]) * dt, -lim, lim))
+        f_cmd = (f_star + g.tension_p * (f_star - o[[O_FF, O_FE]])
+                 + g.tension_i * np.array([i_f, i_e]))
+        torque = ra * f_cmd - g.motor_damping * 0.5 * (wmf + wme)
+        out = np.clip(torque / (m.torque_constant * m.amp_gain) / m.voltage_max, -1, 1)
+    return out
+
+
+@pytest.mark.parametrize("form", ["paper", "tracking"])
+@pytest.mark.parametrize("sensing", MODES)
+def test_the_compiled_law_is_the_documented_one(sensing, form, rng):
+    """The controller's compiled law against its docstring's equations, written out here,
+    on observations of the arm tracking a sine under it (outputs inside the voltage
+    bounds), with and without a residual's tension offset."""
+    env = gym.make("TendonArmSine-v1")
+    cfg = env.unwrapped.config
+    obs, _ = env.reset(seed=1)
+    drive = BaselineController(env, sensing=sensing, form=form)
+    seq = []
+    for _ in range(120):
+        a, _ = drive.predict(obs)
+        obs, *_ = env.step(a + rng.normal(0, 0.02, 2).astype(np.float32))
+        seq.append(obs)
+    rows = np.stack(seq[-2:])  # two periods of the same row
+    for offset in (np.zeros(2), np.array([12.0, -30.0])):
+        ctrl = BaselineController(cfg, sensing=sensing, form=form)
+        kw = {"tension_offset": offset[None]} if offset.any() else {}
+        ctrl.predict(rows[0], **kw)
+        got, _ = ctrl.predict(rows[1], **kw)
+        want = _law_by_hand(rows[1], rows[0], cfg, ctrl.gains, sensing, form, offset)
+        assert np.all(np.abs(want) < 1)  # (a clipped output would hide the law)
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)

@@ -39,22 +39,12 @@ from typing import Any
 
 import numpy as np
 from tendon_gym.agents.common.rollout import EpisodeWatch, as_rows
+from tendon_gym.agents.controllers.law import N_STATE, NAMES, constants, control_rows
 
 from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.dynamics import colocated_joint_estimate
-from tendon_gym.core.geometry import moment_arm
-from tendon_gym.core.layout import (
-    O_ENCE,
-    O_ENCE_RATE,
-    O_ENCF,
-    O_ENCF_RATE,
-    O_FE,
-    O_FF,
-    O_POT,
-    O_POT_RATE,
-    O_REF,
-    O_REF_RATE,
-)
+from tendon_gym.core.geometry import config_lanes
+from tendon_gym.core.layout import O_ENCE, O_ENCF, O_FE, O_FF, O_POT, O_REF, O_REF_RATE
 from tendon_gym.core.params import NONNEG, _f, _Validated
 
 SENSING = ("colocated", "noncolocated")
@@ -87,10 +77,8 @@ class BaselineGains(_Validated):
         "loops deliver only part of a fast torque demand")
 
 
-# per-row controller state: filtered joint speed, motor speeds, two tension integrals,
-# the last reference rate and whether there is one (tracking form)
-_W, _WMF, _WME, _IF, _IE, _WREF, _HAS_WREF = range(7)
-N_CTRL_STATE = 7
+#: per-row controller state (:mod:`tendon_gym.agents.controllers.law`)
+N_CTRL_STATE = N_STATE
 
 
 class BaselineController:
@@ -126,6 +114,12 @@ class BaselineController:
         g = self.gains
         self._a_joint = 1.0 - math.exp(-2 * math.pi * g.joint_rate_cutoff * self.dt)
         self._a_motor = 1.0 - math.exp(-2 * math.pi * g.motor_rate_cutoff * self.dt)
+        self._constants = constants({
+            **{k: getattr(g, k) for k in NAMES if hasattr(g, k)},
+            "dt": self.dt, "drive_radius": self.ra,
+            "volts_per_unit": self.volts_per_nm / self.vmax, "a_joint": self._a_joint,
+            "a_motor": self._a_motor, "integral_bound": g.integral_limit})
+        self._lanes = config_lanes(cfg)
         self._state: np.ndarray | None = None
         self._watch = EpisodeWatch(env)
 
@@ -166,49 +160,18 @@ class BaselineController:
 
     def control(self, obs: np.ndarray, state: np.ndarray,
                 tension_offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Pure control law: (actions (n, 2) float32, new state) from obs and state;
-        ``tension_offset`` (n, 2) N shifts the set-points F* (kept ≥ 0)."""
-        g = self.gains
-        st = state.copy()
-        theta = self.joint_angle(obs)
-        arm = moment_arm(theta, self.config)  # r(θ): r_j for a round pulley
-        if self.sensing == "noncolocated":
-            w_meas = obs[:, O_POT_RATE]
-        else:
-            w_meas = self.ra * (obs[:, O_ENCF_RATE] - obs[:, O_ENCE_RATE]) / (2.0 * arm)
-        st[:, _W] += self._a_joint * (w_meas - st[:, _W])
-        st[:, _WMF] += self._a_motor * (obs[:, O_ENCF_RATE] - st[:, _WMF])
-        st[:, _WME] += self._a_motor * (obs[:, O_ENCE_RATE] - st[:, _WME])
-
-        t_d = g.stiffness * (obs[:, O_REF] - theta) - g.velocity * st[:, _W]
-        if self.form == "tracking":
-            w_ref = obs[:, O_REF_RATE]
-            accel = np.where(st[:, _HAS_WREF] > 0, (w_ref - st[:, _WREF]) / self.dt, 0.0)
-            t_d += g.velocity * w_ref + g.accel_feedforward * accel
-            st[:, _WREF], st[:, _HAS_WREF] = w_ref, 1.0
-        t_hat = arm * (obs[:, O_FF] - obs[:, O_FE])
-        t_c = t_d + g.torque * (t_d - t_hat)
-        f_star_f = g.bias_tension + np.maximum(t_c, 0.0) / arm
-        f_star_e = g.bias_tension + np.maximum(-t_c, 0.0) / arm
-        if tension_offset is not None:
-            off = np.asarray(tension_offset, dtype=np.float64).reshape(-1, 2)
-            f_star_f = np.maximum(f_star_f + off[:, 0], 0.0)
-            f_star_e = np.maximum(f_star_e + off[:, 1], 0.0)
-
-        # common-mode motor speed = tendon stretch rate / r_a: damps the tension loop
-        # without damping the joint motion the differential mode carries
-        stretch_rate = 0.5 * (st[:, _WMF] + st[:, _WME])
-        actions = np.empty((obs.shape[0], 2))
-        for k, (f_star, col_f, col_i) in enumerate(
-            ((f_star_f, O_FF, _IF), (f_star_e, O_FE, _IE))
-        ):
-            err = f_star - obs[:, col_f]
-            lim = g.integral_limit / g.tension_i if g.tension_i > 0 else 0.0
-            st[:, col_i] = np.clip(st[:, col_i] + err * self.dt, -lim, lim)
-            f_cmd = f_star + g.tension_p * err + g.tension_i * st[:, col_i]
-            torque = self.ra * f_cmd - g.motor_damping * stretch_rate
-            actions[:, k] = torque * self.volts_per_nm / self.vmax
-        return np.clip(actions, -1.0, 1.0).astype(np.float32), st
+        """Pure control law (compiled: :mod:`tendon_gym.agents.controllers.law`): (actions
+        (n, 2) float32, new state) from obs and state; ``tension_offset`` (n, 2) N shifts
+        the set-points F* (kept ≥ 0)."""
+        obs = np.ascontiguousarray(obs, dtype=np.float64).reshape(-1, obs.shape[-1])
+        n = obs.shape[0]
+        st = np.array(state, dtype=np.float64, copy=True).reshape(n, N_CTRL_STATE)
+        off = (np.zeros((n, 2)) if tension_offset is None else
+               np.ascontiguousarray(tension_offset, dtype=np.float64).reshape(n, 2))
+        out = np.empty((n, 2))
+        control_rows(obs, st, off, self._constants, self._lanes,
+                     self.sensing == "noncolocated", self.form == "tracking", out)
+        return out.astype(np.float32), st
 
 
 def _config_of(env: Any) -> EnvConfig:

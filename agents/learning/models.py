@@ -44,13 +44,14 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
     for a checkpoint without the env stack's state, from an older version)."""
     cls = _algo_class(spec.algo)
     extra: dict[str, Any] = {}
-    if spec.config.get("smoothness"):
+    if spec.config.get("smoothness") or spec.config.get("update_threads"):
         cls = {"ppo": smoothness.SmoothPPO, "sac": smoothness.SmoothSAC}[spec.algo]
-        extra["smoothness"] = spec.config["smoothness"]
+        extra["smoothness"] = spec.config.get("smoothness") or {}
     ckpt = spec.out / "checkpoints" / "latest.zip"
     if not resume:
         model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
                     tensorboard_log=str(spec.out / "tb"), **extra,
+                    **({"update_threads": spec.config.get("update_threads")} if extra else {}),
                     **schedules(spec.config["hyperparameters"]))
         return model, 0, True
     settle_checkpoint(spec.out)  # a checkpoint half written when a process was killed
@@ -64,6 +65,7 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
         **hp, **(smoothness.load_overrides(spec.algo) if extra else {})})
     if extra:  # the config's weights, also when a plain run is resumed with them
         model.smoothness = dict(extra["smoothness"])
+        model.update_threads = spec.config.get("update_threads")
     buffer = ckpt.with_name(REPLAY_BUFFER)
     if hasattr(model, "replay_buffer") and buffer.exists():
         # an off-policy run resumes with the transitions it had collected (without

@@ -19,6 +19,7 @@ from tendon_gym.agents.learning.lowpass import filter_settings
 from tendon_gym.agents.learning.policies import _algo_class
 from tendon_gym.agents.learning.repeat import check_repeat
 from tendon_gym.agents.learning.residual import BASES, check_residual_at
+from tendon_gym.agents.learning.threads import check_update_threads
 
 import tendon_gym  # noqa: F401  (registers the envs)
 
@@ -86,6 +87,8 @@ CONFIG_KEYS = {
                   "high: 0.5, relative: false}}",
     "action_repeat": "k: the network decides every k control periods, its output held "
                      "in between (agents/learning/repeat.py); 1 or null: every period",
+    "update_threads": "torch threads in the gradient steps (collection and evaluation "
+                      "keep --threads; agents/learning/threads.py), or null: the same",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -190,6 +193,7 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         raise ValueError("config key 'cost_reward: true' needs a termination_penalty (ending "
                          "early would otherwise save the costs left)")
     smoothness.validate(config.get("smoothness"))
+    check_update_threads(config.get("update_threads"))
     if config.get("action_repeat") is not None:
         check_repeat(config["action_repeat"])
     if config.get("obs_features") not in (None, *FEATURES):

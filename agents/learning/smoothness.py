@@ -30,6 +30,7 @@ import torch as th
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.utils import explained_variance, polyak_update
+from tendon_gym.agents.learning.threads import updating
 from torch.nn import functional as F
 
 #: the keys of the ``smoothness`` config mapping
@@ -59,17 +60,23 @@ class Smoothness:
         self.temporal, self.spatial, self.sigma = float(temporal), float(spatial), float(sigma)
 
     def loss(self, mu: Any, obs: th.Tensor, next_obs: th.Tensor | None = None,
-             valid: th.Tensor | None = None) -> th.Tensor:
+             valid: th.Tensor | None = None, mu_obs: th.Tensor | None = None) -> th.Tensor:
         """The penalty on a batch; ``next_obs``/``valid``: each row's successor and whether
-        it is one (the pair lies in one episode)."""
-        parts = [obs]
-        if self.temporal > 0 and next_obs is not None and valid is not None:
+        it is one (the pair lies in one episode); ``mu_obs``: ``mu(obs)`` if the caller
+        has it already (then ``mu`` runs on the other rows only)."""
+        parts = [] if mu_obs is not None else [obs]
+        temporal = self.temporal > 0 and next_obs is not None and valid is not None
+        if temporal:
             parts.append(next_obs)
         if self.spatial > 0:
             parts.append(obs + self.sigma * th.randn_like(obs))
-        acts = th.clamp(mu(th.cat(parts)), -1.0, 1.0).split(len(obs))  # one forward pass
+        if not parts:
+            return obs.new_zeros(())
+        acts = list(th.clamp(mu(th.cat(parts)), -1.0, 1.0).split(len(obs)))  # one pass
+        if mu_obs is not None:
+            acts.insert(0, th.clamp(mu_obs, -1.0, 1.0))
         out = acts[0].new_zeros(())
-        if len(parts) > 1 and parts[1] is next_obs:
+        if temporal:
             diff = (acts[1] - acts[0]).abs().mean(dim=1)
             w = valid.float()  # type: ignore[union-attr]
             out = out + self.temporal * (diff * w).sum() / w.sum().clamp(min=1.0)
@@ -122,15 +129,34 @@ class SmoothPPO(PPO):
     (``smoothness``: the config mapping)."""
 
     def __init__(self, *args: Any, smoothness: dict[str, float] | None = None,
-                 **kwargs: Any) -> None:
+                 update_threads: int | None = None, **kwargs: Any) -> None:
         kwargs.setdefault("rollout_buffer_class", SmoothRolloutBuffer)
         self.smoothness = dict(smoothness or {})
+        self.update_threads = update_threads
         super().__init__(*args, **kwargs)
 
     def _mean_action(self, obs: th.Tensor) -> th.Tensor:
         return self.policy.get_distribution(obs).distribution.mean
 
-    def train(self) -> None:  # SB3 2.x PPO.train plus the smoothness term
+    def _evaluate(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
+        """SB3's ``evaluate_actions`` (values, log-probabilities, entropy) and the mean
+        action of the same forward pass (the smoothness term's μ(o_t))."""
+        p = self.policy
+        features = p.extract_features(obs)
+        if p.share_features_extractor:
+            latent_pi, latent_vf = p.mlp_extractor(features)
+        else:
+            latent_pi = p.mlp_extractor.forward_actor(features[0])
+            latent_vf = p.mlp_extractor.forward_critic(features[1])
+        dist = p._get_action_dist_from_latent(latent_pi)
+        return (p.value_net(latent_vf), dist.log_prob(actions), dist.entropy(),
+                dist.distribution.mean)
+
+    def train(self) -> None:
+        with updating(getattr(self, "update_threads", None)):
+            self._train()
+
+    def _train(self) -> None:  # SB3 2.x PPO.train plus the smoothness term
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
@@ -144,8 +170,8 @@ class SmoothPPO(PPO):
         for _epoch in range(self.n_epochs):
             approx_kl_divs = []
             for data in self.rollout_buffer.get(self.batch_size):
-                values, log_prob, entropy = self.policy.evaluate_actions(data.observations,
-                                                                         data.actions)
+                values, log_prob, entropy, mean = self._evaluate(data.observations,
+                                                                 data.actions)
                 values = values.flatten()
                 adv = data.advantages
                 if self.normalize_advantage and len(adv) > 1:
@@ -158,7 +184,7 @@ class SmoothPPO(PPO):
                 value_loss = F.mse_loss(data.returns, values_pred)
                 entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
                 smooth_loss = (smooth.loss(self._mean_action, data.observations,
-                                           data.next_observations, data.next_valid)
+                                           data.next_observations, data.next_valid, mean)
                                if smooth.active else th.zeros(()))
                 loss = (policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
                         + smooth_loss)
@@ -202,8 +228,9 @@ class SmoothSAC(SAC):
     same env (the n-step buffer's ``next_observations`` lie n steps ahead)."""
 
     def __init__(self, *args: Any, smoothness: dict[str, float] | None = None,
-                 **kwargs: Any) -> None:
+                 update_threads: int | None = None, **kwargs: Any) -> None:
         self.smoothness = dict(smoothness or {})
+        self.update_threads = update_threads
         super().__init__(*args, **kwargs)
 
     def _successors(self, batch_size: int) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
@@ -229,6 +256,10 @@ class SmoothSAC(SAC):
         return self.actor(obs, deterministic=True)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        with updating(getattr(self, "update_threads", None)):
+            self._train(gradient_steps, batch_size)
+
+    def _train(self, gradient_steps: int, batch_size: int) -> None:
         # SB3 2.x SAC.train plus the smoothness term
         self.policy.set_training_mode(True)
         optimizers = [self.actor.optimizer, self.critic.optimizer]

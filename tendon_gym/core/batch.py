@@ -40,6 +40,7 @@ from tendon_gym.core.layout import (
     W_STRIDE,
     pack_params,
 )
+from tendon_gym.core.openmp import counts, restore
 from tendon_gym.core.randomization import Delays, EpisodeVariation
 from tendon_gym.core.rng import seed_from
 from tendon_gym.core.snapshot import Snapshot, generator_state, set_generator_state
@@ -406,12 +407,16 @@ class KernelBatch:
         restarting = self.pending.nonzero()[0] if self._autoreset else None
         args = (self.lanes, self.rng, self.action, obs, aux, self.pending, self.next_seed,
                 self.max_steps, self._autoreset, flags, code)
+        parallel = self._chooser is not None or self._kernel is step_batch_parallel
+        before = counts() if parallel else None  # the caller's OpenMP threads (torch's)
         if self._chooser is not None:
             done = self._chooser.call((step_batch, step_batch_parallel), args)
         else:
             if self.num_threads is not None and self._kernel is step_batch_parallel:
                 numba.set_num_threads(self.num_threads)  # (this thread's launches only)
             done = self._kernel(*args)
+        if before is not None:
+            restore(before)
         if done < 0:
             raise ValueError("actions must be finite (got NaN or inf)")
         if restarting is not None and len(restarting):  # they took their seeds

@@ -97,7 +97,7 @@ def move_limits(cfg: EnvConfig) -> tuple[float, float]:
     (:mod:`tendon_gym.core.geometry`)."""
 
     m, t = cfg.motor, cfg.tendon
-    n = float(moment_arm(0.0, cfg)) / t.drive_radius
+    n = _arms(cfg.tendon, cfg.link)[1] / t.drive_radius
     speed = math.inf if m.back_emf == 0 else m.bus_voltage / m.back_emf / n
     accel = m.torque_constant * m.current_max * n / (cfg.link.inertia + 2 * n * n * m.inertia)
     return speed, accel
@@ -107,12 +107,22 @@ def check_geometry(cfg: EnvConfig) -> None:
     """``ValueError`` unless the declared geometry (:mod:`tendon_gym.core.geometry`) gives the
     joint a positive moment arm over its whole range: where it vanished the tendons would
     lose the joint, and eq (11) could not tell the angle."""
+    least = _arms(cfg.tendon, cfg.link)[0]
+    if not least > 0:
+        raise ValueError(f"TendonParams: the joint's moment arm falls to {least:.3g} m "
+                         f"within LinkParams.joint_limit (±{cfg.link.joint_limit:.3g} rad); "
+                         "it must stay > 0")
 
-    lim = cfg.link.joint_limit
-    arm = moment_arm(np.linspace(-lim, lim, 65), cfg)
-    if not np.all(arm > 0):
-        raise ValueError(f"TendonParams: the joint's moment arm falls to {arm.min():.3g} m "
-                         f"within LinkParams.joint_limit (±{lim:.3g} rad); it must stay > 0")
+
+@lru_cache(maxsize=512)
+def _arms(tendon: TendonParams, link: LinkParams) -> tuple[float, float]:
+    """(the least moment arm over the joint's range, the arm at θ = 0) (m) (cached:
+    configs that differ in task or reward, as a randomised task's at each reset, share a
+    geometry)."""
+    lim = link.joint_limit
+    geometry = ConfigSections(tendon=tendon, link=link)
+    return (float(moment_arm(np.linspace(-lim, lim, 65), geometry).min()),
+            float(moment_arm(0.0, geometry)))
 
 
 def check_moves(cfg: EnvConfig) -> None:

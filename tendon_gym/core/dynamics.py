@@ -42,7 +42,7 @@ import math
 import numpy as np
 from numba import njit
 
-from tendon_gym.core.geometry import joint_angle_of_take_up, joint_shape
+from tendon_gym.core.geometry import config_lanes, joint_shape, take_up_angle
 from tendon_gym.core.jit import JIT
 from tendon_gym.core.lanes import lane_array, lane_params
 from tendon_gym.core.layout import (
@@ -488,14 +488,33 @@ def mech_derivative(x: np.ndarray, current: np.ndarray, p: np.ndarray) -> np.nda
     return out
 
 
-def colocated_joint_estimate(theta_mf, theta_me, f_f, f_e, cfg):
-    """Corrected eq (11): the joint angle θ̂_j whose take-up is
-    ℓ(θ̂_j) = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / 2 (rad; a round pulley:
+#: Newton steps of the colocated estimate (exact at once for a round pulley)
+ESTIMATE_ITERATIONS = 6
+
+
+@njit(**PHYS_JIT)
+def colocated_estimate(theta_mf: float, theta_me: float, f_f: float, f_e: float,
+                       w: np.ndarray, e: int) -> float:
+    """Corrected eq (11) on lane ``e`` of ``w``: the joint angle θ̂_j (rad) whose take-up
+    is ℓ(θ̂_j) = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / 2 (a round pulley:
     θ̂_j = [r_a (θ_mf − θ_me) − (F_f − F_e) / K_t] / (2 r_j)).
 
     Exact for a static state with both tendons taut (subtract the two stretch equations
-    of :mod:`tendon_gym.core.geometry`; the pretension offsets cancel). Scalars or arrays.
-    """
-    t = cfg.tendon
-    ell = (t.drive_radius * (theta_mf - theta_me) - (f_f - f_e) / t.stiffness) / 2.0
-    return joint_angle_of_take_up(ell, cfg)
+    of :mod:`tendon_gym.core.geometry`; the pretension offsets cancel)."""
+    ell = (w[P_RA * L + e] * (theta_mf - theta_me) - (f_f - f_e) / w[P_KT * L + e]) / 2.0
+    return take_up_angle(ell, w, e, ESTIMATE_ITERATIONS)
+
+
+@njit(**PHYS_JIT)
+def _colocated_estimates(tmf, tme, ff, fe, w, out) -> None:
+    for i in range(out.shape[0]):
+        out[i] = colocated_estimate(tmf[i], tme[i], ff[i], fe[i], w, 0)
+
+
+def colocated_joint_estimate(theta_mf, theta_me, f_f, f_e, cfg):
+    """:func:`colocated_estimate` of ``cfg`` on scalars or arrays (broadcast; rad)."""
+    args = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64)
+                                 for a in (theta_mf, theta_me, f_f, f_e)))
+    out = np.empty(args[0].size)
+    _colocated_estimates(*(a.ravel() for a in args), config_lanes(cfg), out)
+    return out.reshape(args[0].shape)

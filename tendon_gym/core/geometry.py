@@ -48,7 +48,7 @@ def joint_shape(tj: float, w: np.ndarray, e: int) -> tuple[float, float]:
 
 
 @lru_cache(maxsize=256)
-def _lanes(cfg) -> np.ndarray:
+def config_lanes(cfg) -> np.ndarray:
     """A lane block whose lane 0 is ``cfg``'s parameter row (cached per config: the
     controllers ask at every step)."""
     return lane_params(pack_params(cfg, 1))
@@ -56,20 +56,20 @@ def _lanes(cfg) -> np.ndarray:
 
 def shape(theta, cfg) -> tuple[np.ndarray, np.ndarray]:
     """(S, S') of joint angles ``theta`` (rad; a scalar or an array) for ``cfg``."""
-    s, ds = joint_shape.py_func(np.asarray(theta, dtype=np.float64), _lanes(cfg), 0)
+    s, ds = joint_shape.py_func(np.asarray(theta, dtype=np.float64), config_lanes(cfg), 0)
     return np.asarray(s, dtype=np.float64), np.broadcast_to(np.asarray(ds, np.float64),
                                                              np.shape(theta)).copy()
 
 
 def moment_arm(theta, cfg) -> np.ndarray:
     """The joint's moment arm r(θ) = dℓ/dθ (m) at joint angles ``theta`` (rad)."""
-    w = _lanes(cfg)
+    w = config_lanes(cfg)
     return w[_RJ * L] * shape(theta, cfg)[1]
 
 
 def take_up(theta, cfg) -> np.ndarray:
     """ℓ(θ) (m): the tendon length the joint pulley takes up turning from 0 to ``theta``."""
-    w = _lanes(cfg)
+    w = config_lanes(cfg)
     return w[_RJ * L] * shape(theta, cfg)[0]
 
 
@@ -90,16 +90,30 @@ def stretch_rates(x: np.ndarray, cfg) -> tuple[np.ndarray, np.ndarray]:
     return ra * x[..., 1] - arm * x[..., 5], ra * x[..., 3] + arm * x[..., 5]
 
 
-def joint_angle_of_take_up(ell, cfg, iterations: int = 6) -> np.ndarray:
-    """θ with ℓ(θ) = ``ell`` (m): Newton's method on the declaration from θ = ℓ / r_j
-    (exact at once for a round pulley)."""
-    w = _lanes(cfg)
-    rj = w[_RJ * L]
-    theta = np.asarray(ell, dtype=np.float64) / rj
+@njit(**_PHYS_JIT)
+def take_up_angle(ell: float, w: np.ndarray, e: int, iterations: int) -> float:
+    """θ with ℓ(θ) = ``ell`` (m) on lane ``e`` of ``w``: ``iterations`` Newton steps on the
+    declaration from θ = ℓ / r_j (exact at once for a round pulley)."""
+    rj = w[_RJ * L + e]
+    theta = ell / rj
     for _ in range(iterations):
-        s, ds = joint_shape.py_func(theta, w, 0)
-        theta = theta - (s - np.asarray(ell) / rj) / ds
+        s, ds = joint_shape(theta, w, e)
+        theta = theta - (s - ell / rj) / ds
     return theta
+
+
+@njit(**_PHYS_JIT)
+def _take_up_angles(ell: np.ndarray, w: np.ndarray, iterations: int, out: np.ndarray) -> None:
+    for i in range(ell.shape[0]):
+        out[i] = take_up_angle(ell[i], w, 0, iterations)
+
+
+def joint_angle_of_take_up(ell, cfg, iterations: int = 6) -> np.ndarray:
+    """θ with ℓ(θ) = ``ell`` (m; a scalar or an array): :func:`take_up_angle`."""
+    ell = np.asarray(ell, dtype=np.float64)
+    out = np.empty(ell.size)
+    _take_up_angles(ell.ravel(), config_lanes(cfg), int(iterations), out)
+    return out.reshape(ell.shape)
 
 
 def motor_angles_for(theta, tension_f, tension_e, cfg) -> tuple[np.ndarray, np.ndarray]:
@@ -107,7 +121,7 @@ def motor_angles_for(theta, tension_f, tension_e, cfg) -> tuple[np.ndarray, np.n
     (N, static: no stretch rate) with the joint at ``theta``: the operating points of the
     linearisation and of the stability guard."""
     t = cfg.tendon
-    w = _lanes(cfg)
+    w = config_lanes(cfg)
     ell = take_up(theta, cfg)
     d0 = t.pretension / t.stiffness
     ra = w[_RA * L]

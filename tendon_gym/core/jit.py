@@ -58,11 +58,14 @@ def sources_hash(folder: Path = _PKG) -> str:
 _KEYS: dict[Path, str] = {}
 
 
-def key_by_sources(folder: Path) -> str:
+def key_by_sources(folder: Path, *depends: str) -> str:
     """Key the cache of the compiled functions defined in ``folder`` by the hash of its
-    sources, read now (before the functions are compiled: at import). Returns it."""
+    sources, read now (before the functions are compiled: at import), and of ``depends``
+    (the keys of the folders whose compiled functions they call, e.g. :data:`SOURCES`).
+    Returns it."""
     folder = Path(folder).resolve()
-    _KEYS[folder] = sources_hash(folder)
+    _KEYS[folder] = hashlib.sha256("".join((sources_hash(folder), *depends)).encode()
+                                   ).hexdigest() if depends else sources_hash(folder)
     return _KEYS[folder]
 
 
