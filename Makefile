@@ -16,7 +16,7 @@ BASE   := $(VENV)/.installed-base
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
 
-SEEDS  ?= 0 1 2
+SEEDS  ?= 0 1 2 3 4
 
 .PHONY: venv demo test check docs lint bench models results clean
 
@@ -57,7 +57,7 @@ test: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict
 
-# Retrain the shipped models (two seeds at a time on the two cores; see
+# Retrain the shipped models (one run at a time: a recipe's update takes both cores; see
 # docs/experiments.md for the time this takes), then copy each run's best model to
 # agents/models/NAME_sSEED (model, normalisation, run.json, learning curve). SHIPPED: the
 # shipped families (the ppo and sac recipes are the algorithms' base configs, not shipped:
@@ -74,10 +74,9 @@ else
 	for r in $(SHIPPED); do \
 	  for s in $(SEEDS); do \
 	    $(PY) train.py --config $$r --seed $$s --out runs/models/$${r}_s$$s --no-progress \
-	      --overwrite & \
-	    if [ $$(jobs -r | wc -l) -ge 2 ]; then wait -n; fi; \
+	      --overwrite || exit 1; \
 	  done; \
-	done; wait
+	done
 endif
 	for r in $(SHIPPED); do for s in $(SEEDS); do \
 	  $(PY) -m tendon_gym.agents.learning.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done

@@ -211,3 +211,21 @@ def test_step_times_script_tells_a_policy_that_timed_the_benchmark(capsys, monke
     at = {k: [float(c.split()[0]) for c in v] for k, v in rows.items() if k != "policy"}
     assert at["baseline-colocated"] == [1.0, 1.0]
     assert at["clocked"][0] < 0.95 and at["clocked"][1] > 3.0
+
+
+def test_time_to_quality_is_the_first_evaluation_better_on_every_task(tmp_path):
+    ttq = _benchmark("time_to_quality")
+    run = tmp_path / "run"
+    run.mkdir()
+    assert not ttq.reached(run, 1.0)  # no curve yet
+    rows = [(100, 5.0, 40.0, 1.2, 0.9), (200, 10.0, 35.0, 0.95, 0.99),
+            (300, 15.0, 30.0, 0.8, 1.01), (400, 20.0, 33.0, 0.7, 0.6)]
+    (run / "learning_curve.csv").write_text(
+        "decisions,wall_s,eval_score,ratio_moves,ratio_step\n"
+        + "".join(f"{d},{w},{s},{a},{b}\n" for d, w, s, a, b in rows))
+    r = ttq.time_to_quality(run)
+    assert (r["decisions"], r["seconds"]) == (200, 10.0)
+    assert r["ratios"] == {"moves": 0.95, "step": 0.99}
+    assert r["best_seconds"] == 15.0  # the lowest score, not the first quality
+    assert ttq.reached(run, 1.0) and not ttq.reached(run, 0.5)
+    assert ttq.time_to_quality(run, below=0.9)["decisions"] == 400

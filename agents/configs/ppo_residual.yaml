@@ -4,14 +4,16 @@
 # docs/experiments.md, §21). The base already tracks moving references within a few
 # percent of the paper's form's cost; the correction is what it cannot do: the step's
 # transient, the loops' lag, the tendon and friction the linear design leaves out.
-# Budget: 4e6 decisions (2e7 control periods); a run alone on two cores takes about
-# 14 min, two side by side about 24 min each (docs/experiments.md, §23).
+# Budget: 4e6 decisions (2e7 control periods) in rollouts of 256 envs x 64 decisions,
+# each trained for 10 epochs in minibatches of 4096 on both cores (update_threads); a
+# run alone on two cores takes about 4.5 min (docs/experiments.md, §29).
 algo: ppo
 decisions: 4000000
-n_envs: 64
+n_envs: 256
 normalize: true
-eval_freq: 40000
+eval_freq: 100000
 eval_episodes: 64
+update_threads: 2
 checkpoint_freq: 400000
 checkpoint_minutes: 3
 residual: true
@@ -40,9 +42,9 @@ action_filter:
 obs_features: error_integral
 smoothness: {temporal: 0.2}    # 0.5: learned more slowly
 hyperparameters:
-  learning_rate: lin_3.0e-4
+  learning_rate: lin_6.0e-4  # 3e-4: as good in the end, half as fast to beat the controllers
   n_steps: 64
-  batch_size: 1024
+  batch_size: 4096
   n_epochs: 10
   gamma: 0.98
   gae_lambda: 0.95
