@@ -3,7 +3,7 @@
 recipe for a few minutes, and compare it, the shipped models and the baselines on
 held-out episodes of every task, in a report that says what the numbers mean.
 
-    python demo.py --out runs/demo [--decisions 300000] [--episodes 20]
+    python demo.py --out runs/demo [--decisions 2000000] [--episodes 20]
 
 Writes OUT/REPORT.md, OUT/paper/ (Figs 7-12), OUT/ppo_residual_demo/ (the run: model,
 learning curve) and OUT/eval/ (results.json/.csv/.md, episodes.csv, PNGs). Progress is a
@@ -84,8 +84,10 @@ def summary_lines(s: Any, run: str, families: list[str], minutes: float, decisio
     if families:
         fam_best = {t: min(families, key=lambda f: float(
             s[(s.task == t) & (s.policy == f)].ratio_to_strongest.iloc[0])) for t in tasks}
-        lines.append("2. **The shipped models**, three training seeds pooled per family "
-                     "(the best family per task): "
+        seeds = ", ".join(f"{f} {int(s[s.policy == f].pooled_seeds.iloc[0])}"
+                          for f in families)
+        lines.append(f"2. **The shipped models**, the training seeds of each family pooled "
+                     f"({seeds}; the best family per task): "
                      + "; ".join(f"{t}: {fam_best[t]} {_cell(s, t, fam_best[t])} of the "
                                  f"paper's controller, "
                                  f"{_cell(s, t, fam_best[t], 'ratio_to_strongest')} of "
@@ -170,9 +172,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="output folder (default runs/demo): new, empty, or an earlier "
                         "demo's, whose files (those its manifest lists) are replaced; a "
                         "folder holding anything else is refused")
-    p.add_argument("--decisions", type=int, default=300_000,
-                   help="decisions of the training run, 10 ms each (default 300000: 1.3 "
-                        "min on two cores; the whole demo 2.2 min)")
+    p.add_argument("--decisions", type=int, default=2_000_000,
+                   help="decisions of the training run, 10 ms each (default 2000000: 2.5 "
+                        "min on two cores; the whole demo 3.5 min)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")
