@@ -124,6 +124,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=60.0, help="the excitation's length")
     p.add_argument("--resume", action="store_true", help="continue the training run")
     args = p.parse_args(argv)
+    from tendon_gym.agents.learning.training import Interrupted
+
+    try:
+        return run_all(args)
+    except Interrupted as e:
+        print(f"\ninterrupted: {e}; continue with --resume", file=sys.stderr)
+        return 130
+
+
+def run_all(args: argparse.Namespace) -> int:
+    """The benchmark's steps into ``args.out`` (see the module docstring)."""
     from tendon_gym.agents.common.io import atomic_write_json, atomic_write_text
     from tendon_gym.agents.common.outdir import writing
 
@@ -135,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         minutes = (time.time() - t1) / 60
         policies = {"trained on the fitted plant": str(run),
                     "shipped, trained on nominal": f"ppo_residual_s{SEED}",
-                    **{f"shipped s{s}": f"ppo_residual_s{s}" for s in (1, 2)},
+                    **{f"shipped s{s}": f"ppo_residual_s{s}" for s in (1, 2, 3, 4)},
                     "baseline-colocated": "baseline-colocated",
                     "baseline-tracking-colocated": "baseline-tracking-colocated",
                     "lqr (designed on the fit)": "lqr-fitted"}
