@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 from tendon_gym.agents.common.rollout import EpisodeWatch, as_rows
-from tendon_gym.agents.controllers.law import N_STATE, NAMES, constants, control_rows
+from tendon_gym.agents.controllers.law import N_STATE, constants, control_rows
 
 from tendon_gym.core.config import EnvConfig
 from tendon_gym.core.dynamics import colocated_joint_estimate
@@ -106,19 +106,12 @@ class BaselineController:
         self.gains = gains or BaselineGains()
         cfg = env if isinstance(env, EnvConfig) else _config_of(env)
         self.config = cfg
-        m, t = cfg.motor, cfg.tendon
-        self.dt = cfg.sim.dt
-        self.ra = t.drive_radius
-        self.volts_per_nm = 1.0 / (m.torque_constant * m.amp_gain)  # V per N·m of motor torque
-        self.vmax = m.voltage_max
-        g = self.gains
-        self._a_joint = 1.0 - math.exp(-2 * math.pi * g.joint_rate_cutoff * self.dt)
-        self._a_motor = 1.0 - math.exp(-2 * math.pi * g.motor_rate_cutoff * self.dt)
+        m, g, dt = cfg.motor, self.gains, cfg.sim.dt
         self._constants = constants({
-            **{k: getattr(g, k) for k in NAMES if hasattr(g, k)},
-            "dt": self.dt, "drive_radius": self.ra,
-            "volts_per_unit": self.volts_per_nm / self.vmax, "a_joint": self._a_joint,
-            "a_motor": self._a_motor, "integral_bound": g.integral_limit})
+            **vars(g), "dt": dt, "drive_radius": cfg.tendon.drive_radius,
+            "volts_per_unit": 1.0 / (m.torque_constant * m.amp_gain * m.voltage_max),
+            "a_joint": 1.0 - math.exp(-2 * math.pi * g.joint_rate_cutoff * dt),
+            "a_motor": 1.0 - math.exp(-2 * math.pi * g.motor_rate_cutoff * dt)})
         self._lanes = config_lanes(cfg)
         self._state: np.ndarray | None = None
         self._watch = EpisodeWatch(env)

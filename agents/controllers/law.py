@@ -37,7 +37,7 @@ key_by_sources(Path(__file__).parent, SOURCES)
 
 #: the law's constants, in this order (:func:`constants` packs them)
 NAMES = ("dt", "drive_radius", "volts_per_unit", "a_joint", "a_motor", "stiffness",
-         "velocity", "torque", "bias_tension", "tension_p", "tension_i", "integral_bound",
+         "velocity", "torque", "bias_tension", "tension_p", "tension_i", "integral_limit",
          "motor_damping", "accel_feedforward")
 (C_DT, C_RA, C_VPU, C_AJ, C_AM, C_KS, C_KV, C_KT, C_FB, C_KF, C_KI, C_LIM, C_D,
  C_JFF) = range(len(NAMES))
@@ -49,7 +49,8 @@ _RJ = P["RJ"] * W_STRIDE
 
 
 def constants(values: dict[str, float]) -> np.ndarray:
-    """The constants array of the law from ``values`` (every name of :data:`NAMES`)."""
+    """The constants array of the law from ``values`` (every name of :data:`NAMES`: the
+    gains by their :class:`BaselineGains` names, and the plant's and filters' own)."""
     return np.array([float(values[k]) for k in NAMES])
 
 

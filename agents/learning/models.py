@@ -46,12 +46,12 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
     extra: dict[str, Any] = {}
     if spec.config.get("smoothness") or spec.config.get("update_threads"):
         cls = {"ppo": smoothness.SmoothPPO, "sac": smoothness.SmoothSAC}[spec.algo]
-        extra["smoothness"] = spec.config.get("smoothness") or {}
+        extra = {"smoothness": spec.config.get("smoothness") or {},
+                 "update_threads": spec.config.get("update_threads")}
     ckpt = spec.out / "checkpoints" / "latest.zip"
     if not resume:
         model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,
                     tensorboard_log=str(spec.out / "tb"), **extra,
-                    **({"update_threads": spec.config.get("update_threads")} if extra else {}),
                     **schedules(spec.config["hyperparameters"]))
         return model, 0, True
     settle_checkpoint(spec.out)  # a checkpoint half written when a process was killed
@@ -63,9 +63,8 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
           if k != "policy_kwargs"}
     model = load_model(cls, ckpt, env=venv, device="cpu", force_reset=False, custom_objects={
         **hp, **(smoothness.load_overrides(spec.algo) if extra else {})})
-    if extra:  # the config's weights, also when a plain run is resumed with them
-        model.smoothness = dict(extra["smoothness"])
-        model.update_threads = spec.config.get("update_threads")
+    for key, value in extra.items():  # the config's, also when a plain run resumes with them
+        setattr(model, key, value)
     buffer = ckpt.with_name(REPLAY_BUFFER)
     if hasattr(model, "replay_buffer") and buffer.exists():
         # an off-policy run resumes with the transitions it had collected (without
