@@ -107,6 +107,7 @@ class BaselineController:
         cfg = env if isinstance(env, EnvConfig) else _config_of(env)
         self.config = cfg
         m, g, dt = cfg.motor, self.gains, cfg.sim.dt
+        self.dt = dt  # s, the control period (read by the excitation plan)
         self._constants = constants({
             **vars(g), "dt": dt, "drive_radius": cfg.tendon.drive_radius,
             "volts_per_unit": 1.0 / (m.torque_constant * m.amp_gain * m.voltage_max),
