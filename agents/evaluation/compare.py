@@ -23,6 +23,12 @@ from tendon_gym.agents.common.io import (
 )
 from tendon_gym.agents.common.progress import _bar
 from tendon_gym.agents.common.rollout import Episode, run_episodes
+from tendon_gym.agents.evaluation.aggregate import (
+    aggregate_markdown,
+    aggregate_table,
+    plot_profiles,
+    run_scores,
+)
 from tendon_gym.agents.evaluation.plots import plot_ratios, plot_task
 from tendon_gym.agents.evaluation.summary import (
     REFERENCE,
@@ -172,11 +178,13 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
     (every episode), results.md, targets.md (the pooled families against the targets,
-    when there are any), PNGs, learning_curves.png (of the trained policies), timing.csv
-    (wall seconds per episode) and manifest.json. ``out`` must be new or empty, or with
-    ``overwrite`` hold only an earlier comparison (:mod:`tendon_gym.agents.common.outdir`); it
-    is checked first and written only once every episode has run, so an interrupted
-    comparison leaves it as it was."""
+    when there are any), aggregate.csv and performance_profile.png (the families across
+    tasks, rliable: :mod:`~tendon_gym.agents.evaluation.aggregate`), PNGs,
+    learning_curves.png (of the trained policies), timing.csv (wall seconds per episode)
+    and manifest.json. ``out`` must be new or empty, or with ``overwrite`` hold only an
+    earlier comparison (:mod:`tendon_gym.agents.common.outdir`); it is checked first and
+    written only once every episode has run, so an interrupted comparison leaves it as it
+    was."""
     from tendon_gym.agents.common.outdir import check, writing
 
     check(out, "evaluate.py", overwrite=overwrite)
@@ -223,8 +231,13 @@ def _write(df: pd.DataFrame, first: dict[str, dict[str, Episode]], policies: lis
     atomic_write_bytes(out / "results.csv", summary.to_csv(index=False).encode())
     atomic_write_bytes(out / "episodes.csv", df.to_csv(index=False).encode())
     atomic_write_bytes(out / "timing.csv", timing.reset_index().to_csv(index=False).encode())
-    atomic_write_bytes(out / "results.md",
-                       markdown_table(summary, episodes, seed, preview=preview).encode())
+    scores = run_scores(df, summary)
+    across = aggregate_table(scores)
+    if scores:
+        atomic_write_bytes(out / "aggregate.csv", across.to_csv(index=False).encode())
+        plot_profiles(scores, out / "performance_profile.png")
+    atomic_write_bytes(out / "results.md", (markdown_table(
+        summary, episodes, seed, preview=preview) + aggregate_markdown(across)).encode())
     targets = targets_table(summary)
     if targets:  # only when a pooled family was evaluated
         atomic_write_bytes(out / "targets.md", (targets + "\n").encode())
