@@ -229,3 +229,25 @@ def test_time_to_quality_is_the_first_evaluation_better_on_every_task(tmp_path):
     assert r["best_seconds"] == 15.0  # the lowest score, not the first quality
     assert ttq.reached(run, 1.0) and not ttq.reached(run, 0.5)
     assert ttq.time_to_quality(run, below=0.9)["decisions"] == 400
+
+
+def test_the_privileged_mpc_is_called_beaten_where_a_policy_costs_less():
+    """No table calls the privileged MPC a bound: its column says on which task a policy
+    beats it."""
+    from tendon_gym.agents.evaluation.tables import TARGET_YARDSTICK, targets_table
+
+    base = np.linspace(10, 200, 20)
+    rows = []
+    for task, learned in (("step", 0.5), ("sine", 2.0)):
+        df = _frame({REFERENCE: list(base), TARGET_YARDSTICK: list(base),
+                     "ppo_s0": list(learned * base), "ppo_s1": list(learned * base),
+                     "mpc": list(base)})
+        rows.append(df.assign(task=task))
+    summary = summarize(pd.concat(rows, ignore_index=True))
+    table = markdown_table(summary, 20, 100)
+    step, sine = table.split("#### sine")
+    assert "ratio to the privileged MPC (beaten here: no bound)" in step
+    assert "ratio to the privileged MPC" in sine and "beaten" not in sine.split("Columns:")[0]
+    targets = targets_table(summary)
+    beaten_rows = [ln for ln in targets.splitlines() if "beaten on this task" in ln]
+    assert len(beaten_rows) == 1 and "| step " in beaten_rows[0]

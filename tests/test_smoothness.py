@@ -13,7 +13,6 @@ from tendon_gym.agents.learning.smoothness import (
     SmoothPPO,
     SmoothRolloutBuffer,
     SmoothSAC,
-    minibatch_term,
 )
 
 
@@ -54,47 +53,6 @@ def test_rollout_minibatches_carry_the_successor_in_the_same_episode():
         if expected:
             assert ni == oi + 100.0
     assert valid.sum() == n_envs * (n_steps - 1) - 1
-
-
-def test_minibatches_of_whole_rollouts_give_the_term_from_the_next_row():
-    """With a minibatch size a multiple of the rollout length, each minibatch is whole env
-    rollouts (every row of an epoch once), each row's successor the next row; the term
-    from the next rows' mean actions equals the term from a second pass on the
-    successors (and the block mode can be turned off)."""
-    n_steps, n_envs = 5, 4
-    buf = SmoothRolloutBuffer(n_steps, spaces.Box(-1e3, 1e3, (1,)), spaces.Box(-1, 1, (2,)),
-                              n_envs=n_envs)
-    starts = np.zeros((n_steps, n_envs))
-    starts[0], starts[2, 3] = 1, 1
-    for t in range(n_steps):
-        obs = np.array([[100.0 * t + e] for e in range(n_envs)], np.float32)
-        buf.add(obs, np.zeros((n_envs, 2)), np.zeros(n_envs), starts[t],
-                th.zeros(n_envs), th.zeros(n_envs))
-    buf.compute_returns_and_advantage(th.zeros(n_envs), np.zeros(n_envs))
-    batches = list(buf.get(2 * n_steps))
-    assert len(batches) == 2 and all(b.next_is_next_row for b in batches)
-    seen = np.concatenate([b.observations[:, 0].numpy() for b in batches])
-    assert sorted(seen) == sorted(100.0 * t + e for t in range(n_steps) for e in range(n_envs))
-
-    def mu(o: th.Tensor) -> th.Tensor:
-        return th.sin(o / 37.0).repeat(1, 2)
-
-    term = Smoothness(temporal=1.0)
-    for b in batches:
-        o, nxt, valid = b.observations, b.next_observations, b.next_valid
-        rows = o[:, 0].numpy()
-        assert all(e == rows[0] % 100 for e in rows[:n_steps] % 100)  # one env's rollout
-        assert np.array_equal(rows[:n_steps] // 100, np.arange(n_steps))  # in time order
-        assert th.equal(nxt[:-1][valid[:-1]], o[1:][valid[:-1]])
-        by_rows = minibatch_term(term, mu, b, mu(o))
-        assert by_rows.item() == pytest.approx(term.loss(mu, o, nxt, valid).item(), rel=1e-6)
-        assert by_rows.item() > 0
-    buf.blocks = False
-    rows = list(buf.get(2 * n_steps))
-    assert not any(b.next_is_next_row for b in rows)
-    b = rows[0]
-    assert minibatch_term(term, mu, b, mu(b.observations)).item() == pytest.approx(
-        term.loss(mu, b.observations, b.next_observations, b.next_valid).item())
 
 
 def test_the_loss_is_the_weighted_mean_action_change():

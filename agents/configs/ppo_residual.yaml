@@ -5,9 +5,8 @@
 # percent of the paper's form's cost; the correction is what it cannot do: the step's
 # transient, the loops' lag, the tendon and friction the linear design leaves out.
 # Budget: 4e6 decisions (2e7 control periods) in rollouts of 256 envs x 64 decisions,
-# each trained for 10 epochs in minibatches of 4096 (64 envs' whole rollouts: the
-# smoothness term reads the next row) on both cores (update_threads), a 32 x 32 network:
-# 26 k decisions/s against 14 k for 64 x 64 and random rows (docs/experiments.md, §30).
+# each trained for 10 epochs in minibatches of 4096 on both cores (update_threads); a
+# run alone on two cores takes about 4.5 min (docs/experiments.md, §29).
 algo: ppo
 decisions: 4000000
 n_envs: 256
@@ -53,5 +52,5 @@ hyperparameters:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs:
-    net_arch: [32, 32]    # 64 x 64: as good, the update 1.5x slower (§30)
+    net_arch: [64, 64]    # 32 x 32: 1.6x the decisions/s, worse on moves (docs/experiments.md §30)
     log_std_init: -2.0    # -1: the correction's exploration noise (11 N) swamped moves

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from tendon_gym.agents.common.stats import paired_ratio
-from tendon_gym.agents.evaluation.summary import REFERENCE
+from tendon_gym.agents.evaluation.summary import ORACLE, REFERENCE
 
 
 def paired_ratio_text(x: np.ndarray, y: np.ndarray, digits: int = 3) -> str:
@@ -48,13 +48,29 @@ LEGEND = [
     f"`{REFERENCE}`, the yardstick. **to the strongest same-information controller**: "
     "the controller with the policy's own observation that costs least on that task and "
     "ends no episode early (named in the header; the paper's controller in either form "
-    "and sensing, or the LQR). **to the MPC oracle**: the sampling MPC that plans on the "
-    "true model and state (privileged; its first episodes only). **RMS error**: of the "
+    "and sensing, or the LQR). **to the privileged MPC**: the sampling MPC that plans on "
+    "the true model and state (its first episodes only); where a policy costs less than "
+    "it on a task, the header says so: there it is no bound. **RMS error**: of the "
     "joint angle. **held angle / target**: where the joint rests at the end of each held "
     "target (1 = on it; – on tasks without holds). **slack steps**, **terminated**: per "
     "episode. **action rate**: mean |Δa| per step as a multiple of the paper's "
     "controller's.",
 ]
+
+
+def beaten(task_rows: pd.DataFrame) -> bool:
+    """Whether a policy of one task's summary rows costs less than the privileged MPC."""
+    if "ratio_to_oracle" not in task_rows:
+        return False
+    others = task_rows[task_rows.policy != ORACLE]
+    return bool((others.ratio_to_oracle < 1.0).any())
+
+
+def mpc_column(task_rows: pd.DataFrame) -> str:
+    """The header of the ratio to the privileged MPC on one task: it is called a bound
+    nowhere, and where a policy beats it the header says so."""
+    return ("ratio to the privileged MPC (beaten here: no bound)" if beaten(task_rows)
+            else "ratio to the privileged MPC")
 
 
 def markdown_table(summary: pd.DataFrame, episodes: int, seed: int,
@@ -72,6 +88,7 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int,
         best = t.strongest_controller.dropna() if "strongest_controller" in t else []
         best = best.iloc[0] if len(best) else None
         oracle = "ratio_to_oracle" in t and t.ratio_to_oracle.notna().any()
+        mpc_header = mpc_column(t) if oracle else ""
         rows, more = [], []
         for _, r in t.iterrows():
             name = (f"**{r.policy}** ({r.pooled_seeds} seeds)" if r.pooled_seeds
@@ -81,7 +98,7 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int,
                 row[f"ratio to the strongest same-information controller ({best})"] = (
                     _ratio_cell(r, "ratio_to_strongest"))
             if oracle:
-                row["ratio to the MPC oracle"] = _ratio_cell(r, "ratio_to_oracle")
+                row[mpc_header] = _ratio_cell(r, "ratio_to_oracle")
             row.update({"RMS error (°)": _num(r.rms_error_deg, 2),
                         "held angle / target": _num(r.hold_gain, 3),
                         "slack steps": _num(r.slack_steps, 1),
@@ -127,7 +144,8 @@ BEST_YARDSTICK = "lqr"
 
 def targets_table(summary: pd.DataFrame) -> str:
     """Every pooled family (≥ 2 seeds) against the targets above, per task: its ratio to
-    the tracking form (with CI), to the LQR and to the MPC oracle, hold gain, slack
+    the tracking form (with CI), to the LQR and to the privileged MPC (marked where a
+    policy beats it on the task), hold gain, slack
     steps, terminations, action rate against the paper's controller's, and whether every
     target is met ("" when there is no pooled family or no tracking form)."""
     col = f"ratio_to_{TARGET_YARDSTICK}"
@@ -146,7 +164,9 @@ def targets_table(summary: pd.DataFrame) -> str:
             "family (seeds)": f"{r.policy} ({r.pooled_seeds})", "task": r.task,
             "ratio to the tracking form [95 % CI]": _ratio_cell(r, col),
             "ratio to the LQR": _ratio_cell(r, f"ratio_to_{BEST_YARDSTICK}"),
-            "ratio to the MPC oracle": _ratio_cell(r, "ratio_to_oracle"),
+            "ratio to the privileged MPC": _ratio_cell(r, "ratio_to_oracle") + (
+                " (beaten on this task: no bound)" if beaten(summary[summary.task == r.task])
+                else ""),
             "hold gain": _num(r.hold_gain, 3),
             "slack steps / episode": f"{r.slack_steps:.2f}",
             "terminated": f"{r.terminated:.2f}",

@@ -60,27 +60,21 @@ class Smoothness:
         self.temporal, self.spatial, self.sigma = float(temporal), float(spatial), float(sigma)
 
     def loss(self, mu: Any, obs: th.Tensor, next_obs: th.Tensor | None = None,
-             valid: th.Tensor | None = None, mu_obs: th.Tensor | None = None,
-             mu_next: th.Tensor | None = None) -> th.Tensor:
+             valid: th.Tensor | None = None, mu_obs: th.Tensor | None = None) -> th.Tensor:
         """The penalty on a batch; ``next_obs``/``valid``: each row's successor and whether
         it is one (the pair lies in one episode); ``mu_obs``: ``mu(obs)`` if the caller
-        has it already (then ``mu`` runs on the other rows only); ``mu_next``: ``mu`` of
-        the successors if the caller has it (e.g. the batch's next rows)."""
+        has it already (then ``mu`` runs on the other rows only)."""
         parts = [] if mu_obs is not None else [obs]
-        temporal = self.temporal > 0 and valid is not None and (
-            next_obs is not None or mu_next is not None)
-        if temporal and mu_next is None:
+        temporal = self.temporal > 0 and next_obs is not None and valid is not None
+        if temporal:
             parts.append(next_obs)
         if self.spatial > 0:
             parts.append(obs + self.sigma * th.randn_like(obs))
-        if not parts and mu_obs is None:
+        if not parts:
             return obs.new_zeros(())
-        acts = (list(th.clamp(mu(th.cat(parts)), -1.0, 1.0).split(len(obs)))  # one pass
-                if parts else [])
+        acts = list(th.clamp(mu(th.cat(parts)), -1.0, 1.0).split(len(obs)))  # one pass
         if mu_obs is not None:
             acts.insert(0, th.clamp(mu_obs, -1.0, 1.0))
-        if temporal and mu_next is not None:
-            acts.insert(1, th.clamp(mu_next, -1.0, 1.0))
         out = acts[0].new_zeros(())
         if temporal:
             diff = (acts[1] - acts[0]).abs().mean(dim=1)
@@ -106,22 +100,12 @@ class SmoothRolloutSamples(NamedTuple):
     returns: th.Tensor
     next_observations: th.Tensor
     next_valid: th.Tensor
-    next_is_next_row: bool = False  # a block of whole env rollouts (see the buffer)
 
 
 class SmoothRolloutBuffer(RolloutBuffer):
     """A rollout buffer whose minibatches carry each observation's successor in the same
     env (``next_valid`` false at the last step of the rollout and where an episode
-    starts). A minibatch holds whole env rollouts, envs drawn at random without
-    replacement each epoch, when its size is a multiple of the rollout length (``blocks``;
-    measured: 1.35x faster updates, as well learned, docs/experiments.md §30); else SB3's
-    random rows."""
-
-    #: minibatches of whole env rollouts when the minibatch size is a multiple of the
-    #: rollout length (each row's successor is the next row of its minibatch: the
-    #: temporal term needs no second forward pass); False: rows drawn at random, each
-    #: with its successor's observation beside it
-    blocks = True
+    starts)."""
 
     def get(self, batch_size: int | None = None) -> Any:
         if not self.generator_ready:
@@ -131,41 +115,13 @@ class SmoothRolloutBuffer(RolloutBuffer):
             nxt = np.minimum(np.arange(starts.size) + 1, starts.size - 1)
             self._next = nxt
             self._next_valid = (t < self.buffer_size - 1) & (starts[nxt] == 0)
-        size = batch_size or self.buffer_size * self.n_envs
-        if not (self.blocks and size % self.buffer_size == 0):
-            yield from super().get(batch_size)
-            return
-        if not self.generator_ready:  # flattened as SB3 flattens them
-            for name in ("observations", "actions", "values", "log_probs", "advantages",
-                         "returns"):
-                self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
-            self.generator_ready = True
-        per = size // self.buffer_size
-        envs = np.random.permutation(self.n_envs)  # noqa: NPY002  (SB3's generator, as SB3)
-        rows = np.arange(self.buffer_size)
-        for i in range(0, self.n_envs, per):
-            batch = (envs[i:i + per, None] * self.buffer_size + rows).reshape(-1)
-            yield self._get_samples(batch, block=True)
+        yield from super().get(batch_size)
 
-    def _get_samples(self, batch_inds: np.ndarray, env: Any = None,
-                     block: bool = False) -> SmoothRolloutSamples:
+    def _get_samples(self, batch_inds: np.ndarray, env: Any = None) -> SmoothRolloutSamples:
         base = super()._get_samples(batch_inds, env)
-        nxt = self.to_torch(self.observations[self._next[batch_inds]])
-        return SmoothRolloutSamples(*base, nxt, self.to_torch(self._next_valid[batch_inds]),
-                                    block)
-
-
-def minibatch_term(smooth: Smoothness, mu: Any, data: SmoothRolloutSamples,
-                   mean: th.Tensor) -> th.Tensor:
-    """The penalty on a PPO minibatch whose mean actions ``mean`` the update has: from the
-    next rows' in a block of whole rollouts, else from a pass of ``mu`` on the
-    successors."""
-    if not smooth.active:
-        return th.zeros(())
-    if data.next_is_next_row:
-        return smooth.loss(mu, data.observations, None, data.next_valid, mean,
-                           th.roll(mean, -1, 0))
-    return smooth.loss(mu, data.observations, data.next_observations, data.next_valid, mean)
+        nxt = self._next[batch_inds]
+        return SmoothRolloutSamples(*base, self.to_torch(self.observations[nxt]),
+                                    self.to_torch(self._next_valid[batch_inds]))
 
 
 class SmoothPPO(PPO):
@@ -227,7 +183,9 @@ class SmoothPPO(PPO):
                     values - data.old_values, -clip_range_vf, clip_range_vf)
                 value_loss = F.mse_loss(data.returns, values_pred)
                 entropy_loss = -th.mean(-log_prob) if entropy is None else -th.mean(entropy)
-                smooth_loss = minibatch_term(smooth, self._mean_action, data, mean)
+                smooth_loss = (smooth.loss(self._mean_action, data.observations,
+                                           data.next_observations, data.next_valid, mean)
+                               if smooth.active else th.zeros(()))
                 loss = (policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
                         + smooth_loss)
                 logs["policy_gradient_loss"].append(policy_loss.item())
