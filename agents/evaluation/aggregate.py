@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from tendon_gym.agents.common.stats import aggregate, improvement, profiles
+from tendon_gym.agents.evaluation.tables import _fmt_ci
 
 #: bootstrap replicates of the aggregates (rliable's profiles use 2000 by default) and of
 #: the probability of improvement (each replicate runs a Mann-Whitney U test per task:
@@ -72,7 +73,7 @@ def aggregate_markdown(table: pd.DataFrame) -> str:
     from importlib.metadata import version
 
     def cell(r: Any, k: str) -> str:
-        return f"{r[k]:.3f} [{r[f'{k}_low']:.3f}, {r[f'{k}_high']:.3f}]"
+        return _fmt_ci(r[k], r[f"{k}_low"], r[f"{k}_high"], 3)
 
     rows = [{"family": r.family, "runs": int(r.runs), "tasks": r.tasks,
              "IQM of the ratios [95 % CI]": cell(r, "iqm"),
