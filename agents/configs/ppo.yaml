@@ -1,7 +1,7 @@
 # PPO from scratch on TendonArm-v2: the network outputs the two voltages.
 # Budget: 3e6 decisions (1.5e7 control periods). It first beats the paper's controller on
 # every selection task after 1.0 min alone on two cores (seed 7, 480 k decisions; then on
-# 50 held-out episodes a task 0.74x, 0.80x, 0.15x and 0.54x its cost on moves, the step,
+# 50 held-out episodes a task 0.75x, 0.80x, 0.15x and 0.54x its cost on moves, the step,
 # the sine and the chirp: docs/experiments.md, §30; 2.8 min in §22's version).
 algo: ppo
 decisions: 3000000        # of the network (action_repeat periods each)
