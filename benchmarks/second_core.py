@@ -104,6 +104,7 @@ def measure(n: int, blocks: int, steps: int) -> list[dict[str, object]]:
                     env = make(n, t)
                     first[s].append(block(env, act, steps, True))
                     env.close()
+                    time.sleep(0.2)  # the last setting's OpenMP threads gone to sleep
             rows.append({"envs": n, "load": load, "pattern": "first calls",
                          **{s: float(np.median(v)) for s, v in first.items()}})
         finally:

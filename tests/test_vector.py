@@ -234,6 +234,25 @@ def test_thread_chooser_uses_the_faster_mode_and_notices_a_change():
     assert np.mean(modes[-200:]) < 0.05  # serial nearly always
 
 
+def test_a_new_envs_first_steps_stay_serial_where_the_parallel_kernel_is_slow():
+    """Next to a busy process the parallel kernel's calls take milliseconds: the first
+    150 steps of a new 1024-env batch (0.2 ms serial) make no parallel call, and the
+    probes cost under a tenth of the time after."""
+    from tendon_gym.core.batch import ThreadChooser
+
+    tc = ThreadChooser()
+    cost = {0: 2e-4, 1: 1e-2}
+    last, modes = -1, []
+    for _ in range(20000):
+        m = tc.pick()
+        tc.record(m, cost[m], m != last)
+        last = m
+        modes.append(m)
+    assert sum(modes[:150]) == 0 and 1 in modes  # timed once the serial time pays for it
+    spent = [cost[m] for m in modes]
+    assert sum(s for m, s in zip(modes, spent, strict=True) if m == 1) < 0.1 * sum(spent)
+
+
 @pytest.mark.fast
 @pytest.mark.parametrize("mode", list(AutoresetMode))
 def test_every_autoreset_mode_is_gymnasiums_own_bit_for_bit(mode):

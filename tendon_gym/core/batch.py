@@ -61,8 +61,15 @@ class ThreadChooser:
     per mode), uses the faster mode (switching as soon as the one in use gets slower than
     the other was), and re-times the other for ``probe`` calls after ``period`` calls;
     the period doubles (up to ``max_period``) while the choice stands and starts again
-    at ``period`` when it changes. Both kernels give the same results,
+    at ``period`` when it changes. The parallel kernel is first timed after ``FIRST``
+    seconds of serial calls: next to a busy process its first calls take about 10 ms each
+    (a new 1024-env batch's first 150 steps were 1.8x slower than serial's for those
+    alone; benchmarks/second_core.py), so a new env's first steps stay serial and the
+    probe costs a small share of that time. Both kernels give the same results,
     so the choice never changes a trajectory."""
+
+    #: serial seconds before the parallel kernel is first timed
+    FIRST = 0.25
 
     def __init__(self, period: int = 64, probe: int = 3, max_period: int = 8192) -> None:
         self.period0, self.period, self.probe, self.max_period = period, period, probe, max_period
@@ -72,6 +79,7 @@ class ThreadChooser:
         self.probing = 0
         self._mode = -1  # mode of the last call
         self._last_end = 0.0  # when it returned (perf_counter s)
+        self.serial_s = 0.0  # timed serial seconds before the parallel kernel's first time
 
     def call(self, kernels: tuple[Any, Any], args: tuple[Any, ...]) -> Any:
         """Run ``kernels[mode](*args)`` (serial, parallel) in the mode :meth:`pick`
@@ -90,7 +98,7 @@ class ThreadChooser:
     def pick(self) -> int:
         """The mode (0 serial, 1 parallel) for the next call."""
         if self.cost[0] == 0.0 or self.cost[1] == 0.0:  # time each mode first
-            return 0 if self.cost[0] == 0.0 else 1
+            return 0 if self.cost[0] == 0.0 or self.serial_s < self.FIRST else 1
         faster = 0 if self.cost[0] <= self.cost[1] else 1
         if faster != self.best and self.cost[self.best] < 1.25 * self.cost[faster]:
             faster = self.best  # within 25 %: no switch on noise (hysteresis)
@@ -115,6 +123,8 @@ class ThreadChooser:
         if not first:
             c = self.cost[mode]  # (a sample counts at most twice the mean: one slow
             # spell of a shared machine does not flip the choice)
+            if mode == 0 and self.cost[1] == 0.0:
+                self.serial_s += seconds if c == 0.0 else min(seconds, 2 * c)
             self.cost[mode] = seconds if c == 0.0 else c + 0.3 * (min(seconds, 2 * c) - c)
 
 
