@@ -213,24 +213,25 @@ def test_num_threads_settings_give_identical_trajectories_and_are_validated():
         TendonArmVectorEnv(num_envs=130, num_threads=0)
 
 
+def _drive(tc, calls: int, cost: dict[int, float], modes: list[int]) -> list[int]:
+    """``calls`` calls of the chooser at these seconds a call per mode (0 serial, 1
+    parallel), appended to ``modes``."""
+    for _ in range(calls):
+        m = tc.pick()
+        tc.record(m, cost[m], m != (modes[-1] if modes else -1))
+        modes.append(m)
+    return modes
+
+
 def test_thread_chooser_uses_the_faster_mode_and_notices_a_change():
     from tendon_gym.core.batch import ThreadChooser
 
     tc = ThreadChooser(period=8, probe=3, max_period=64)
     speed = {0: 1.0, 1: 0.5}  # seconds per call: parallel faster (alone)
-    last, modes = -1, []
-    for _ in range(400):
-        m = tc.pick()
-        tc.record(m, speed[m], m != last)
-        last = m
-        modes.append(m)
+    modes = _drive(tc, 400, speed, [])
     assert np.mean(modes[-200:]) > 0.95  # parallel nearly always
     speed[1] = 20.0  # another process arrives: parallel collapses
-    for _ in range(400):
-        m = tc.pick()
-        tc.record(m, speed[m], m != last)
-        last = m
-        modes.append(m)
+    _drive(tc, 400, speed, modes)
     assert np.mean(modes[-200:]) < 0.05  # serial nearly always
 
 
@@ -240,14 +241,8 @@ def test_a_new_envs_first_steps_stay_serial_where_the_parallel_kernel_is_slow():
     probes cost under a tenth of the time after."""
     from tendon_gym.core.batch import ThreadChooser
 
-    tc = ThreadChooser()
     cost = {0: 2e-4, 1: 1e-2}
-    last, modes = -1, []
-    for _ in range(20000):
-        m = tc.pick()
-        tc.record(m, cost[m], m != last)
-        last = m
-        modes.append(m)
+    modes = _drive(ThreadChooser(), 20000, cost, [])
     assert sum(modes[:150]) == 0 and 1 in modes  # timed once the serial time pays for it
     spent = [cost[m] for m in modes]
     assert sum(s for m, s in zip(modes, spent, strict=True) if m == 1) < 0.1 * sum(spent)
