@@ -52,18 +52,6 @@ PARALLEL_MIN_ENVS = W_LANES + 1
 _NO_EXTRAS: list[dict[str, Any]] = []
 
 
-def _parallel(*args: Any, threads: int | None = None) -> int:
-    """``step_batch_parallel(*args)`` (on ``threads`` threads, or numba's count) with the
-    caller's OpenMP thread counts (torch's) put back after the launch
-    (:mod:`tendon_gym.core.openmp`)."""
-    before = counts()
-    if threads is not None:
-        numba.set_num_threads(threads)  # (this thread's launches only)
-    done = step_batch_parallel(*args)
-    restore(before)
-    return done
-
-
 class ThreadChooser:
     """``num_threads=None``: run the kernel serially or on every core, whichever is
     faster *now*. Alone on the machine the parallel kernel is ≈ 2x faster on 2 cores;
@@ -429,12 +417,16 @@ class KernelBatch:
         restarting = self.pending.nonzero()[0] if self._autoreset else None
         args = (self.lanes, self.rng, self.action, obs, aux, self.pending, self.next_seed,
                 self.max_steps, self._autoreset, flags, code)
+        parallel = self._chooser is not None or self._kernel is step_batch_parallel
+        before = counts() if parallel else None  # the caller's OpenMP threads (torch's)
         if self._chooser is not None:
-            done = self._chooser.call((step_batch, _parallel), args)
-        elif self._kernel is step_batch_parallel:
-            done = _parallel(*args, threads=self.num_threads)
+            done = self._chooser.call((step_batch, step_batch_parallel), args)
         else:
+            if self.num_threads is not None and self._kernel is step_batch_parallel:
+                numba.set_num_threads(self.num_threads)  # (this thread's launches only)
             done = self._kernel(*args)
+        if before is not None:
+            restore(before)
         if done < 0:
             raise ValueError("actions must be finite (got NaN or inf)")
         if restarting is not None and len(restarting):  # they took their seeds
