@@ -82,14 +82,14 @@ endif
 	  $(PY) -m tendon_gym.agents.learning.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
 
 # The README's results: every shipped model, the paper's controller in both forms and
-# sensings, the LQR, the privileged lqr-true and MPC oracle (its first 3 seeds per task)
+# sensings, the LQR, the privileged lqr-true and MPC (the bound: its first 10 seeds per task)
 # on held-out seeds of the v2 tasks, then every task in 4 s episodes (TendonArm-v2's
 # length); evaluate.py also draws the models' learning curves.
 results: $(STAMP)
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \
 	  --policy baseline-colocated --policy baseline-noncolocated \
 	  --policy baseline-tracking-colocated --policy baseline-tracking-noncolocated \
-	  --policy zero --policy lqr --policy lqr-true --policy mpc --mpc-episodes 3 \
+	  --policy zero --policy lqr --policy lqr-true --policy mpc --mpc-episodes 10 \
 	  --task moves --task step --task sine --task chirp --out docs/results --overwrite \
 	  --no-progress $(if $(RAY),--ray $(RAY))
 	$(PY) evaluate.py $(foreach m,$(wildcard agents/models/*_s[0-9]*),--policy $(m)) \

@@ -4,7 +4,7 @@
 observation normalisation, action low-pass, and the baseline under a residual model) as
 a policy with an SB3-style ``predict``; names give the baselines
 (``baseline-colocated``, ``baseline-noncolocated``), the model-based ``lqr`` /
-``lqr-true`` (:mod:`tendon_gym.agents.controllers.lqr`) and the sampling-MPC oracle
+``lqr-true`` (:mod:`tendon_gym.agents.controllers.lqr`) and the privileged sampling MPC (the bound)
 ``mpc`` (:mod:`tendon_gym.agents.controllers.mpc`), and the ``zero`` / ``random``
 policies.
 """

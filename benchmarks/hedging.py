@@ -7,19 +7,20 @@ by an instantaneous jump no controller can follow) that paid, and learned polici
 trained there came to rest at 0.8-0.93 of each target. TendonArm-v2's default task,
 ``moves`` (smooth moves a controller can follow), is designed so that it does not pay.
 This script measures it, by feeding the paper's controller ``k`` × the reference
-(agents/controllers/baseline.py, ``ScaledReference``) and by letting the MPC oracle plan for, and
-track, ``k`` × the reference (agents/controllers/mpc.py, ``hold_gain``), and prints each policy's
-``hold_gain`` (held angle / target, tendon_gym/metrics.py) for comparison:
+(agents/controllers/baseline.py, ``ScaledReference``) and by letting the MPC (references
+held, planning every step) plan for, and track, ``k`` × the reference
+(agents/controllers/mpc.py, ``hold_gain``), and prints each policy's ``hold_gain``
+(held angle / target, tendon_gym/metrics.py) for comparison:
 
     python benchmarks/hedging.py                        # the paper's controller, k = 1 … 0.8
-    python benchmarks/hedging.py --mpc-episodes 10      # and the MPC oracle, k = 1 and 0.9
+    python benchmarks/hedging.py --mpc-episodes 10      # and the MPC, k = 1 and 0.9
     python benchmarks/hedging.py --policy ppo_residual_s0
 
 Same held-out episodes as ``evaluate.py`` (seeds 1000+); cost ratios are to k = 1 with
 scipy's paired-bootstrap 95 % CI. Each ``--policy`` is also paired with the cheapest k on
 that task: below 1 means better than holding short alone. The last lines state the
 design rule of the v2 default task: holding short costs at least 1.0x (the CI's lower
-end), for the paper's controller and for the MPC oracle.
+end), for the paper's controller and for the MPC (held references).
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=50, help="episodes per task (default 50)")
     p.add_argument("--seed", type=int, default=1000, help="first seed (default 1000)")
     p.add_argument("--mpc-episodes", type=int, default=0,
-                   help="also run the MPC oracle with k = 1 and k = 0.9 on the first N "
+                   help="also run the MPC (held references) with k = 1 and k = 0.9 on the first N "
                         f"seeds of {DEFAULT_TASK} (slow: ~30 s an episode; default 0)")
     args = p.parse_args(argv)
     gains = args.gain or [1.0, 0.95, 0.9, 0.85, 0.8]
@@ -108,12 +109,13 @@ def main(argv: list[str] | None = None) -> int:
             mpc = {}
             for k in (1.0, 0.9):
                 mpc[k], g = costs_and_gain(
-                    lambda v, k=k: MPCPolicy(v, MPCSettings(hold_gain=k)), task, few, True)
-                rows.append((f"MPC oracle, k = {k:g} ({len(few)} episodes)", task,
+                    lambda v, k=k: MPCPolicy(v, MPCSettings(hold_gain=k, preview="auto",
+                                                            replan=1)), task, few, True)
+                rows.append((f"MPC (held references), k = {k:g} ({len(few)} episodes)", task,
                              mpc[k].mean(), paired_ratio_text(mpc[k], ref[:len(few)]), g, ""))
             low = paired_ratio(mpc[0.9], mpc[1.0])[1]
             verdict = "holding short does not pay" if low >= 1.0 else "PAYS"
-            verdicts.append(f"MPC oracle at k = 0.9 on {task}: "
+            verdicts.append(f"MPC (held references) at k = 0.9 on {task}: "
                             f"{paired_ratio_text(mpc[0.9], mpc[1.0])}x the plain MPC ({verdict})")
     print(f"{args.episodes} episodes per task, seeds {seeds[0]}-{seeds[-1]}\n")
     print("| policy | task | mean cost | ratio to the paper's controller (k = 1) | hold gain "

@@ -1,5 +1,5 @@
-"""The model-based baselines: LQR (agents/controllers/lqr.py) and the sampling-MPC oracle
-(agents/controllers/mpc.py)."""
+"""The model-based baselines: LQR (agents/controllers/lqr.py) and the privileged sampling MPC
+(the bound, agents/controllers/mpc.py)."""
 
 from __future__ import annotations
 
@@ -166,3 +166,21 @@ def test_the_docs_quote_the_lqrs_preview_gain_as_measured():
     docs = Path(__file__).resolve().parents[1] / "docs"
     assert f"| {plain:.3f} → {ahead:.3f} |" in (docs / "environment.md").read_text()
     assert f"| chirp | {plain:.3f} | {ahead:.3f} |" in (docs / "baselines.md").read_text()
+
+
+def test_the_bound_foresees_the_reference_and_a_held_preview_does_not():
+    """With ``preview="task"`` (the default, the bound) the planner moves the joint
+    towards a step before the step comes; with the reference held it waits for it."""
+    def before_step(preview: str) -> tuple[float, float]:
+        env = TendonArmEnv(task="step", horizon=60)  # the step at 0.1 s = step 50
+        policy = MPCPolicy(env, MPCSettings(horizon=25, samples=16, iterations=1, elites=4,
+                                            preview=preview))
+        obs, _ = env.reset(seed=3)
+        for _ in range(48):  # to 4 ms before the step
+            obs, _, _, _, info = env.step(policy.predict(obs)[0])
+        return info["joint_angle"], info["reference"]
+
+    ahead, ref = before_step("task")
+    held, _ = before_step("hold")
+    assert ref == 0.0 and abs(held) < 0.2 * abs(ahead)  # (the step goes up)
+    assert ahead > np.deg2rad(0.5)

@@ -1,7 +1,7 @@
-"""A privileged oracle: sampling MPC (cross-entropy method) on the batched simulator.
+"""The privileged bound: sampling MPC (cross-entropy method) on the batched simulator.
 
-Every control step (or every ``replan`` steps) the planner reads the true state of the
-env it controls (:meth:`get_state`), copies it into ``samples`` rows of its own
+Every ``replan`` control steps (default 5: 10 ms) the planner reads the true state of
+the env it controls (:meth:`get_state`), copies it into ``samples`` rows of its own
 :class:`~tendon_gym.vector.TendonArmVectorEnv` and rolls candidate futures out for
 ``horizon`` steps, all rows at once. A candidate is a sequence of corrections added to
 the LQR's feedback (:mod:`tendon_gym.agents.controllers.lqr`, on the true state, without
@@ -10,27 +10,28 @@ rollout is closed loop and the zero correction is the LQR itself. Each rollout i
 by the env's own cost (``info["cost"]`` summed, the terminal charge of a termination
 included) plus the LQR's cost-to-go of the final state. The cross-entropy method refits
 a Gaussian over the knots to the ``elites`` best candidates for ``iterations`` rounds;
-the best candidate's first correction is applied, and the next plan starts from the rest
-of it (warm start).
+the best candidate's corrections are applied until the next plan, which starts from the
+rest of it (warm start).
 
 What it knows: the plant and its state exactly (privileged, not available to a
-deployed controller) and the task's rule. Each plan's rollouts share one fresh random
-stream (common random numbers), not the env's own, so they do not see the coming sensor
-noise, disturbances or random targets. What it knows of the reference ahead
-(``preview``):
+deployed controller), the task's rule and, by default, the reference's future. Each
+plan's rollouts share one fresh random stream (common random numbers), not the env's
+own, so they do not see the coming sensor noise or disturbances. What it knows of the
+reference ahead (``preview``):
 
-- ``auto`` (default): what the env's observation shows. With the env's preview on
+- ``task`` (default): the task's schedule over the whole horizon, on every task (a step
+  is foreseen; on moves the schedule is drawn ahead, so this is a preview of the
+  horizon). This is the bound the results tables compare with: it costs less than every
+  policy and controller on every task (docs/results.md);
+- ``auto``: what the env's observation shows. With the env's preview on
   (``TaskParams.preview_points``), the task's schedule over the preview horizon (the
-  plan's horizon is cut to it); without it, the current reference held
-  on step, random steps and moves (the planner does not know when the next change
-  comes), the task's rule on sine and chirp (which a policy can learn from the
-  reference and its rate);
-- ``task``: the task's schedule over the whole horizon, on every task (a step is
-  foreseen; on moves the schedule is drawn ahead, so this is a preview of the horizon);
+  plan's horizon is cut to it); without it, the current reference held on step, random
+  steps and moves (the planner does not know when the next change comes), the task's
+  rule on sine and chirp (which a policy can learn from the reference and its rate);
 - ``hold``: the current reference held, on every task.
 
 ``hold_gain`` k < 1 plans for k × the reference (held references, or the moves
-schedule) and has the executed LQR track k × the reference too: an oracle that holds
+schedule) and has the executed LQR track k × the reference too: a planner that holds
 targets short. Not real time on this hardware (see the docs for the measured time per
 episode).
 """
@@ -66,13 +67,14 @@ class MPCSettings(_Validated):
     elites: int = _f(16, "-", "best rollouts the Gaussian is refitted to", INT_POS)
     noise: float = _f(0.15, "-", "initial std of a knot (normalised action)")
     min_noise: float = _f(0.02, "-", "floor of the refitted std", NONNEG)
-    replan: int = _f(1, "steps", "control steps between plans", INT_POS)
-    preview: str = _f("auto", "-", "auto: what the env's observation previews (else held "
-                      "on step, random steps, moves); task: the task's schedule; hold: the "
-                      "current reference", None)
+    replan: int = _f(5, "steps", "control steps between plans (10 ms: the learned "
+                     "policies' decision period)", INT_POS)
+    preview: str = _f("task", "-", "task: the task's schedule ahead (the bound); auto: what "
+                      "the env's observation previews (else held on step, random steps, "
+                      "moves); hold: the current reference", None)
     seed: int = _f(0, "-", "the planner's generator", INT_NONNEG)
     hold_gain: float = _f(1.0, "-", "plan for and track this fraction of the reference "
-                          "(held references and moves): below 1 the oracle holds targets "
+                          "(held references and moves): below 1 the planner holds targets "
                           "short, towards 0", NONNEG)
 
     def __post_init__(self) -> None:
@@ -88,7 +90,7 @@ class MPCSettings(_Validated):
 
 
 class MPCPolicy:
-    """The oracle as a policy with SB3's ``predict``, bound to the env it controls
+    """The planner as a policy with SB3's ``predict``, bound to the env it controls
     (a single TendonArm env, wrapped or not, or a TendonArm vector env: its rows are
     planned one after another)."""
 

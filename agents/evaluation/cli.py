@@ -86,12 +86,13 @@ def compare_parser() -> argparse.ArgumentParser:
     g.add_argument("--mpc-iterations", type=int, default=3,
                    help="cross-entropy iterations per plan (default 3)")
     g.add_argument("--mpc-elites", type=int, default=16, help="elites refitted (default 16)")
-    g.add_argument("--mpc-replan", type=int, default=1,
-                   help="control steps between plans (default 1)")
-    g.add_argument("--mpc-preview", choices=("auto", "task", "hold"), default="auto",
-                   help="auto: what the env previews (without a preview the rollouts hold "
-                        "the reference on step, moves and random steps); task: they follow "
-                        "the task's schedule; hold: they hold the current reference")
+    g.add_argument("--mpc-replan", type=int, default=5,
+                   help="control steps between plans (default 5: 10 ms)")
+    g.add_argument("--mpc-preview", choices=("auto", "task", "hold"), default="task",
+                   help="task (default, the bound): the rollouts follow the task's schedule "
+                        "ahead; auto: what the env previews (without a preview they hold "
+                        "the reference on step, moves and random steps); hold: they hold "
+                        "the current reference")
     g.add_argument("--mpc-hold-gain", type=float, default=1.0,
                    help="plan for this fraction of a held target (default 1; 0.9 holds "
                         "random-step targets short, as the learned policies do)")

@@ -93,7 +93,7 @@ def _run_policy(spec: str, venv: Any, task: str, seeds: list[int], best: bool,
                 mpc: Any, mpc_episodes: int | None, preview: dict[str, Any] | None = None,
                 steps: int | None = None) -> tuple[list[Episode], list[int], float]:
     """(episodes, their seeds, wall seconds per episode) of one policy on one task. The
-    MPC oracle plans one env at a time, on the first ``mpc_episodes`` seeds."""
+    privileged MPC plans one env at a time, on the first ``mpc_episodes`` seeds."""
 
     t0 = time.perf_counter()
     if spec != "mpc":
@@ -140,7 +140,7 @@ def run_all(policies: list[str], tasks: list[str], episodes: int, seed: int,
             steps: int | None = None, mapper: Any = None
             ) -> tuple[pd.DataFrame, dict[str, dict[str, Episode]]]:
     """Per-episode metrics of every policy on every task (a DataFrame), and the first
-    episode of each (for the plots). ``mpc``: the MPC oracle's settings; it runs on the
+    episode of each (for the plots). ``mpc``: the privileged MPC's settings; it runs on the
     first ``mpc_episodes`` seeds only (None: all), being slow. ``preview``: the reference
     preview every policy's observation carries (:func:`common_preview`); ``steps``: every
     task's episodes this many control periods long (default each task's own).
@@ -175,7 +175,7 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
             out: Path, best: bool = False, progress: bool = True, mpc: Any = None,
             mpc_episodes: int | None = None, overwrite: bool = False,
             steps: int | None = None, mapper: Any = None) -> dict[str, Any]:
-    """Run every policy on every task for ``episodes`` seeds (the MPC oracle on the first
+    """Run every policy on every task for ``episodes`` seeds (the privileged MPC on the first
     ``mpc_episodes``); write files to ``out``: results.json/.csv (summary), episodes.csv
     (every episode), results.md, targets.md (the pooled families against the targets,
     when there are any), aggregate.csv and performance_profile.png (the families across

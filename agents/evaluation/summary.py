@@ -121,7 +121,7 @@ def strongest(tdf: pd.DataFrame, ref: pd.DataFrame) -> str | None:
     return str((sums.cost / sums.cost_ref).idxmin())
 
 
-#: the privileged oracle every policy is also measured against (true model and state)
+#: the privileged MPC every policy is also measured against (true model and state)
 ORACLE = "mpc"
 
 
@@ -132,7 +132,7 @@ def summarize(df: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     seeds and episodes): to ``reference`` (``ratio_to_reference``), to the strongest
     controller with the same information on that task (``strongest_controller``,
     ``ratio_to_strongest``), to every deployable controller evaluated
-    (``ratio_to_<name>``) and to the MPC oracle (``ratio_to_oracle``); the action rate
+    (``ratio_to_<name>``) and to the privileged MPC (``ratio_to_oracle``); the action rate
     as a multiple of the reference's (``action_rate_ratio``)."""
     from tendon_gym.agents.learning.policies import CONTROLLERS
 
