@@ -136,7 +136,7 @@ def test_validate_config_names_the_problem(change, message):
 
 
 def test_every_recipe_file_is_a_recipe_name():
-    assert set(RECIPES) == {"ppo", "sac", "ppo_residual"}
+    assert set(RECIPES) == {"ppo", "sac", "ppo_residual", "sac_residual"}
 
 
 @pytest.mark.parametrize("name", RECIPES)

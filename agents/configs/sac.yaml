@@ -1,11 +1,11 @@
-# SAC: the same correction as ppo_residual (±30 N to the paper's controller's tension
-# set-points), learned off-policy. 64 native envs per vector step and 2 gradient steps
-# per vector step: with 16 envs and one step SAC made 400 decisions/s and did not learn
-# in 5 min; lr 1e-3 and an entropy coefficient starting at 0.02 took it below the paper's
-# controller in a minute (docs/experiments.md, §21).
-# Budget: 1.5e6 decisions. Better than the paper's controller on every selection task
-# after 2.2 min alone on two cores (0.6-3.7 min side by side); the shipped seeds' best
-# models came at 14-32 min, two runs side by side (docs/experiments.md, §22).
+# SAC from scratch on TendonArm-v2: the network outputs the two voltages, about the
+# holding command (action_offset), from the env's own observation and the error features.
+# 64 native envs per vector step and 2 gradient steps per vector step: with 16 envs and
+# one step SAC made 400 decisions/s and did not learn in 5 min; lr 1e-3 and an entropy
+# coefficient starting at 0.02 took it below the paper's controller in a minute
+# (docs/experiments.md, §21). The residual form, sac_residual, is this learner on
+# ppo_residual's base and tasks.
+# Budget: 1.5e6 decisions (about 15 min alone on two cores).
 algo: sac
 decisions: 1500000
 n_envs: 64
@@ -14,10 +14,7 @@ eval_freq: 40000
 eval_episodes: 64
 checkpoint_freq: 100000
 checkpoint_minutes: 3
-residual: true
-residual_at: tension
-residual_scale: 0.3
-sensing: colocated
+residual: false
 action_repeat: 5
 task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
 task_weights: {step: 4}
@@ -26,12 +23,12 @@ selection_score: mean
 env_kwargs:
   randomize:
     task.step_time: {low: 0.0, high: 0.5, relative: false}
+  reward: {w_slack: 50.0}  # slack 5x dearer in training (as ppo's)
 cost_reward: true
 termination_penalty: 500
 action_filter:
   cutoff_hz: 20
-action_offset: hold       # (a direct policy's output about the holding command; no effect
-                          # on a residual)
+action_offset: hold       # (no effect on a residual)
 obs_features: error_integral
 smoothness: {temporal: 0.2}
 hyperparameters:

@@ -1,0 +1,21 @@
+# Residual SAC on the paper's controller in tracking form: ppo_residual's correction
+# (±30 N to the two tension set-points, colocated sensing), tasks, weights and model
+# selection, learned off-policy with the sac recipe's learner (64 native envs a vector
+# step, 2 gradient steps of 512 each).
+algo: sac
+decisions: 1500000
+residual: true
+residual_at: tension
+residual_scale: 0.3
+sensing: tracking-colocated   # the base: the tracking form, colocated sensing
+task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
+task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}   # as ppo_residual's (§23)
+selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
+selection_reference: strongest
+selection_score: worst
+env_kwargs:
+  randomize:
+    task.step_time: {low: 0.0, high: 0.5, relative: false}
+    task.step_size: {low: 0.3490658503988659, high: 0.5235987755982988, relative: false}
+    task.phase: {low: 0.0, high: 6.283185307179586, relative: false}
+    task.amplitude: {low: 0.2617993877991494, high: 0.4363323129985824, relative: false}
