@@ -51,27 +51,45 @@ def test_ci_of_the_mean_covers_the_truth_about_95_percent_of_the_time():
 
 
 def test_targets_table_needs_every_target_on_the_task():
-    """A pooled family meets the targets on a task only with its ratio to the tracking
-    form at most 0.90 and its CI below 1, no slack step, no termination, at most 1.5x the
-    paper's controller's action rate and (a task that holds targets) a hold gain of at
-    least 0.97."""
-    from tendon_gym.agents.evaluation.tables import TARGET_YARDSTICK, targets_table
+    """A residual family meets the targets on a task only with its ratio to the strongest
+    same-information controller at most 0.90 and its CI below 1, every seed at most 1.0,
+    no slack step, no termination, at most 1.5x the paper's controller's action rate and
+    (a task that holds targets) a hold gain of at least 0.97; a family from scratch with
+    its ratio to the tracking form at most 1.0."""
+    from tendon_gym.agents.evaluation.tables import TRACKING_FORM, targets_table
 
     base = np.linspace(50, 150, 20)
-    df = _frame({REFERENCE: list(2 * base), TARGET_YARDSTICK: list(base),
-                 "ppo_s0": list(0.85 * base), "ppo_s1": list(0.85 * base),
-                 "ppo_residual_s0": list(0.95 * base), "ppo_residual_s1": list(0.95 * base)})
+    df = _frame({REFERENCE: list(2 * base), TRACKING_FORM: list(base),
+                 "res_s0": list(0.85 * base), "res_s1": list(0.85 * base),
+                 "ppo_residual_s0": list(0.95 * base), "ppo_residual_s1": list(0.95 * base),
+                 "ppo_s0": list(0.95 * base), "ppo_s1": list(0.95 * base)})
     df["action_rate"] = np.where(df.policy == REFERENCE, 0.01, 0.014)
     df["hold_gain"] = 0.99
+    residual = {"res", "ppo_residual"}
+    row5 = lambda t: next(ln for ln in t.splitlines() if "| res (5)" in ln)  # noqa: E731
     row = lambda t, fam: next(ln for ln in t.splitlines() if f"| {fam} (2)" in ln)  # noqa: E731
-    t = targets_table(summarize(df))
-    assert "**yes**" in row(t, "ppo") and "| no" in row(t, "ppo_residual")  # 0.95 > 0.90
+    t = targets_table(summarize(df), residual)
+    assert "**yes**" in row(t, "res") and "| no" in row(t, "ppo_residual")  # 0.95 > 0.90
+    assert "**yes**" in row(t, "ppo") and "from scratch" in row(t, "ppo")  # 0.95 <= 1.0
+    assert "| no" in row(targets_table(summarize(df), {"ppo"}), "ppo")  # as a residual
     for column, value in (("action_rate", 0.02), ("slack_steps", 1.0), ("terminated", 1.0),
                           ("hold_gain", 0.9)):
         bad = df.copy()
-        bad.loc[bad.policy == "ppo_s1", column] = value
-        assert "**yes**" not in row(targets_table(summarize(bad)), "ppo"), column
-    assert targets_table(summarize(df[~df.policy.str.endswith(("_s1",))])) == ""
+        bad.loc[bad.policy == "res_s1", column] = value
+        assert "**yes**" not in row(targets_table(summarize(bad), residual), "res"), column
+    assert targets_table(summarize(df[~df.policy.str.endswith(("_s1",))]), residual) == ""
+    # five seeds at 0.80x pool far below 0.90 with a CI below 1; one of them at 1.02x
+    # alone still pools to 0.84x, but that seed fails the family
+    five = {REFERENCE: list(2 * base), TRACKING_FORM: list(base)}
+    five.update({f"res_s{k}": list(0.8 * base) for k in range(5)})
+    df5 = _frame(five).assign(hold_gain=0.99)
+    df5["action_rate"] = np.where(df5.policy == REFERENCE, 0.01, 0.014)
+    assert "**yes**" in row5(targets_table(summarize(df5), residual))
+    df5.loc[df5.policy == "res_s4", "cost"] = list(1.02 * base)
+    s5 = summarize(df5).set_index("policy")
+    assert s5.loc["res", "ratio_to_strongest"] < 0.9
+    assert s5.loc["res", "ratio_to_strongest_ci_high"] < 1.0
+    assert "| no" in row5(targets_table(summarize(df5), residual))
 
 
 def test_the_strongest_same_information_controller_is_chosen_on_the_seeds_it_ran():
@@ -234,12 +252,12 @@ def test_time_to_quality_is_the_first_evaluation_better_on_every_task(tmp_path):
 def test_the_privileged_mpc_is_called_beaten_where_a_policy_costs_less():
     """No table calls the privileged MPC a bound: its column says on which task a policy
     beats it."""
-    from tendon_gym.agents.evaluation.tables import TARGET_YARDSTICK, targets_table
+    from tendon_gym.agents.evaluation.tables import TRACKING_FORM, targets_table
 
     base = np.linspace(10, 200, 20)
     rows = []
     for task, learned in (("step", 0.5), ("sine", 2.0)):
-        df = _frame({REFERENCE: list(base), TARGET_YARDSTICK: list(base),
+        df = _frame({REFERENCE: list(base), TRACKING_FORM: list(base),
                      "ppo_s0": list(learned * base), "ppo_s1": list(learned * base),
                      "mpc": list(base)})
         rows.append(df.assign(task=task))

@@ -238,7 +238,7 @@ def _write(df: pd.DataFrame, first: dict[str, dict[str, Episode]], policies: lis
         plot_profiles(scores, out / "performance_profile.png")
     atomic_write_bytes(out / "results.md", (markdown_table(
         summary, episodes, seed, preview=preview) + aggregate_markdown(across)).encode())
-    targets = targets_table(summary)
+    targets = targets_table(summary, residual_families(policies, best))
     if targets:  # only when a pooled family was evaluated
         atomic_write_bytes(out / "targets.md", (targets + "\n").encode())
     for task in tasks:
@@ -250,6 +250,19 @@ def _write(df: pd.DataFrame, first: dict[str, dict[str, Episode]], policies: lis
 
         plot_learning_curves(runs, out / "learning_curves.png")
     return results
+
+
+def residual_families(policies: list[str], best: bool) -> set[str]:
+    """The families (``NAME`` of ``NAME_sK``) among ``policies`` whose runs learned a
+    correction to a base controller (``residual`` in their run.json)."""
+    import json
+
+    out = set()
+    for run in trained_runs(policies, best):
+        meta = run / "run.json"
+        if meta.exists() and json.loads(meta.read_text()).get("config", {}).get("residual"):
+            out.add(family_of(run.name))
+    return out
 
 
 def trained_runs(policies: list[str], best: bool, curve: bool = False) -> list[Path]:

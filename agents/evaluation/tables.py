@@ -4,6 +4,7 @@ CIs, tracking, safety and smoothness; the shipped families against their targets
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -125,46 +126,65 @@ def markdown_table(summary: pd.DataFrame, episodes: int, seed: int,
 
 
 #: what a shipped family must do, pooled over its seeds, on every task evaluated
-#: (TendonArm-v2's default task and the paper's tasks): a cost ratio to TARGET_YARDSTICK
-#: (the paper's controller in tracking form) of at most RATIO_TARGET with the 95 % CI's
-#: upper end below 1, no slack step and no termination in any episode, an action rate at
-#: most RATE_TARGET × the paper's controller's, and on tasks that hold their targets a
-#: hold gain of at least HOLD_TARGET
-RATIO_TARGET, RATE_TARGET, HOLD_TARGET = 0.90, 1.5, 0.97
+#: (TendonArm-v2's default task and the paper's tasks). A residual family: a cost ratio to
+#: the strongest controller with its information of at most RATIO_TARGET with the 95 %
+#: CI's upper end below 1, every seed alone at most SEED_TARGET, no slack step and no
+#: termination in any episode, an action rate at most RATE_TARGET × the paper's
+#: controller's, and on tasks that hold their targets a hold gain of at least HOLD_TARGET.
+#: A family from scratch (no base controller): at most SCRATCH_TARGET × the paper's
+#: controller in tracking form (TRACKING_FORM).
+RATIO_TARGET, SEED_TARGET, RATE_TARGET, HOLD_TARGET = 0.90, 1.0, 1.5, 0.97
+SCRATCH_TARGET = 1.0
 
 
-TARGET_YARDSTICK = "baseline-tracking-colocated"
+TRACKING_FORM = "baseline-tracking-colocated"
 
 
 TARGET_TASKS = ("moves", "step", "sine", "chirp")
 
 
-#: the best family's further target: at most RATIO_TARGET × the LQR on every task
-BEST_YARDSTICK = "lqr"
+def _worst_seed(summary: pd.DataFrame, family: str, task: str) -> float:
+    """The highest ratio to the strongest controller of ``family``'s seeds on ``task``."""
+    seeds = summary[(summary.task == task) & (summary.pooled_seeds == 0)
+                    & summary.policy.str.fullmatch(rf"{re.escape(family)}_s\d+")]
+    return float(seeds.ratio_to_strongest.max()) if len(seeds) else float("nan")
 
 
-def targets_table(summary: pd.DataFrame) -> str:
-    """Every pooled family (≥ 2 seeds) against the targets above, per task: its ratio to
-    the tracking form (with CI), to the LQR and to the privileged MPC (marked where a
-    policy beats it on the task), hold gain, slack
-    steps, terminations, action rate against the paper's controller's, and whether every
-    target is met ("" when there is no pooled family or no tracking form)."""
-    col = f"ratio_to_{TARGET_YARDSTICK}"
+def family_met(r: pd.Series, residual: bool, worst_seed: float) -> bool:
+    """Whether a pooled family's row ``r`` meets its kind's targets (above)."""
+    if not residual:
+        return bool(r[f"ratio_to_{TRACKING_FORM}"] <= SCRATCH_TARGET)
+    held = pd.notna(r.hold_gain)
+    return bool(r.ratio_to_strongest <= RATIO_TARGET and r.ratio_to_strongest_ci_high < 1.0
+                and worst_seed <= SEED_TARGET
+                and r.slack_steps == 0 and r.terminated == 0
+                and r.action_rate_ratio <= RATE_TARGET
+                and (not held or r.hold_gain >= HOLD_TARGET))
+
+
+def targets_table(summary: pd.DataFrame, residual: set[str] | frozenset[str] = frozenset()
+                  ) -> str:
+    """Every pooled family (≥ 2 seeds) against its targets (above; ``residual``: the
+    families with a base controller), per task: its ratio to the strongest controller with
+    its information (with CI, and its worst seed's), to the tracking form and to the
+    privileged MPC (marked where a policy beats it on the task), hold gain, slack steps,
+    terminations, action rate against the paper's controller's, and whether every target
+    is met ("" when there is no pooled family or no tracking form)."""
+    col = f"ratio_to_{TRACKING_FORM}"
     if col not in summary:
         return ""
     rows = []
     for _, r in summary[summary.pooled_seeds > 0].iterrows():
         if r.task not in TARGET_TASKS or pd.isna(r.get(col)):
             continue
-        held = pd.notna(r.hold_gain)
-        met = (r[col] <= RATIO_TARGET and r[f"{col}_ci_high"] < 1.0
-               and r.slack_steps == 0 and r.terminated == 0
-               and r.action_rate_ratio <= RATE_TARGET
-               and (not held or r.hold_gain >= HOLD_TARGET))
+        worst = _worst_seed(summary, r.policy, r.task)
         rows.append({
             "family (seeds)": f"{r.policy} ({r.pooled_seeds})", "task": r.task,
-            "ratio to the tracking form [95 % CI]": _ratio_cell(r, col),
-            "ratio to the LQR": _ratio_cell(r, f"ratio_to_{BEST_YARDSTICK}"),
+            "kind": "residual" if r.policy in residual else "from scratch",
+            "ratio to the strongest [95 % CI]": _ratio_cell(r, "ratio_to_strongest")
+            + f" ({r.strongest_controller})",
+            "worst seed": _num(worst, 3),
+            "ratio to the tracking form": _ratio_cell(r, col),
             "ratio to the privileged MPC": _ratio_cell(r, "ratio_to_oracle") + (
                 " (beaten on this task: no bound)" if beaten(summary[summary.task == r.task])
                 else ""),
@@ -172,7 +192,7 @@ def targets_table(summary: pd.DataFrame) -> str:
             "slack steps / episode": f"{r.slack_steps:.2f}",
             "terminated": f"{r.terminated:.2f}",
             "action rate (x paper's)": f"{r.action_rate_ratio:.2f}",
-            "met": "**yes**" if met else "no"})
+            "met": "**yes**" if family_met(r, r.policy in residual, worst) else "no"})
     return pd.DataFrame(rows).to_markdown(index=False) if rows else ""
 
 
