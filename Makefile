@@ -17,6 +17,7 @@ STAMP  := $(VENV)/.installed
 DEMO_OUT ?= runs/demo
 
 SEEDS  ?= 0 1 2 3 4
+SCRATCH_SEEDS ?= 0 1 2
 
 .PHONY: venv demo test check docs lint bench models results clean
 
@@ -60,26 +61,32 @@ docs: $(STAMP)
 # Retrain the shipped models (one run at a time: a recipe's update takes both cores; see
 # docs/experiments.md for the time this takes), then copy each run's best model to
 # agents/models/NAME_sSEED (model, normalisation, run.json, learning curve). SHIPPED: the
-# shipped families (the ppo and sac recipes are the algorithms' base configs, not shipped:
-# they do not meet the targets, docs/results.md).
+# residual families, on SEEDS; SCRATCH: the families from scratch (the plain-RL rows), on
+# SCRATCH_SEEDS.
 # RAY=local (a Ray started here), RAY=auto or RAY=ADDRESS (a cluster): every training as
 # a Ray task (tendon_gym.agents.scaleout), and make results' comparisons too.
-SHIPPED ?= ppo_residual
+SHIPPED ?= ppo_residual sac_residual
+SCRATCH ?= ppo sac
 RAY    ?=
 models: $(STAMP)
 ifneq ($(RAY),)
 	$(PY) -m tendon_gym.agents.scaleout --address $(RAY) $(foreach r,$(SHIPPED),--recipe $(r)) \
 	  $(foreach s,$(SEEDS),--seed $(s)) --out runs/models --overwrite --no-progress
+	$(PY) -m tendon_gym.agents.scaleout --address $(RAY) $(foreach r,$(SCRATCH),--recipe $(r)) \
+	  $(foreach s,$(SCRATCH_SEEDS),--seed $(s)) --out runs/models --overwrite --no-progress
 else
-	for r in $(SHIPPED); do \
-	  for s in $(SEEDS); do \
-	    $(PY) train.py --config $$r --seed $$s --out runs/models/$${r}_s$$s --no-progress \
-	      --overwrite || exit 1; \
-	  done; \
+	for rs in $(foreach r,$(SHIPPED),$(foreach s,$(SEEDS),$(r):$(s))) \
+	          $(foreach r,$(SCRATCH),$(foreach s,$(SCRATCH_SEEDS),$(r):$(s))); do \
+	  r=$${rs%:*}; s=$${rs#*:}; \
+	  $(PY) train.py --config $$r --seed $$s --out runs/models/$${r}_s$$s --no-progress \
+	    --overwrite || exit 1; \
 	done
 endif
-	for r in $(SHIPPED); do for s in $(SEEDS); do \
-	  $(PY) -m tendon_gym.agents.learning.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; done; done
+	for rs in $(foreach r,$(SHIPPED),$(foreach s,$(SEEDS),$(r):$(s))) \
+	          $(foreach r,$(SCRATCH),$(foreach s,$(SCRATCH_SEEDS),$(r):$(s))); do \
+	  r=$${rs%:*}; s=$${rs#*:}; \
+	  $(PY) -m tendon_gym.agents.learning.ship runs/models/$${r}_s$$s agents/models/$${r}_s$$s; \
+	done
 
 # The README's results: every shipped model, the paper's controller in both forms and
 # sensings, the LQR, the privileged lqr-true and MPC (the bound: its first 10 seeds per task)

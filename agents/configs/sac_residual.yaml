@@ -1,12 +1,15 @@
-# Residual SAC on the paper's controller in tracking form: ppo_residual's correction
-# (±30 N to the two tension set-points, colocated sensing), tasks, weights and model
-# selection, learned off-policy with the sac recipe's learner (64 native envs a vector
-# step, 2 gradient steps of 512 each).
+# Residual SAC on the paper's controller in tracking form: ppo_residual's base (colocated
+# sensing), tasks, weights and model selection, learned off-policy with the sac recipe's
+# learner (64 native envs a vector step, 2 gradient steps of 512 each). A correction of
+# ±10 N to the two tension set-points at lr 3e-4: ppo_residual's ±30 N at sac's 1e-3
+# stayed above the strongest controller on moves, sine and chirp (1.47x, 1.10x, 1.39x at
+# its best of 1.5 M decisions; ±10 N at 3e-4 on another seed: 1.15x, 0.90x, 0.74x at
+# 0.6 M: docs/experiments.md, §31).
 algo: sac
 decisions: 1500000
 residual: true
 residual_at: tension
-residual_scale: 0.3
+residual_scale: 0.1
 sensing: tracking-colocated   # the base: the tracking form, colocated sensing
 task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
 task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}   # as ppo_residual's (§23)
@@ -19,3 +22,5 @@ env_kwargs:
     task.step_size: {low: 0.3490658503988659, high: 0.5235987755982988, relative: false}
     task.phase: {low: 0.0, high: 6.283185307179586, relative: false}
     task.amplitude: {low: 0.2617993877991494, high: 0.4363323129985824, relative: false}
+hyperparameters:
+  learning_rate: 3.0e-4
