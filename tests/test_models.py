@@ -1,5 +1,6 @@
 """The shipped models (agents/models, installed as tendon_gym/agents/models) load by name
-with the current code and still beat the paper's controller in tracking form."""
+with the current code and still beat their yardstick: the residual ones the paper's
+controller in tracking form, the ones from scratch the paper's controller."""
 
 from __future__ import annotations
 
@@ -28,18 +29,33 @@ def test_shipped_model_loads_by_name_and_acts_inside_the_action_space(name):
         obs, *_ = env.step(a)
 
 
+def _residual(name: str) -> bool:
+    import json
+
+    from tendon_gym.agents.learning.policies import shipped_models_dir
+
+    return bool(json.loads((shipped_models_dir() / name / "run.json").read_text())["residual"])
+
+
+def test_the_shipped_families_are_residual_and_from_scratch():
+    kinds = {m.rsplit("_s", 1)[0]: _residual(m) for m in MODELS}
+    assert True in kinds.values() and False in kinds.values()
+
+
 @pytest.mark.parametrize("name", MODELS)
 @pytest.mark.parametrize("task", ["moves", "step"])
-def test_shipped_models_beat_the_tracking_form_on_a_few_episodes(name, task):
-    """Every shipped model against the paper's controller in tracking form (on the step
-    the paper's form, the rate being 0) on a few held-out episodes: cheaper, no slack, no
-    termination."""
+def test_shipped_models_beat_their_yardstick_on_a_few_episodes(name, task):
+    """Every shipped model on a few held-out episodes against its yardstick: a residual
+    model against the paper's controller in tracking form (on the step the paper's form,
+    the rate being 0), one from scratch against the paper's controller: cheaper, no
+    slack, no termination."""
     from tendon_gym.agents.evaluation.compare import vector_env
 
     seeds = [2024 + i for i in range(3)]
     venv = vector_env(task, 3)
     trained = run_episodes(venv, load_policy(name, venv), seeds)
-    base = run_episodes(venv, load_policy("baseline-tracking-colocated", venv), seeds)
+    yardstick = "baseline-tracking-colocated" if _residual(name) else "baseline-colocated"
+    base = run_episodes(venv, load_policy(yardstick, venv), seeds)
     assert np.mean([e.total_cost for e in trained]) < np.mean([e.total_cost for e in base])
     assert not any(e.terminated or e.slack.any() for e in trained)
 
