@@ -140,7 +140,7 @@ def report(out: Path, args: argparse.Namespace, paper: Any, summary: Any, second
              "Cost ratios with their 95 % CIs (log scale; 1 = the paper's controller; the "
              "zero policy is off this scale, its ratio written at the edge):", "",
              "![ratios](eval/cost_ratios.png)", "",
-             *verdicts(s[s.policy.isin([RUN, *families])]), "",
+             *verdicts(s, only=[RUN, *families]), "",
              markdown_table(s, args.episodes, args.seed, details=False), "",
              "The first episode of each policy (joint angle against the reference, both "
              "tensions, both voltages):", ""]
@@ -173,8 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                         "demo's, whose files (those its manifest lists) are replaced; a "
                         "folder holding anything else is refused")
     p.add_argument("--decisions", type=int, default=2_000_000,
-                   help="decisions of the training run, 10 ms each (default 2000000: 2.5 "
-                        "min on two cores; the whole demo 3.5 min)")
+                   help="decisions of the training run, 10 ms each (default 2000000: 2.4 "
+                        "min on two cores; the whole demo 4.1 min)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")

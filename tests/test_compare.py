@@ -269,3 +269,17 @@ def test_the_privileged_mpc_is_called_beaten_where_a_policy_costs_less():
     targets = targets_table(summary)
     beaten_rows = [ln for ln in targets.splitlines() if "beaten on this task" in ln]
     assert len(beaten_rows) == 1 and "| step " in beaten_rows[0]
+
+
+def test_verdicts_for_some_policies_name_every_controller_evaluated():
+    """A sentence for a chosen policy says among which controllers its strongest one was
+    chosen: all those the comparison ran, not only the rows the sentences are for."""
+    from tendon_gym.agents.evaluation.tables import verdicts
+    from tendon_gym.agents.learning.policies import CONTROLLERS
+
+    base = np.linspace(50, 150, 10)
+    costs = {c: list((1.0 + 0.1 * k) * base) for k, c in enumerate(CONTROLLERS)}
+    costs.update({"ppo_s0": list(0.8 * base), "ppo_s1": list(0.8 * base)})
+    said = verdicts(summarize(_frame(costs)), only=["ppo"])
+    assert len(said) == 1 and said[0].startswith("ppo (2 seeds pooled)")
+    assert f"of all {len(CONTROLLERS)}" in said[0] and ": better than it." in said[0]

@@ -196,14 +196,17 @@ def targets_table(summary: pd.DataFrame, residual: set[str] | frozenset[str] = f
     return pd.DataFrame(rows).to_markdown(index=False) if rows else ""
 
 
-def verdicts(summary: pd.DataFrame) -> list[str]:
-    """One sentence per policy and task: its cost against the paper's controller's and
-    against the strongest controller with the same information, with the 95 % CIs, and
-    which controllers that strongest one was chosen among."""
+def verdicts(summary: pd.DataFrame, only: list[str] | None = None) -> list[str]:
+    """One sentence per policy and task (``only``: for these policies): its cost against
+    the paper's controller's and against the strongest controller with the same
+    information, with the 95 % CIs, and which controllers that strongest one was chosen
+    among (those ``summary`` holds)."""
     from tendon_gym.agents.learning.policies import CONTROLLERS
 
     out = []
     for _, r in summary.iterrows():
+        if only is not None and r.policy not in only:
+            continue
         if r.policy == REFERENCE or pd.isna(r.get("ratio_to_reference")):
             continue
         pooled = f" ({r.pooled_seeds} seeds pooled)" if r.pooled_seeds else ""
