@@ -206,3 +206,17 @@ def test_time_to_quality_never_deletes_a_planted_file(tmp_path):
         _benchmark("time_to_quality").main(["--train", "ppo", "--seed", "7", "--minutes",
                                             "0.01", "--out", str(tmp_path / "ttq")])
     assert survives(mine)
+
+
+def test_a_manifest_temp_file_left_by_a_killed_writer_is_removed_at_the_next_save(tmp_path):
+    """A process killed while it wrote the manifest leaves its temp file; the next writer
+    (holding the folder's lock, so no live writer is mid-write) removes it, and nothing
+    foreign is left. Other dotfiles are the user's and stay."""
+    out = tmp_path / "run"
+    with writing(out, "train.py") as folder:
+        atomic_write_text(out / "a.txt", "a")
+        (out / f".{MANIFEST}.99999.tmp").write_text("{half a manifest")
+        (out / ".mine").write_text("the user's")
+        folder.save()
+    assert not (out / f".{MANIFEST}.99999.tmp").exists()
+    assert foreign(out) == [".mine"]

@@ -246,9 +246,7 @@ class OutputFolder:
                 self.files.update(on_disk["files"])
                 self.dirs.update(on_disk["dirs"])
             data = {"tool": self.tool, "files": sorted(self.files), "dirs": sorted(self.dirs)}
-            tmp = self.path / f".{MANIFEST}.{os.getpid()}.tmp"
-            tmp.write_text(json.dumps(data, indent=1) + "\n")
-            os.replace(tmp, self.path / MANIFEST)
+            _write_manifest(self.path, data)
         finally:
             os.close(fd)  # (releases the lock)
 
@@ -337,6 +335,17 @@ def settle_staged(folder: Path, stage: Path, target: Path, marker: str) -> None:
     forget(folder, ours)
 
 
+def _write_manifest(folder: Path, data: dict[str, Any]) -> None:
+    """Write ``folder``'s manifest through a temp file, the caller holding the folder's
+    lock. A manifest temp file already there is a writer's that was killed mid-write (a
+    live one would hold the lock): it is removed, this tool having written it."""
+    for stale in folder.glob(f".{MANIFEST}.*.tmp"):
+        stale.unlink(missing_ok=True)
+    tmp = folder / f".{MANIFEST}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    os.replace(tmp, folder / MANIFEST)
+
+
 def forget(folder: Path, paths: list[Path]) -> None:
     """Drop ``paths`` (files the tool moved away or removed) from ``folder``'s manifest,
     and from the manifest this process keeps of it if it is writing it."""
@@ -353,9 +362,7 @@ def forget(folder: Path, paths: list[Path]) -> None:
         m = read_manifest(root)
         if m is not None:
             m["files"] = [f for f in m["files"] if f not in gone]
-            tmp = root / f".{MANIFEST}.{os.getpid()}.tmp"
-            tmp.write_text(json.dumps(m, indent=1) + "\n")
-            os.replace(tmp, root / MANIFEST)
+            _write_manifest(root, m)
     finally:
         os.close(fd)
 
