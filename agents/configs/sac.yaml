@@ -9,8 +9,8 @@
 # Not shipped: from scratch on these tasks it drives one tendon to the tension limit
 # (an episode ends within 0.06 s) from the first evaluation on, 0.5 M decisions on seed
 # 0, also with termination_penalty 20000; with the survival reward (cost_reward: false)
-# it learns, slowly: 9.3x the paper's controller on moves at 0.36 M (docs/experiments.md,
-# §31).
+# it learns, slowly: its best of 1.5 M decisions 3.8-4.4x the paper's controller on
+# moves and 1.7-3.9x on the step, two seeds (docs/experiments.md, §31).
 algo: sac
 decisions: 1500000
 n_envs: 64
