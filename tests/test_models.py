@@ -30,11 +30,9 @@ def test_shipped_model_loads_by_name_and_acts_inside_the_action_space(name):
 
 
 def _residual(name: str) -> bool:
-    import json
+    from tendon_gym.agents.evaluation.compare import residual_families
 
-    from tendon_gym.agents.learning.policies import shipped_models_dir
-
-    return bool(json.loads((shipped_models_dir() / name / "run.json").read_text())["residual"])
+    return bool(residual_families([name], best=True))
 
 
 def test_the_shipped_families_are_residual_and_from_scratch():

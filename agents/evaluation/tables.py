@@ -4,13 +4,12 @@ CIs, tracking, safety and smoothness; the shipped families against their targets
 from __future__ import annotations
 
 import math
-import re
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from tendon_gym.agents.common.stats import paired_ratio
-from tendon_gym.agents.evaluation.summary import ORACLE, REFERENCE
+from tendon_gym.agents.evaluation.summary import ORACLE, REFERENCE, family_of
 
 
 def paired_ratio_text(x: np.ndarray, y: np.ndarray, digits: int = 3) -> str:
@@ -146,7 +145,7 @@ TARGET_TASKS = ("moves", "step", "sine", "chirp")
 def _worst_seed(summary: pd.DataFrame, family: str, task: str) -> float:
     """The highest ratio to the strongest controller of ``family``'s seeds on ``task``."""
     seeds = summary[(summary.task == task) & (summary.pooled_seeds == 0)
-                    & summary.policy.str.fullmatch(rf"{re.escape(family)}_s\d+")]
+                    & (summary.policy != family) & (summary.policy.map(family_of) == family)]
     return float(seeds.ratio_to_strongest.max()) if len(seeds) else float("nan")
 
 
