@@ -29,7 +29,7 @@ env_kwargs:
   randomize:
     task.step_time: {low: 0.0, high: 0.5, relative: false}
   reward: {w_slack: 50.0}  # slack 5x dearer in training (as ppo's)
-cost_reward: true
+cost_reward: false        # the cost reward drove a tendon to its limit from the first evaluation on (§31)
 termination_penalty: 500
 action_filter:
   cutoff_hz: 20

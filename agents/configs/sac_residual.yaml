@@ -13,9 +13,13 @@ residual_scale: 0.1
 sensing: tracking-colocated   # the base: the tracking form, colocated sensing
 task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
 task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}   # as ppo_residual's (§23)
-selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
+# 128 selection episodes, 4 in 7 of them moves (73): with 64 (16 moves) two of five seeds
+# were chosen at a lucky evaluation and lost on held-out moves (1.40x, 1.75x: §31)
+eval_episodes: 128
+selection_mix: {moves: 4, step: 1, sine: 1, chirp: 1}
 selection_reference: strongest
 selection_score: worst
+cost_reward: true
 env_kwargs:
   randomize:
     task.step_time: {low: 0.0, high: 0.5, relative: false}
@@ -23,4 +27,4 @@ env_kwargs:
     task.phase: {low: 0.0, high: 6.283185307179586, relative: false}
     task.amplitude: {low: 0.2617993877991494, high: 0.4363323129985824, relative: false}
 hyperparameters:
-  learning_rate: 3.0e-4
+  learning_rate: lin_5.0e-4   # falling to 0: a constant 3e-4 left the moves ratio swinging 0.7-3x between evaluations late in the run (§31)
