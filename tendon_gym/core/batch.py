@@ -123,9 +123,10 @@ class ThreadChooser:
         if not first:
             c = self.cost[mode]  # (a sample counts at most twice the mean: one slow
             # spell of a shared machine does not flip the choice)
+            s = seconds if c == 0.0 else min(seconds, 2 * c)
             if mode == 0 and self.cost[1] == 0.0:
-                self.serial_s += seconds if c == 0.0 else min(seconds, 2 * c)
-            self.cost[mode] = seconds if c == 0.0 else c + 0.3 * (min(seconds, 2 * c) - c)
+                self.serial_s += s
+            self.cost[mode] = c + 0.3 * (s - c) if c else s
 
 
 def check_threads(num_threads: int | None) -> int | None:
