@@ -283,3 +283,16 @@ def test_verdicts_for_some_policies_name_every_controller_evaluated():
     said = verdicts(summarize(_frame(costs)), only=["ppo"])
     assert len(said) == 1 and said[0].startswith("ppo (2 seeds pooled)")
     assert f"of all {len(CONTROLLERS)}" in said[0] and ": better than it." in said[0]
+
+
+def test_two_policies_the_tables_would_name_alike_are_refused(tmp_path):
+    from tendon_gym.agents.evaluation.compare import compare, name_clash
+
+    run = tmp_path / "ppo_residual_s0"  # a run folder named like the shipped model
+    run.mkdir()
+    assert name_clash(["ppo_residual_s0", "lqr", "ppo_residual_s1"]) is None
+    message = name_clash(["ppo_residual_s0", str(run)])
+    assert message is not None and "'ppo_residual_s0'" in message and str(run) in message
+    with pytest.raises(ValueError, match="both be named"):
+        compare(["ppo_residual_s0", str(run)], ["step"], 2, 1000, tmp_path / "out")
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

@@ -43,8 +43,26 @@ from tendon_gym.agents.learning.policies import load_policy
 from tendon_gym.env import DEFAULT_HORIZON
 
 
+def name_clash(specs: list[str]) -> str | None:
+    """Two policies the tables would name alike (a run folder ``x/NAME_s0`` and the shipped
+    ``NAME_s0``, or two folders of one name): a one-line message, else None."""
+    seen: dict[str, str] = {}
+    for spec in specs:
+        name = policy_name(spec)
+        if name in seen and seen[name] != spec:
+            return (f"--policy {seen[name]} and --policy {spec} would both be named {name!r} "
+                    "in the tables: compare them in separate runs, or copy one run folder "
+                    "to another name")
+        seen[name] = spec
+    return None
+
+
 def check_policies(specs: list[str], env: Any, best: bool = False) -> str | None:
-    """Load every policy once; the first failure as a one-line message, else None."""
+    """Load every policy once; the first failure (or a :func:`name_clash`) as a one-line
+    message, else None."""
+    clash = name_clash(specs)
+    if clash:
+        return clash
     for spec in specs:
         try:
             load_policy(spec, env, best=best)
@@ -188,6 +206,9 @@ def compare(policies: list[str], tasks: list[str], episodes: int, seed: int,
     from tendon_gym.agents.common.outdir import check, writing
 
     check(out, "evaluate.py", overwrite=overwrite)
+    clash = name_clash(policies)
+    if clash:
+        raise ValueError(clash)
     preview = common_preview(policies, best)
     df, first = run_all(policies, tasks, episodes, seed, best, progress, mpc, mpc_episodes,
                         preview, steps, mapper)
