@@ -62,12 +62,11 @@ docs: $(STAMP)
 # docs/experiments.md for the time this takes), then copy each run's best model to
 # agents/models/NAME_sSEED (model, normalisation, run.json, learning curve). SHIPPED: the
 # residual families, on SEEDS; SCRATCH: the families from scratch (the plain-RL rows), on
-# SCRATCH_SEEDS (the sac recipe from scratch does not learn these tasks: not shipped,
-# docs/experiments.md).
+# SCRATCH_SEEDS.
 # RAY=local (a Ray started here), RAY=auto or RAY=ADDRESS (a cluster): every training as
 # a Ray task (tendon_gym.agents.scaleout), and make results' comparisons too.
 SHIPPED ?= ppo_residual sac_residual
-SCRATCH ?= ppo
+SCRATCH ?= ppo sac
 RAY    ?=
 models: $(STAMP)
 ifneq ($(RAY),)

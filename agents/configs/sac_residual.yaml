@@ -11,7 +11,9 @@ residual: true
 residual_at: tension
 residual_scale: 0.1
 sensing: tracking-colocated   # the base: the tracking form, colocated sensing
-task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
+# twice ppo_residual's share of moves envs: with 3 in 12 two of five seeds lost to the LQR
+# on held-out moves, through rare large moves (§32)
+task_mix: {moves: 6, step: 6, sine: 1, chirp: 1, random_steps: 1}
 task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}   # as ppo_residual's (§23)
 # 128 selection episodes, 4 in 7 of them moves (73): with 64 (16 moves) two of five seeds
 # were chosen at a lucky evaluation and lost on held-out moves (1.40x, 1.75x: §31)
