@@ -5,12 +5,11 @@
 # coefficient starting at 0.02 took it below the paper's controller in a minute
 # (docs/experiments.md, §21). The residual form, sac_residual, is this learner on
 # ppo_residual's base and tasks.
-# Budget: 1.5e6 decisions (about 15 min alone on two cores).
-# Not shipped: from scratch on these tasks it drives one tendon to the tension limit
-# (an episode ends within 0.06 s) from the first evaluation on, 0.5 M decisions on seed
-# 0, also with termination_penalty 20000; with the survival reward (cost_reward: false)
-# it learns, slowly: its best of 1.5 M decisions 3.8-4.4x the paper's controller on
-# moves and 1.7-3.9x on the step, two seeds (docs/experiments.md, §31).
+# Budget: 1.5e6 decisions (about 15 min a seed beside another training on two cores).
+# Trained on the survival reward: on the cost reward (as the PPO recipes) it drives one
+# tendon to the tension limit at once (an episode ends within 0.06 s) from the first
+# evaluation on, also with termination_penalty 20000 (docs/experiments.md, §31). It learns
+# slowly and stays above the paper's controller on moves and the step (docs/results.md).
 algo: sac
 decisions: 1500000
 n_envs: 64
