@@ -21,7 +21,8 @@ eval_episodes: 128
 selection_mix: {moves: 4, step: 1, sine: 1, chirp: 1}
 selection_reference: strongest
 selection_score: worst
-cost_reward: true
+cost_reward: true         # as ppo_residual (sac from scratch trains on the survival reward)
+termination_penalty: 500
 env_kwargs:
   randomize:
     task.step_time: {low: 0.0, high: 0.5, relative: false}
