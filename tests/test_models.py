@@ -9,13 +9,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from tendon_gym.agents.common.rollout import run_episodes
+from tendon_gym.agents.evaluation.summary import family_of
 from tendon_gym.agents.learning.policies import load_policy, shipped_models
 
 MODELS = shipped_models()
 
 
 def test_every_shipped_family_has_three_seeds():
-    families = {m.rsplit("_s", 1)[0] for m in MODELS}
+    families = {family_of(m) for m in MODELS}
     assert families and all(f"{f}_s{k}" in MODELS for f in families for k in range(3))
 
 
@@ -37,7 +38,7 @@ def _residual(name: str) -> bool:
 
 
 def test_the_shipped_families_are_residual_and_from_scratch():
-    kinds = {m.rsplit("_s", 1)[0]: _residual(m) for m in MODELS}
+    kinds = {family_of(m): _residual(m) for m in MODELS}
     assert True in kinds.values() and False in kinds.values()
 
 
@@ -49,7 +50,7 @@ SHORT_OF_THE_PAPERS = {"sac": "random"}
 def _yardstick(name: str) -> str:
     if _residual(name):
         return "baseline-tracking-colocated"
-    return SHORT_OF_THE_PAPERS.get(name.rsplit("_s", 1)[0], "baseline-colocated")
+    return SHORT_OF_THE_PAPERS.get(family_of(name), "baseline-colocated")
 
 
 @pytest.mark.parametrize("name", MODELS)
