@@ -373,9 +373,55 @@ def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
     spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", out=out,
                    config=default_config("ppo"), progress=False)
     cb = EvalCheckpointCallback(spec, 100, 1, 100)
-    assert cb.best == 700.0 and cb.last_eval_at == 200
+    assert cb.best == (False, 700.0) and cb.last_eval_at == 200
     curve = read_curve(out / "learning_curve.csv")
     assert list(curve["eval_score"]) == [900.0, 700.0]
+
+
+def test_a_hold_gain_gate_keeps_the_best_model_that_reaches_it():
+    from tendon_gym.agents.learning.selection import best_key
+
+    models = [(0.80, 0.95), (0.90, 0.985), (0.85, 0.975), (0.70, float("nan"))]
+    gated = [best_key(s, g, 0.98) for s, g in models]
+    assert min(range(4), key=gated.__getitem__) == 3  # no held target: the score decides
+    assert min(range(3), key=gated.__getitem__) == 1  # the only one reaching 0.98
+    assert min(range(3), key=lambda i: best_key(*models[i], None)) == 0  # no gate
+    # while none reaches it, the lowest score of those short of it
+    assert min([gated[2], gated[0]]) == gated[0] and gated[0] < best_key(0.9, 0.5, 0.98)
+
+
+def test_task_hold_gains_are_the_mean_gain_of_each_task_with_holds():
+    from types import SimpleNamespace
+
+    from tendon_gym.agents.learning.selection import task_hold_gains
+
+    dt, n = 0.002, 500
+    ref = np.where(np.arange(n) < 100, 0.0, 0.4)  # a step held 0.8 s
+    eps = [SimpleNamespace(theta=k * ref, reference=ref) for k in (0.95, 0.99)]
+    t = np.arange(n) * dt
+    eps.append(SimpleNamespace(theta=0.3 * np.sin(t), reference=0.3 * np.sin(t)))  # no hold
+    gains = task_hold_gains(eps, ["step", "step", "sine"], dt)
+    assert gains == {"step": pytest.approx(0.97)}
+
+
+def test_a_resumed_run_keeps_the_best_model_that_reaches_its_hold_gain(tmp_path):
+    import csv
+
+    from tendon_gym.agents.learning.selection import CURVE_COLUMNS, EvalCheckpointCallback
+
+    out = tmp_path / "run"
+    out.mkdir()
+    with open(out / "learning_curve.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CURVE_COLUMNS + ["ratio_step", "hold_gain"])
+        for n, score, gain in [(100, 0.9, 0.99), (200, 0.7, 0.95), (300, 0.8, 0.985)]:
+            w.writerow([n, 5 * n, n / 100, 1, 1, 1, 0, 0, 1, score, score, gain])
+    cfg = {**default_config("ppo"), "selection_mix": {"step": 1},
+           "selection_hold_gain": 0.98}
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", out=out, config=cfg,
+                   progress=False)
+    cb = EvalCheckpointCallback(spec, 100, 1, 100)
+    assert cb.best == (False, 0.8)
 
 
 def test_resume_takes_the_configs_hyperparameters(tmp_path):
@@ -412,6 +458,9 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
     ({"cost_reward": True, "termination_penalty": None}, "needs a termination_penalty"),
     ({"selection_score": "best"}, "selection_score"),
     ({"selection_score": "worst", "selection_mix": None}, "needs a selection_mix"),
+    ({"selection_hold_gain": 1.5, "selection_mix": {"step": 1}}, "selection_hold_gain"),
+    ({"selection_hold_gain": 0, "selection_mix": {"step": 1}}, "selection_hold_gain"),
+    ({"selection_hold_gain": 0.97, "selection_mix": None}, "needs a selection_mix"),
 ])
 def test_validate_config_names_the_problem_of_the_v2_keys(change, message):
     cfg = {**default_config("ppo"), **change}

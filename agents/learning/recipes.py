@@ -60,6 +60,10 @@ CONFIG_KEYS = {
                            "named controller (baseline-tracking-colocated, lqr, ...), or "
                            "strongest: on each task the controller with the policy's "
                            "information that costs least on those episodes",
+    "selection_hold_gain": "with a selection_mix, k in (0, 1]: a model whose hold gain "
+                           "(held angle / target, the mean over a task's selection "
+                           "episodes, on the lowest task with holds) is below k is the "
+                           "best model only while no evaluated model reaches k, or null",
     "residual": "learn a correction to the paper's controller",
     "residual_scale": "scale of the residual action: a fraction of full voltage "
                       "(residual_at voltage) or of the tendon's safe tension (tension)",
@@ -217,6 +221,13 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
                              f"or strongest, got {ref!r}")
         if not config.get("selection_mix"):
             raise ValueError("config key 'selection_reference' needs a selection_mix")
+    least = config.get("selection_hold_gain")
+    if least is not None:
+        if not (_positive(least) and least <= 1):
+            raise ValueError("config key 'selection_hold_gain' must be null or in (0, 1], "
+                             f"got {least!r}")
+        if not config.get("selection_mix"):
+            raise ValueError("config key 'selection_hold_gain' needs a selection_mix")
     if config.get("sensing", "colocated") not in BASES:
         raise ValueError(f"config key 'sensing' must be one of {BASES}")
     if config.get("residual_at") is not None:

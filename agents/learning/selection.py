@@ -34,6 +34,7 @@ from tendon_gym.agents.learning.policies import as_policy
 from tendon_gym.agents.learning.recipes import RunSpec
 
 import tendon_gym  # noqa: F401  (registers the envs)
+from tendon_gym.metrics import hold_metrics
 
 #: model selection seeds: EVAL_SEED + i. Training envs use seed + i (i < n_envs, then
 #: each env's own generator); the README's held-out evaluation uses 1000 + i.
@@ -104,6 +105,26 @@ def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -
                      for t, r in task_ratios(cost, reference, tasks).items()))
 
 
+def task_hold_gains(episodes: list[Any], tasks: list[str], dt: float) -> dict[str, float]:
+    """Per task with holds: the mean over its episodes of the hold gain (held angle /
+    target, :func:`~tendon_gym.metrics.hold_metrics`; ``dt`` the control period, s), as the
+    evaluation tables give it; tasks without a held target (the sine) are left out."""
+    gains: dict[str, list[float]] = {}
+    for ep, task in zip(episodes, tasks, strict=True):
+        g = hold_metrics(ep.theta, ep.reference, dt)["hold_gain"]
+        if np.isfinite(g):
+            gains.setdefault(task, []).append(g)
+    return {t: float(np.mean(v)) for t, v in gains.items()}
+
+
+def best_key(score: float, hold_gain: float, least: float | None) -> tuple[bool, float]:
+    """What the best model is the lowest of: (short of the hold gain ``least``, score). A
+    model whose hold gain is below ``least`` is kept only until one reaches it; without a
+    gate (``least`` None) or a held target (NaN gain) the score alone decides."""
+    short = least is not None and bool(np.isfinite(hold_gain)) and hold_gain < least
+    return short, float(score)
+
+
 class EvalCheckpointCallback(BaseCallback):
     """Periodic deterministic evaluation on ``eval_episodes`` held-out seeds (the learning
     curve and the best model, by lowest ``eval_score``: the mean cost, or with a
@@ -112,7 +133,10 @@ class EvalCheckpointCallback(BaseCallback):
     time. Checkpoints are taken at the start of a rollout (after SB3's update, before
     the next collection), where the run's whole state is known (:mod:`.resume`); a stop
     asked for with :meth:`request_stop` comes there too, after a checkpoint. A resumed run
-    keeps its best score, so resume with the ``selection_mix`` it started with.
+    keeps its best score, so resume with the ``selection_mix`` it started with. With a
+    ``selection_hold_gain`` k the curve gets a ``hold_gain`` column (the lowest over the
+    selection tasks with holds) and a model below k is best only while none reaches it
+    (:func:`best_key`).
     ``on_eval(decisions, cost)`` (if given) may raise to stop training (Optuna pruning)."""
 
     def __init__(self, spec: RunSpec, eval_freq: int, eval_episodes: int,
@@ -136,7 +160,8 @@ class EvalCheckpointCallback(BaseCallback):
         self.curve_path = spec.out / "learning_curve.csv"
         #: print a line per evaluation (when there is no progress bar)
         self.log_lines = not spec.progress
-        self.best = np.inf
+        self.least_hold = spec.config.get("selection_hold_gain")
+        self.best: tuple[bool, float] = (True, np.inf)
         self.t0 = time.time()
         self._last_ckpt_time = time.time()
         self._next_eval = 0
@@ -154,7 +179,9 @@ class EvalCheckpointCallback(BaseCallback):
             lines = self.curve_path.read_text().splitlines(keepends=True)
             atomic_write_text(self.curve_path, "".join(lines[:1 + len(rows)]))
         if rows:  # resuming: carry on the curve and the best score
-            self.best = min(float(r["eval_score"]) for r in rows)
+            self.best = min(best_key(float(r["eval_score"]),
+                                     float(r.get("hold_gain") or "nan"), self.least_hold)
+                            for r in rows)
             self.last_eval_at = int(float(rows[-1]["decisions"]))
             self.wall_offset = float(rows[-1]["wall_s"])
 
@@ -181,7 +208,9 @@ class EvalCheckpointCallback(BaseCallback):
             score = max(ratios.values())
         else:
             score = selection_score(cost, self.reference, self.tasks)
+        holds = task_hold_gains(eps, self.tasks, self.eval_env.configs[0].sim.dt)
         return {"mean": float(cost.mean()), "score": score, "ratios": ratios,
+                "hold_gain": min(holds.values()) if holds else float("nan"),
                 "sem": float(cost.std(ddof=1) / np.sqrt(len(cost))) if len(cost) > 1 else 0.0,
                 "iqm": iqm(cost), "slack": float(np.mean([e.slack.sum() for e in eps])),
                 "terminated": float(np.mean([e.terminated for e in eps]))}
@@ -209,17 +238,21 @@ class EvalCheckpointCallback(BaseCallback):
         buf = self.model.ep_info_buffer
         train = float(np.mean([e["r"] for e in buf])) if buf else float("nan")
         ratios = r["ratios"]
+        gated = self.least_hold is not None
         if not self.curve_path.exists():
             atomic_write_text(self.curve_path, ",".join(
-                CURVE_COLUMNS + [f"ratio_{t}" for t in ratios]) + "\n")
+                CURVE_COLUMNS + [f"ratio_{t}" for t in ratios]
+                + (["hold_gain"] if gated else [])) + "\n")
         with open(self.curve_path, "a", newline="") as fh:
             csv.writer(fh).writerow([self.num_timesteps, self.num_timesteps * self.spec.repeat,
                                      round(self.wall_offset + time.time() - self.t0, 2),
                                      r["mean"], r["sem"], r["iqm"], r["slack"],
-                                     r["terminated"], train, r["score"], *ratios.values()])
-        improved = r["score"] < self.best
+                                     r["terminated"], train, r["score"], *ratios.values(),
+                                     *([r["hold_gain"]] if gated else [])])
+        key = best_key(r["score"], r["hold_gain"], self.least_hold)
+        improved = key < self.best
         if improved:
-            self.best = r["score"]
+            self.best = key
             save_run(self.model, self.training_env, self.spec.out / "best_model.zip")
         if self.log_lines:  # a line per evaluation (readable in a log file)
             print(f"[{progress_text(self.num_timesteps, self.spec)}, "
@@ -261,5 +294,6 @@ def progress_text(decisions: int, spec: RunSpec) -> str:
 
 def ratio_text(r: dict[str, Any]) -> str:
     ratios = r["ratios"]
-    return (", ".join(f"{t} {v:.2f}x" for t, v in ratios.items()) if ratios
+    text = (", ".join(f"{t} {v:.2f}x" for t, v in ratios.items()) if ratios
             else f"mean cost {r['mean']:.1f}")
+    return text + (f", hold gain {r['hold_gain']:.3f}" if np.isfinite(r["hold_gain"]) else "")
