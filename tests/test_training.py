@@ -271,6 +271,44 @@ def test_termination_penalty_charges_terminations_not_truncations():
     assert truncated[0][-1][2] and truncated[0] == truncated[1]
 
 
+def test_hold_shaping_charges_the_rest_error_once_a_target_is_held():
+    """``hold_shaping``: the training reward is the env's minus k (θ_pot − θ_ref)² from the
+    ``after``-th step of an unchanged reference on, and the env's own before it, after a
+    reference change and in a new episode's first steps."""
+    from tendon_gym.agents.learning.sb3_vec import TendonArmSB3VecEnv
+    from tendon_gym.agents.learning.shaping import HoldShaping
+
+    from tendon_gym.core.layout import O_POT, O_REF
+
+    def run(k):
+        venv = TendonArmSB3VecEnv(1, max_episode_steps=150,
+                                  task={"kind": "step", "step_time": 0.1})
+        venv = HoldShaping(venv, k, 40) if k else venv
+        venv.seed(0)
+        obs = venv.reset()
+        out = []
+        for _ in range(200):  # the holding action: the joint stays near 0
+            nxt, r, done, infos = venv.step(np.zeros((1, 2), dtype=np.float32))
+            last = infos[0]["terminal_observation"] if done[0] else nxt[0]
+            out.append((float(r[0]), float(last[O_POT] - last[O_REF]), float(last[O_REF])))
+            obs = nxt
+        return out, obs
+
+    (plain, _), (shaped, _) = run(0.0), run(1000.0)
+    pen = np.array([p[0] - s[0] for p, s in zip(plain, shaped, strict=True)])
+    err = np.array([p[1] for p in plain])
+    ref = np.array([p[2] for p in plain])
+    step = int(np.flatnonzero(np.diff(ref) != 0)[0]) + 1  # the first step at the new target
+    assert ref[step] > 0.3 and step == 49
+    charged = np.zeros(200, dtype=bool)
+    charged[39:step] = True               # the 40th step and on of the zero target
+    charged[step + 40:150] = True         # the 40th step after it on, to the end
+    charged[150 + 39:150 + step] = True   # the new episode's zero target, 40 steps on
+    assert np.allclose(pen[~charged], 0.0, atol=1e-4)
+    assert np.allclose(pen[charged], 1000.0 * err[charged] ** 2, rtol=1e-4, atol=1e-4)
+    assert pen[step + 40:150].min() > 50.0  # 0.4 rad short: 1000 x 0.16
+
+
 def test_task_weights_scale_the_rewards_of_their_tasks_envs():
     """``task_weights: {step: 4}``: the training env's step envs get 4 × the reward they
     get without it, the other tasks' envs the same reward, step for step."""
@@ -461,6 +499,8 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
     ({"selection_hold_gain": 1.5, "selection_mix": {"step": 1}}, "selection_hold_gain"),
     ({"selection_hold_gain": 0, "selection_mix": {"step": 1}}, "selection_hold_gain"),
     ({"selection_hold_gain": 0.97, "selection_mix": None}, "needs a selection_mix"),
+    ({"hold_shaping": {"weight": 100}}, "hold_shaping"),
+    ({"hold_shaping": {"weight": -1, "after": 0.3}}, "hold_shaping"),
 ])
 def test_validate_config_names_the_problem_of_the_v2_keys(change, message):
     cfg = {**default_config("ppo"), **change}

@@ -18,6 +18,7 @@ from tendon_gym.agents.learning.residual import ResidualVecEnv
 from tendon_gym.agents.learning.shaping import (
     ActionRateShaping,
     CostReward,
+    HoldShaping,
     TaskRewardWeights,
     TerminationPenalty,
 )
@@ -96,6 +97,10 @@ def make_train_env(spec: RunSpec) -> VecEnv:
         venv = ActionRateShaping(venv, spec.config["rate_shaping"])
     if spec.config.get("termination_penalty"):
         venv = TerminationPenalty(venv, spec.config["termination_penalty"])
+    if spec.config.get("hold_shaping"):
+        hold = spec.config["hold_shaping"]
+        period = venv.get_attr("config")[0].sim.dt * spec.repeat
+        venv = HoldShaping(venv, hold["weight"], max(int(round(hold["after"] / period)), 1))
     if spec.config.get("task_weights"):
         w = spec.config["task_weights"]
         venv = TaskRewardWeights(venv, np.array(

@@ -28,6 +28,14 @@ every episode start. Ending early would then save the costs left, so it needs a
 1/25 of a random-steps one, so in an unweighted mix its cost differences are a small
 part of what PPO's advantages see; w weights a task's episodes in the training objective
 as ``selection_mix`` weights them in model selection.
+
+``hold_shaping: {weight: k, after: s}``: once the reference has stayed where it is for
+``s`` seconds, every decision is rewarded r − k (θ_pot − θ_ref)² (k in 1/rad², θ_pot the
+potentiometer's reading in the observation). The env's cost charges the rest error of a
+held target as every other error, w_track e² a control period: a joint resting 1° short
+of a 25° step costs 0.003 a period, about 2 % of the step episode's cost, too small a part
+of PPO's advantages for the correction to learn to close it (it rests 3-5 % short; the
+paper's controller and the LQR reach 0.999). The term charges that rest error alone.
 """
 
 from __future__ import annotations
@@ -37,7 +45,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from tendon_gym.core.layout import O_AE, O_AF
+from tendon_gym.core.layout import O_AE, O_AF, O_POT, O_REF
 
 _LAST = [O_AF, O_AE]
 
@@ -116,3 +124,35 @@ class TaskRewardWeights(VecEnvWrapper):
     def step_wait(self) -> Any:
         obs, rew, done, infos = self.venv.step_wait()
         return obs, (rew * self.weights).astype(np.float32), done, infos
+
+
+class HoldShaping(VecEnvWrapper):
+    """Subtracts ``k`` (θ_pot − θ_ref)² from a decision's reward once the reference has
+    been constant for ``after`` decisions (counted from the decision it last changed, or
+    the episode's start)."""
+
+    def __init__(self, venv: VecEnv, k: float, after: int) -> None:
+        super().__init__(venv)
+        self.k, self.after = float(k), int(after)
+        self.ref: np.ndarray | None = None
+        self.held = np.zeros(venv.num_envs, dtype=np.int64)
+
+    def reset(self) -> np.ndarray:
+        obs = self.venv.reset()
+        self.ref = obs[:, O_REF].astype(np.float64)
+        self.held[:] = 0
+        return obs
+
+    def step_wait(self) -> Any:
+        obs, rew, done, infos = self.venv.step_wait()
+        assert self.ref is not None, "reset first"
+        last = obs.astype(np.float64)
+        for i in np.flatnonzero(done):  # this step's end is in the final observation
+            last[i] = infos[i]["terminal_observation"]
+        ref = last[:, O_REF]
+        self.held = np.where(ref == self.ref, self.held + 1, 0)
+        err = last[:, O_POT] - ref
+        penalty = np.where(self.held >= self.after, self.k * err**2, 0.0)
+        self.ref = obs[:, O_REF].astype(np.float64)  # (a new episode's: its first)
+        self.held[done] = 0
+        return obs, (rew - penalty).astype(np.float32), done, infos
