@@ -41,7 +41,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tendon_gym.agents.learning.curves import read_curve  # noqa: E402
+from tendon_gym.agents.learning.curves import best_index, read_curve  # noqa: E402
 
 
 def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
@@ -54,7 +54,7 @@ def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
                          "with a selection_mix writes them)")
     ok = np.all([c[f"ratio_{t}"] < below for t in tasks], axis=0)
     first = int(np.argmax(ok)) if ok.any() else None
-    best = int(np.argmin(c["eval_score"]))
+    best = best_index(Path(run), c)
     return {"run": str(run), "tasks": tasks,
             "seconds": float(c["wall_s"][first]) if first is not None else math.nan,
             "decisions": int(c["decisions"][first]) if first is not None else None,

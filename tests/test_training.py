@@ -417,7 +417,7 @@ def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
 
 
 def test_a_hold_gain_gate_keeps_the_best_model_that_reaches_it():
-    from tendon_gym.agents.learning.selection import best_key
+    from tendon_gym.agents.learning.curves import best_key
 
     models = [(0.80, 0.95), (0.90, 0.985), (0.85, 0.975), (0.70, float("nan"))]
     gated = [best_key(s, g, 0.98) for s, g in models]
@@ -460,6 +460,15 @@ def test_a_resumed_run_keeps_the_best_model_that_reaches_its_hold_gain(tmp_path)
                    progress=False)
     cb = EvalCheckpointCallback(spec, 100, 1, 100)
     assert cb.best == (False, 0.8)
+    # the curve's readers (train.py's verdict, time_to_quality.py) name the same model
+    import json
+
+    from tendon_gym.agents.learning.curves import best_index, read_curve
+
+    curve = read_curve(out / "learning_curve.csv")
+    assert best_index(out, curve) == 1  # no run.json: no gate, the lowest score
+    (out / "run.json").write_text(json.dumps({"config": {"selection_hold_gain": 0.98}}))
+    assert best_index(out, curve) == 2
 
 
 def test_resume_takes_the_configs_hyperparameters(tmp_path):

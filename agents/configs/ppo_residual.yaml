@@ -29,6 +29,12 @@ task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}
 selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
 selection_reference: strongest  # the best model beats, on each selection task, the
 selection_score: worst          # strongest controller with its information by the most
+selection_hold_gain: 0.975      # among the models resting within 2.5 % of held targets
+# the rest error of held targets charged 10x the env's w_track after 0.3 s of a hold:
+# without it the correction rested 3-5 % short of the step (hold gain 0.951-0.981 a seed
+# at 1 s), and the longer it trained the shorter (0.995 at 0.1 M decisions, 0.945 at
+# 2.8 M on the selection episodes); with it 0.98 and moves 0.37x instead of 0.55x (§33)
+hold_shaping: {weight: 500, after: 0.3}
 env_kwargs:               # training and model-selection envs; held-out evaluation draws
   randomize:              # the paper's tasks over the same ranges (compare.VARIED)
     task.step_time: {low: 0.0, high: 0.5, relative: false}

@@ -12,8 +12,10 @@ residual_at: tension
 residual_scale: 0.1
 sensing: tracking-colocated   # the base: the tracking form, colocated sensing
 # twice ppo_residual's share of moves envs: with 3 in 12 two of five seeds lost to the LQR
-# on held-out moves, through rare large moves (§32)
-task_mix: {moves: 6, step: 6, sine: 1, chirp: 1, random_steps: 1}
+# on held-out moves, through rare large moves (§32); 2 sine and 2 chirp envs in 17: with 1
+# each in 15 a seed's chirp stayed at 1.0x the strongest controller from 0.3 M decisions
+# on, and the selection kept a model of 0.3 M that lost on moves (1.03x; §33)
+task_mix: {moves: 6, step: 6, sine: 2, chirp: 2, random_steps: 1}
 task_weights: {moves: 100, sine: 10, chirp: 10, step: 8}   # as ppo_residual's (§23)
 # 128 selection episodes, 4 in 7 of them moves (73): with 64 (16 moves) two of five seeds
 # were chosen at a lucky evaluation and lost on held-out moves (1.40x, 1.75x: §31)

@@ -290,13 +290,13 @@ def _main(argv: list[str] | None) -> int:
 def verdict(run: Path) -> str:
     """The run's best model-selection result against the paper's controller on the same
     episodes, and the command that evaluates it on held-out episodes."""
-    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.curves import best_index, read_curve
     from tendon_gym.agents.learning.plots import baseline_selection_cost
 
     c = read_curve(run / "learning_curve.csv")
     if not c:
         return f"no evaluation was recorded in {run}"
-    i = int(c["eval_score"].argmin())
+    i = best_index(run, c)
     ratios = {k[len("ratio_"):]: float(v[i]) for k, v in c.items() if k.startswith("ratio_")}
     at = f"at {int(c['decisions'][i])} decisions ({c['wall_s'][i] / 60:.1f} min)"
     if ratios:

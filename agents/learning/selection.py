@@ -28,7 +28,7 @@ from tendon_gym.agents.learning.checkpoints import (
     save_run,
     settle_checkpoint,
 )
-from tendon_gym.agents.learning.curves import read_curve_rows
+from tendon_gym.agents.learning.curves import best_key, read_curve_rows
 from tendon_gym.agents.learning.envs import make_eval_env
 from tendon_gym.agents.learning.policies import as_policy
 from tendon_gym.agents.learning.recipes import RunSpec
@@ -115,14 +115,6 @@ def task_hold_gains(episodes: list[Any], tasks: list[str], dt: float) -> dict[st
         if np.isfinite(g):
             gains.setdefault(task, []).append(g)
     return {t: float(np.mean(v)) for t, v in gains.items()}
-
-
-def best_key(score: float, hold_gain: float, least: float | None) -> tuple[bool, float]:
-    """What the best model is the lowest of: (short of the hold gain ``least``, score). A
-    model whose hold gain is below ``least`` is kept only until one reaches it; without a
-    gate (``least`` None) or a held target (NaN gain) the score alone decides."""
-    short = least is not None and bool(np.isfinite(hold_gain)) and hold_gain < least
-    return short, float(score)
 
 
 class EvalCheckpointCallback(BaseCallback):
