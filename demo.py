@@ -173,8 +173,8 @@ def main(argv: list[str] | None = None) -> int:
                         "demo's, whose files (those its manifest lists) are replaced; a "
                         "folder holding anything else is refused")
     p.add_argument("--decisions", type=int, default=2_000_000,
-                   help="decisions of the training run, 10 ms each (default 2000000: 2.6 "
-                        "min on two cores; the whole demo 4.6 min)")
+                   help="decisions of the training run, 10 ms each (default 2000000: 2.3 "
+                        "min on two cores; the whole demo 4.2 min)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out evaluation episodes per task (default 20)")
     p.add_argument("--seed", type=int, default=1000, help="first evaluation seed")
