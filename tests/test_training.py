@@ -378,6 +378,8 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
         "eval_freq": 128, "checkpoint_freq": 512, "eval_episodes": 4,
         "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
     cfg["selection_mix"] = {"step": 1, "sine": 1}  # (merge would add the default's tasks)
+    # the score recomputed below: the mean ratio to the paper's controller
+    cfg.update(selection_score="mean", selection_reference="baseline-colocated")
     spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", decisions=512, n_envs=2,
                    out=tmp_path / "run", config=cfg, progress=False)
     train(spec)
