@@ -1,7 +1,7 @@
 # PPO from scratch on TendonArm-v2: the network outputs the two voltages.
 # Budget: 8e6 decisions (4e7 control periods) in rollouts of 256 envs x 64 decisions, each
-# trained for 10 epochs in minibatches of 1024 on both cores (update_threads): about
-# 6 min a seed alone on two cores (docs/experiments.md, §34).
+# trained for 10 epochs in minibatches of 1024 on both cores (update_threads): 6.1-7.5
+# min a seed alone on two cores (docs/experiments.md, §34).
 algo: ppo
 decisions: 8000000
 n_envs: 256               # native envs in one kernel call: collection is cheap, the learner is not
@@ -17,8 +17,8 @@ action_repeat: 5          # a decision every 10 ms, held for 5 control periods: 
 # chirp, and v1's random steps (jumps of every size: with them the step is learned)
 task_mix: {moves: 3, step: 6, sine: 1, chirp: 1, random_steps: 1}
 # per-task reward weights, so that sub-degree errors on the moving references count: with
-# {step: 4} alone seed 0's moves cost 10x the tracking form's on fresh episodes, with these
-# 3.0x; a step weight of 8 instead of 30 gives moves 2.4x and the step 1.06x (§34)
+# {step: 4} alone the held-out moves cost 11x the tracking form's, with these 6.0x (three
+# seeds); a step weight of 8 instead of 30 put seed 0's step at 1.06x the tracking form (§34)
 task_weights: {moves: 100, sine: 10, chirp: 10, step: 30}
 selection_mix: {moves: 1, step: 1, sine: 1, chirp: 1}
 selection_reference: baseline-tracking-colocated  # the from-scratch target's yardstick
