@@ -280,10 +280,10 @@ def test_hold_shaping_charges_the_rest_error_once_a_target_is_held():
 
     from tendon_gym.core.layout import O_POT, O_REF
 
-    def run(k):
+    def run(k, cap=None):
         venv = TendonArmSB3VecEnv(1, max_episode_steps=150,
                                   task={"kind": "step", "step_time": 0.1})
-        venv = HoldShaping(venv, k, 40) if k else venv
+        venv = HoldShaping(venv, k, 40, cap) if k else venv
         venv.seed(0)
         obs = venv.reset()
         out = []
@@ -307,6 +307,14 @@ def test_hold_shaping_charges_the_rest_error_once_a_target_is_held():
     assert np.allclose(pen[~charged], 0.0, atol=1e-4)
     assert np.allclose(pen[charged], 1000.0 * err[charged] ** 2, rtol=1e-4, atol=1e-4)
     assert pen[step + 40:150].min() > 50.0  # 0.4 rad short: 1000 x 0.16
+    # with a cap of 0.1 rad the charge is k min(e², 0.01): the far rest error pays 10
+    capped, _ = run(1000.0, cap=0.1)
+    pen_c = np.array([p[0] - s[0] for p, s in zip(plain, capped, strict=True)])
+    assert np.allclose(pen_c[~charged], 0.0, atol=1e-4)
+    assert np.allclose(pen_c[charged], 1000.0 * np.minimum(err[charged] ** 2, 0.01),
+                       rtol=1e-4, atol=1e-4)
+    assert np.allclose(pen_c[step + 40:150], 10.0, rtol=1e-4)
+    assert (err[39:step] ** 2 < 0.01).all()  # near 0 the cap does not bind
 
 
 def test_task_weights_scale_the_rewards_of_their_tasks_envs():
@@ -512,6 +520,8 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
     ({"selection_hold_gain": 0.97, "selection_mix": None}, "needs a selection_mix"),
     ({"hold_shaping": {"weight": 100}}, "hold_shaping"),
     ({"hold_shaping": {"weight": -1, "after": 0.3}}, "hold_shaping"),
+    ({"hold_shaping": {"weight": 1, "after": 0.3, "cap": 0}}, "hold_shaping"),
+    ({"hold_shaping": {"weight": 1, "after": 0.3, "limit": 1}}, "hold_shaping"),
 ])
 def test_validate_config_names_the_problem_of_the_v2_keys(change, message):
     cfg = {**default_config("ppo"), **change}
@@ -774,3 +784,16 @@ def test_the_training_page_shows_the_end_of_a_run_as_train_py_prints_it(tmp_path
 
     assert [words(s) for s in sample] == [words(s) for s in printed]
     assert "--out runs/ppo_residual_s1_eval" in printed[-1]
+
+
+def test_a_hold_shaping_cap_reaches_the_training_env():
+    """``hold_shaping: {..., cap: rad}`` validates and builds a HoldShaping with that cap."""
+    from tendon_gym.agents.learning.shaping import HoldShaping
+
+    cfg = {**default_config("ppo"), "normalize": False, "obs_features": None,
+           "hold_shaping": {"weight": 5.0, "after": 0.1, "cap": 0.05}}
+    validate_config(cfg, "ppo")
+    venv = make_train_env(RunSpec(algo="ppo", n_envs=2, seed=0, config=cfg))
+    while not isinstance(venv, HoldShaping):
+        venv = venv.venv
+    assert venv.cap2 == pytest.approx(0.05 ** 2) and venv.k == 5.0

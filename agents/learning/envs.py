@@ -100,7 +100,8 @@ def make_train_env(spec: RunSpec) -> VecEnv:
     if spec.config.get("hold_shaping"):
         hold = spec.config["hold_shaping"]
         period = venv.get_attr("config")[0].sim.dt * spec.repeat
-        venv = HoldShaping(venv, hold["weight"], max(int(round(hold["after"] / period)), 1))
+        venv = HoldShaping(venv, hold["weight"], max(int(round(hold["after"] / period)), 1),
+                           hold.get("cap"))
     if spec.config.get("task_weights"):
         w = spec.config["task_weights"]
         venv = TaskRewardWeights(venv, np.array(

@@ -78,8 +78,8 @@ CONFIG_KEYS = {
                    "(agents/learning/shaping.py; needs termination_penalty), or null",
     "termination_penalty": "k: train on r − k at a step that terminates the episode "
                            "(agents/learning/shaping.py; evaluation keeps the env's cost), or null",
-    "hold_shaping": "{weight: k, after: s}: train on r − k (θ_pot − θ_ref)² (k in 1/rad² a "
-                    "decision) once the reference has been held s seconds "
+    "hold_shaping": "{weight: k, after: s[, cap: rad]}: train on r − k min((θ_pot − θ_ref)², "
+                    "cap²) (k in 1/rad² a decision) once the reference has been held s seconds "
                     "(agents/learning/shaping.py; evaluation keeps the env's cost), or null",
     "task_weights": "{task: w, ...}: train on w × the reward of the envs of each task of "
                     "the task_mix (1 for tasks not named; agents/learning/shaping.py; evaluation "
@@ -226,10 +226,12 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
             raise ValueError("config key 'selection_reference' needs a selection_mix")
     hold = config.get("hold_shaping")
     if hold is not None:
-        if (not isinstance(hold, dict) or set(hold) != {"weight", "after"}
-                or not _positive(hold["weight"]) or not _positive(hold["after"])):
+        if (not isinstance(hold, dict) or not {"weight", "after"} <= set(hold)
+                or not set(hold) <= {"weight", "after", "cap"}
+                or not _positive(hold["weight"]) or not _positive(hold["after"])
+                or not (hold.get("cap") is None or _positive(hold["cap"]))):
             raise ValueError("config key 'hold_shaping' must be null or {weight: k > 0, "
-                             f"after: s > 0}}, got {hold!r}")
+                             f"after: s > 0[, cap: rad > 0]}}, got {hold!r}")
     least = config.get("selection_hold_gain")
     if least is not None:
         if not (_positive(least) and least <= 1):

@@ -31,7 +31,10 @@ as ``selection_mix`` weights them in model selection.
 
 ``hold_shaping: {weight: k, after: s}``: once the reference has stayed where it is for
 ``s`` seconds, every decision is rewarded r − k (θ_pot − θ_ref)² (k in 1/rad², θ_pot the
-potentiometer's reading in the observation). The env's cost charges the rest error of a
+potentiometer's reading in the observation); with ``cap: e_max`` (rad) the charge is
+k min(e², e_max²), bounded as the cost reward is, so that ending an episode at the
+tension limit cannot save an untrained policy more than the termination penalty.
+The env's cost charges the rest error of a
 held target as every other error, w_track e² a control period: a joint resting 1° short
 of a 25° step costs 0.003 a period, about 2 % of the step episode's cost, too small a part
 of PPO's advantages for the correction to learn to close it (it rests 3-5 % short; the
@@ -127,13 +130,14 @@ class TaskRewardWeights(VecEnvWrapper):
 
 
 class HoldShaping(VecEnvWrapper):
-    """Subtracts ``k`` (θ_pot − θ_ref)² from a decision's reward once the reference has
-    been constant for ``after`` decisions (counted from the decision it last changed, or
-    the episode's start)."""
+    """Subtracts ``k`` min((θ_pot − θ_ref)², cap²) from a decision's reward once the
+    reference has been constant for ``after`` decisions (counted from the decision it
+    last changed, or the episode's start); ``cap`` in rad (None: no bound)."""
 
-    def __init__(self, venv: VecEnv, k: float, after: int) -> None:
+    def __init__(self, venv: VecEnv, k: float, after: int, cap: float | None = None) -> None:
         super().__init__(venv)
         self.k, self.after = float(k), int(after)
+        self.cap2 = np.inf if cap is None else float(cap) ** 2
         self.ref: np.ndarray | None = None
         self.held = np.zeros(venv.num_envs, dtype=np.int64)
 
@@ -152,7 +156,7 @@ class HoldShaping(VecEnvWrapper):
         ref = last[:, O_REF]
         self.held = np.where(ref == self.ref, self.held + 1, 0)
         err = last[:, O_POT] - ref
-        penalty = np.where(self.held >= self.after, self.k * err**2, 0.0)
+        penalty = np.where(self.held >= self.after, self.k * np.minimum(err**2, self.cap2), 0.0)
         self.ref = obs[:, O_REF].astype(np.float64)  # (a new episode's: its first)
         self.held[done] = 0
         return obs, (rew - penalty).astype(np.float32), done, infos
