@@ -160,3 +160,44 @@ def test_a_smooth_run_trains_resumes_and_loads_as_plain_ppo(tmp_path):
     action, _ = policy.predict(obs)
     assert action.shape == (2, 2) and np.isfinite(action).all()
     env.close()
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"update_precision": "fp16"}, "update_precision"),
+    ({"update_precision": True}, "update_precision"),
+])
+def test_update_precision_errors_name_the_field(change, message):
+    with pytest.raises(ValueError, match=message):
+        validate_config({**default_config("ppo"), **change}, "ppo")
+    with pytest.raises(ValueError, match="ppo only"):
+        validate_config({**default_config("sac"), "update_precision": "bf16"}, "sac")
+    validate_config({**default_config("ppo"), "update_precision": "bf16"}, "ppo")
+
+
+def test_a_bf16_update_is_float32_to_within_bfloat16_and_repeats_bit_for_bit():
+    """``update_precision: bf16``: on one rollout the update's log-probabilities and values
+    differ from float32's (so bfloat16 runs) by less than bfloat16's rounding warrants, and
+    two runs of one seed end with the same parameters, bit for bit."""
+    import gymnasium as gym
+
+    import tendon_gym  # noqa: F401
+
+    def run(precision):
+        env = gym.make("TendonArmStep-v1", max_episode_steps=200)
+        model = SmoothPPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2,
+                          seed=0, device="cpu", smoothness={"temporal": 0.2},
+                          update_precision=precision)
+        model.learn(512)  # one rollout and its update
+        data = next(model.rollout_buffer.get(None))
+        with th.no_grad():
+            out = model._evaluate(data.observations, data.actions)
+            model.update_precision = None
+            ref = model._evaluate(data.observations, data.actions)
+        env.close()
+        return out, ref, th.cat([p.detach().flatten() for p in model.policy.parameters()])
+
+    (v, lp, _, mu), (v0, lp0, _, mu0), params = run("bf16")
+    assert 0 < (lp - lp0).abs().max() < 0.05 and 0 < (mu - mu0).abs().max() < 0.02
+    assert (v - v0).abs().max() < 0.05 * (1 + v0.abs().max())
+    assert th.equal(params, run("bf16")[2])
+    assert not th.equal(params, run(None)[2])

@@ -44,10 +44,13 @@ def build_model(spec: RunSpec, venv: VecEnv, resume: bool) -> tuple[Any, int, bo
     for a checkpoint without the env stack's state, from an older version)."""
     cls = _algo_class(spec.algo)
     extra: dict[str, Any] = {}
-    if spec.config.get("smoothness") or spec.config.get("update_threads"):
+    if (spec.config.get("smoothness") or spec.config.get("update_threads")
+            or spec.config.get("update_precision")):
         cls = {"ppo": smoothness.SmoothPPO, "sac": smoothness.SmoothSAC}[spec.algo]
         extra = {"smoothness": spec.config.get("smoothness") or {},
                  "update_threads": spec.config.get("update_threads")}
+        if spec.config.get("update_precision"):
+            extra["update_precision"] = spec.config["update_precision"]
     ckpt = spec.out / "checkpoints" / "latest.zip"
     if not resume:
         model = cls("MlpPolicy", venv, seed=spec.seed, device="cpu", verbose=0,

@@ -96,6 +96,8 @@ CONFIG_KEYS = {
                      "in between (agents/learning/repeat.py); 1 or null: every period",
     "update_threads": "torch threads in the gradient steps (collection and evaluation "
                       "keep --threads; agents/learning/threads.py), or null: the same",
+    "update_precision": "bf16: PPO's update runs its hidden layers' products in bfloat16 "
+                        "(agents/learning/smoothness.py), or null/fp32: float32",
     "hyperparameters": "keyword arguments of the SB3 algorithm",
 }
 
@@ -201,6 +203,11 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
                          "early would otherwise save the costs left)")
     smoothness.validate(config.get("smoothness"))
     check_update_threads(config.get("update_threads"))
+    if config.get("update_precision") not in (None, "fp32", "bf16"):
+        raise ValueError("config key 'update_precision' must be null, fp32 or bf16, got "
+                         f"{config['update_precision']!r}")
+    if config.get("update_precision") == "bf16" and algo != "ppo":
+        raise ValueError("config key 'update_precision: bf16' is implemented for ppo only")
     if config.get("action_repeat") is not None:
         check_repeat(config["action_repeat"])
     if config.get("obs_features") not in (None, *FEATURES):

@@ -126,28 +126,42 @@ class SmoothRolloutBuffer(RolloutBuffer):
 
 class SmoothPPO(PPO):
     """PPO with the :class:`Smoothness` penalty on the mean action in its loss
-    (``smoothness``: the config mapping)."""
+    (``smoothness``: the config mapping). ``update_precision="bf16"``: in the update, the
+    hidden layers' products run in bfloat16 (torch's CPU autocast), the output layers,
+    the distribution and the losses in float32; collection and evaluation stay float32."""
 
     def __init__(self, *args: Any, smoothness: dict[str, float] | None = None,
-                 update_threads: int | None = None, **kwargs: Any) -> None:
+                 update_threads: int | None = None, update_precision: str | None = None,
+                 **kwargs: Any) -> None:
         kwargs.setdefault("rollout_buffer_class", SmoothRolloutBuffer)
         self.smoothness = dict(smoothness or {})
         self.update_threads = update_threads
+        self.update_precision = update_precision
         super().__init__(*args, **kwargs)
 
+    def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """The actor's and critic's last hidden layers (float32), in the update's precision."""
+        p = self.policy
+        bf16 = getattr(self, "update_precision", None) == "bf16"
+        with th.autocast("cpu", dtype=th.bfloat16, enabled=bf16):
+            features = p.extract_features(obs)
+            if p.share_features_extractor:
+                latent_pi, latent_vf = p.mlp_extractor(features)
+            else:
+                latent_pi = p.mlp_extractor.forward_actor(features[0])
+                latent_vf = p.mlp_extractor.forward_critic(features[1])
+        return latent_pi.float(), latent_vf.float()
+
     def _mean_action(self, obs: th.Tensor) -> th.Tensor:
-        return self.policy.get_distribution(obs).distribution.mean
+        if getattr(self, "update_precision", None) != "bf16":
+            return self.policy.get_distribution(obs).distribution.mean
+        return self.policy.action_net(self._latents(obs)[0])
 
     def _evaluate(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
         """SB3's ``evaluate_actions`` (values, log-probabilities, entropy) and the mean
         action of the same forward pass (the smoothness term's μ(o_t))."""
         p = self.policy
-        features = p.extract_features(obs)
-        if p.share_features_extractor:
-            latent_pi, latent_vf = p.mlp_extractor(features)
-        else:
-            latent_pi = p.mlp_extractor.forward_actor(features[0])
-            latent_vf = p.mlp_extractor.forward_critic(features[1])
+        latent_pi, latent_vf = self._latents(obs)
         dist = p._get_action_dist_from_latent(latent_pi)
         return (p.value_net(latent_vf), dist.log_prob(actions), dist.entropy(),
                 dist.distribution.mean)
