@@ -14,6 +14,8 @@ normalize: true
 eval_freq: 100000
 eval_episodes: 64
 update_threads: 2
+update_precision: null    # float32: in bfloat16 the update is 1.5x faster and moves costs
+                          # 5 % more held out, also with 1.4x the decisions (§36)
 checkpoint_freq: 400000
 checkpoint_minutes: 3
 residual: true
@@ -34,7 +36,7 @@ selection_hold_gain: 0.975      # among the models resting within 2.5 % of held 
 # without it the correction rested 3-5 % short of the step (hold gain 0.951-0.981 a seed
 # at 1 s), and the longer it trained the shorter (0.995 at 0.1 M decisions, 0.945 at
 # 2.8 M on the selection episodes); with it 0.98 and moves 0.37x instead of 0.55x (§33)
-hold_shaping: {weight: 500, after: 0.3}
+hold_shaping: {weight: 500, after: 0.3, cap: null}
 env_kwargs:               # training and model-selection envs; held-out evaluation draws
   randomize:              # the paper's tasks over the same ranges (compare.VARIED)
     task.step_time: {low: 0.0, high: 0.5, relative: false}
