@@ -18,7 +18,8 @@ after ``--minutes`` of training (a checkpoint is kept) or, with ``--stop-at-qual
 the evaluation that first reaches quality (its best model is then that evaluation's), and
 then reads their curves. ``--held-out N`` scores each run's best model on N fresh
 episodes per selection task (``evaluate.py``: seeds 1000+, held out from training and
-model selection) against the strongest controller with its information.
+model selection) against the run's selection yardstick (the strongest controller with its
+information unless its ``selection_reference`` names another).
 Prints a table and, with ``--json``, writes it. The wall times include the periodic
 evaluations (they are part of what a user waits for).
 """
@@ -104,9 +105,19 @@ def wait(procs: list[subprocess.Popen], stop_below: float | None = None) -> None
         time.sleep(0.5)
 
 
+def yardstick(run: Path) -> str:
+    """The ``results.json`` column of the run's selection yardstick: ``ratio_to_NAME`` for
+    a ``selection_reference`` naming a controller, else ``ratio_to_strongest`` (the
+    strongest controller with its information, the default)."""
+    meta = Path(run) / "run.json"
+    ref = (json.loads(meta.read_text()).get("config") or {}).get("selection_reference") \
+        if meta.exists() else None
+    return f"ratio_to_{ref}" if ref and ref != "strongest" else "ratio_to_strongest"
+
+
 def held_out(run: Path, episodes: int, tasks: list[str]) -> dict[str, float]:
-    """The run's best model's cost ratio to the strongest controller with its information
-    on ``episodes`` fresh episodes of each task (``evaluate.py`` into ``run``_heldout)."""
+    """The run's best model's cost ratio to its selection yardstick (:func:`yardstick`) on
+    ``episodes`` fresh episodes of each task (``evaluate.py`` into ``run``_heldout)."""
     out = Path(f"{run}_heldout")
     cmd = [sys.executable, str(ROOT / "evaluate.py"), "--policy", str(run),
            "--episodes", str(episodes), "--out", str(out), "--overwrite", "--no-progress",
@@ -114,7 +125,8 @@ def held_out(run: Path, episodes: int, tasks: list[str]) -> dict[str, float]:
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL,
                    env={**os.environ, "OMP_NUM_THREADS": "1"})
     rows = json.loads((out / "results.json").read_text())["summary"]
-    return {r["task"]: float(r["ratio_to_strongest"]) for r in rows
+    col = yardstick(run)
+    return {r["task"]: float(r[col]) for r in rows
             if r["policy"] == run.name or r["policy"] == str(run)}
 
 

@@ -296,3 +296,18 @@ def test_two_policies_the_tables_would_name_alike_are_refused(tmp_path):
     with pytest.raises(ValueError, match="both be named"):
         compare(["ppo_residual_s0", str(run)], ["step"], 2, 1000, tmp_path / "out")
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_time_to_quality_holds_a_run_out_against_its_own_yardstick(tmp_path):
+    """``time_to_quality.py --held-out``: the ratio to the run's ``selection_reference``
+    (a named controller), or to the strongest controller when it names none."""
+    import json
+
+    mod = _benchmark("time_to_quality")
+    run = tmp_path / "run"
+    run.mkdir()
+    assert mod.yardstick(run) == "ratio_to_strongest"  # no run.json
+    for ref, col in [("baseline-colocated", "ratio_to_baseline-colocated"),
+                     ("strongest", "ratio_to_strongest"), (None, "ratio_to_strongest")]:
+        (run / "run.json").write_text(json.dumps({"config": {"selection_reference": ref}}))
+        assert mod.yardstick(run) == col
