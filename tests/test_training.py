@@ -404,6 +404,29 @@ def test_selection_mix_picks_the_best_model_on_its_score(tmp_path):
     assert not np.allclose(curve["eval_score"], curve["eval_cost_mean"])
 
 
+def test_geomean_selection_scores_each_evaluation_on_its_ratios_geometric_mean(tmp_path):
+    """``selection_score: geomean``: every evaluation's score is the geometric mean of its
+    tasks' ratios (the curve's ratio columns), not their largest or their mean."""
+    from tendon_gym.agents.learning.curves import read_curve
+    from tendon_gym.agents.learning.recipes import merge
+    from tendon_gym.agents.learning.training import train
+
+    cfg = merge(default_config("ppo"), {
+        "eval_freq": 128, "checkpoint_freq": 512, "eval_episodes": 4,
+        "hyperparameters": {"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+    cfg["selection_mix"] = {"step": 1, "sine": 1}
+    cfg.update(selection_score="geomean", selection_reference="baseline-colocated",
+               selection_hold_gain=None)
+    validate_config(cfg, "ppo")
+    spec = RunSpec(algo="ppo", env_id="TendonArmStep-v1", decisions=256, n_envs=2,
+                   out=tmp_path / "run", config=cfg, progress=False)
+    train(spec)
+    c = read_curve(spec.out / "learning_curve.csv")
+    step, sine = np.asarray(c["ratio_step"]), np.asarray(c["ratio_sine"])
+    assert len(step) == 2 and not np.allclose(step, sine)
+    assert np.allclose(c["eval_score"], np.sqrt(step * sine), rtol=1e-9)
+
+
 def test_a_curve_from_before_the_score_column_resumes_with_it(tmp_path):
     import csv
 
@@ -514,6 +537,7 @@ def test_resume_takes_the_configs_hyperparameters(tmp_path):
     ({"residual_at": "tension", "sensing": "lqr"}, "no tension set-points"),
     ({"cost_reward": True, "termination_penalty": None}, "needs a termination_penalty"),
     ({"selection_score": "best"}, "selection_score"),
+    ({"selection_score": "geometric"}, "selection_score"),
     ({"selection_score": "worst", "selection_mix": None}, "needs a selection_mix"),
     ({"selection_hold_gain": 1.5, "selection_mix": {"step": 1}}, "selection_hold_gain"),
     ({"selection_hold_gain": 0, "selection_mix": {"step": 1}}, "selection_hold_gain"),

@@ -54,7 +54,8 @@ CONFIG_KEYS = {
     "selection_score": "with a selection_mix, what the best model is chosen on: mean (the "
                        "episode-weighted mean of the tasks' ratios, default) or worst (the "
                        "largest task ratio: the model that beats the paper's controller on "
-                       "every task by the most)",
+                       "every task by the most) or geomean (the geometric mean of the tasks' "
+                       "ratios: each task's relative gain counts alike, whatever its ratio)",
     "selection_reference": "with a selection_mix, the controller the ratios are to: "
                            "baseline-colocated (the paper's controller, default), another "
                            "named controller (baseline-tracking-colocated, lqr, ...), or "
@@ -218,8 +219,8 @@ def validate_config(config: dict[str, Any], algo: str) -> None:
         raise ValueError("config key 'action_offset: hold' needs an action_filter")
     for key in ("task_mix", "selection_mix"):
         _validate_mix(key, config.get(key))
-    if config.get("selection_score") not in (None, "mean", "worst"):
-        raise ValueError("config key 'selection_score' must be null, mean or worst")
+    if config.get("selection_score") not in (None, "mean", "worst", "geomean"):
+        raise ValueError("config key 'selection_score' must be null, mean, worst or geomean")
     if config.get("selection_score") and not config.get("selection_mix"):
         raise ValueError("config key 'selection_score' needs a selection_mix")
     ref = config.get("selection_reference")

@@ -198,6 +198,8 @@ class EvalCheckpointCallback(BaseCallback):
             score = float(cost.mean())
         elif self.spec.config.get("selection_score") == "worst":
             score = max(ratios.values())
+        elif self.spec.config.get("selection_score") == "geomean":
+            score = float(np.exp(np.mean(np.log(list(ratios.values())))))
         else:
             score = selection_score(cost, self.reference, self.tasks)
         holds = task_hold_gains(eps, self.tasks, self.eval_env.configs[0].sim.dt)
