@@ -42,7 +42,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tendon_gym.agents.learning.curves import best_index, read_curve  # noqa: E402
+from tendon_gym.agents.learning.curves import best_index, read_curve, run_config  # noqa: E402
 
 
 def time_to_quality(run: Path, below: float = 1.0) -> dict[str, object]:
@@ -109,9 +109,7 @@ def yardstick(run: Path) -> str:
     """The ``results.json`` column of the run's selection yardstick: ``ratio_to_NAME`` for
     a ``selection_reference`` naming a controller, else ``ratio_to_strongest`` (the
     strongest controller with its information, the default)."""
-    meta = Path(run) / "run.json"
-    ref = (json.loads(meta.read_text()).get("config") or {}).get("selection_reference") \
-        if meta.exists() else None
+    ref = run_config(run).get("selection_reference")
     return f"ratio_to_{ref}" if ref and ref != "strongest" else "ratio_to_strongest"
 
 

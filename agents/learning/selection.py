@@ -97,12 +97,19 @@ def task_ratios(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> di
             for t in dict.fromkeys(tasks)}
 
 
-def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str]) -> float:
-    """Σ_task (n_task / n) · mean cost / mean reference cost over that task's episodes:
-    each task counts by its share of the episodes, not by the size of its costs."""
+def selection_score(cost: np.ndarray, reference: np.ndarray, tasks: list[str],
+                    kind: str | None = "mean") -> float:
+    """The config's ``selection_score`` of the per-task ratios mean cost / mean reference
+    cost: ``mean`` (or None) Σ_task (n_task / n) · ratio, each task counting by its share of
+    the episodes, not by the size of its costs; ``worst`` the largest ratio; ``geomean``
+    their geometric mean."""
+    ratios = task_ratios(cost, reference, tasks)
+    if kind == "worst":
+        return max(ratios.values())
+    if kind == "geomean":
+        return float(np.exp(np.mean(np.log(list(ratios.values())))))
     names = np.array(tasks)
-    return float(sum(np.mean(names == t) * r
-                     for t, r in task_ratios(cost, reference, tasks).items()))
+    return float(sum(np.mean(names == t) * r for t, r in ratios.items()))
 
 
 def task_hold_gains(episodes: list[Any], tasks: list[str], dt: float) -> dict[str, float]:
@@ -196,12 +203,9 @@ class EvalCheckpointCallback(BaseCallback):
                   else task_ratios(cost, self.reference, self.tasks))
         if self.reference is None:
             score = float(cost.mean())
-        elif self.spec.config.get("selection_score") == "worst":
-            score = max(ratios.values())
-        elif self.spec.config.get("selection_score") == "geomean":
-            score = float(np.exp(np.mean(np.log(list(ratios.values())))))
         else:
-            score = selection_score(cost, self.reference, self.tasks)
+            score = selection_score(cost, self.reference, self.tasks,
+                                    self.spec.config.get("selection_score"))
         holds = task_hold_gains(eps, self.tasks, self.eval_env.configs[0].sim.dt)
         return {"mean": float(cost.mean()), "score": score, "ratios": ratios,
                 "hold_gain": min(holds.values()) if holds else float("nan"),

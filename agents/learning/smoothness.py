@@ -29,6 +29,7 @@ import numpy as np
 import torch as th
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.utils import explained_variance, polyak_update
 from tendon_gym.agents.learning.threads import updating
 from torch.nn import functional as F
@@ -139,11 +140,15 @@ class SmoothPPO(PPO):
         self.update_precision = update_precision
         super().__init__(*args, **kwargs)
 
+    def _autocast(self) -> Any:
+        """The update's precision: bfloat16 autocast for ``update_precision="bf16"``."""
+        return th.autocast("cpu", dtype=th.bfloat16,
+                           enabled=getattr(self, "update_precision", None) == "bf16")
+
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """The actor's and critic's last hidden layers (float32), in the update's precision."""
         p = self.policy
-        bf16 = getattr(self, "update_precision", None) == "bf16"
-        with th.autocast("cpu", dtype=th.bfloat16, enabled=bf16):
+        with self._autocast():
             features = p.extract_features(obs)
             if p.share_features_extractor:
                 latent_pi, latent_vf = p.mlp_extractor(features)
@@ -153,9 +158,13 @@ class SmoothPPO(PPO):
         return latent_pi.float(), latent_vf.float()
 
     def _mean_action(self, obs: th.Tensor) -> th.Tensor:
-        if getattr(self, "update_precision", None) != "bf16":
-            return self.policy.get_distribution(obs).distribution.mean
-        return self.policy.action_net(self._latents(obs)[0])
+        """μ(obs), the actor alone (the smoothness term's pass on the successors)."""
+        p = self.policy
+        with self._autocast():
+            # as SB3's get_distribution: the actor's own features extractor
+            latent_pi = p.mlp_extractor.forward_actor(
+                BasePolicy.extract_features(p, obs, p.pi_features_extractor))
+        return p.action_net(latent_pi.float())
 
     def _evaluate(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
         """SB3's ``evaluate_actions`` (values, log-probabilities, entropy) and the mean
